@@ -1,0 +1,41 @@
+# sphcli: every target sets itself up on a fresh machine (venv + editable install).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+# One numba cache for tests, CI and runs, inside the build tree (numba compiles per process).
+export NUMBA_CACHE_DIR := $(CURDIR)/build/numba_cache
+
+.PHONY: run test validate bench regen docs clean
+
+$(BIN)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $@
+
+install: $(BIN)/.installed
+
+run: $(BIN)/.installed  ## run the default scenario (thesis reference) and say where the file is
+	$(BIN)/sphcli run scenarios/thesis.toml -o out/thesis.h5 --force
+	@echo "trajectory: out/thesis.h5 (ParaView: out/thesis.xdmf; inspect: $(BIN)/sphcli inspect out/thesis.h5)"
+
+test: $(BIN)/.installed  ## the whole test suite (validation runs excluded)
+	$(BIN)/python -m pytest -q
+
+validate: $(BIN)/.installed  ## long physics validation runs
+	$(BIN)/python -m pytest -q -m validate
+
+bench: $(BIN)/.installed  ## benchmarks: figures printed and recorded in benchmarks/results/
+	mkdir -p benchmarks/results
+	$(BIN)/sphcli bench --json benchmarks/results/bench_ddr.json
+	$(BIN)/python benchmarks/bench_render.py
+
+regen: $(BIN)/.installed  ## rewrite the regression snapshots ON PURPOSE (say why in the commit)
+	$(BIN)/python -m tests.snapshots.regen
+	SPHCLI_REGEN=1 $(BIN)/python -m pytest -q tests/test_render.py
+
+docs: $(BIN)/.installed  ## regenerate the README key reference from the schema
+	$(BIN)/python -m sphcli.scenario.keyref --update README.md
+
+clean:
+	rm -rf build out .pytest_cache

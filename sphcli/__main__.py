@@ -1,0 +1,3 @@
+from sphcli.cli import main
+
+main()

@@ -1,0 +1,121 @@
+"""`sphcli bench`: throughput of the thesis model at several sizes and thread counts,
+neighbours per particle, memory per particle and compile time (cold and cached).
+
+Machines are shared and noisy: each figure is the median of repeated timings, and thread
+scaling is reported as a ratio measured in the same run.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from sphcli.scenario.loader import validate_document
+
+POOL_LAYERS = 25  # deeper pools over-compress (SEED_MODEL.md)
+SPACING = 1.55
+
+
+def pool_document(n: int, substeps: int = 1, precision: str = "float64") -> dict:
+    """A resting-pool scenario of about n particles, 25 layers deep."""
+    cols = max(1, int(round(n / POOL_LAYERS)))
+    rows = max(1, min(POOL_LAYERS, n))
+    cols = max(1, n // rows)
+    width = cols * SPACING
+    return {
+        "simulation": {"steps": 10, "substeps": substeps, "precision": precision},
+        "domain": {"size": [width + 40.0, rows * SPACING * 3 + 20.0]},
+        "fluid": [{"region": [0.0, 0.0, width, rows * SPACING], "spacing": SPACING}],
+        "ddr": {"stiffness": 0.02, "near_stiffness": 0.04, "viscosity_linear": 0.1,
+                "viscosity_quadratic": 0.05},
+        "output": {"fields": ["velocity"]},
+    }
+
+
+def model_bytes(model) -> int:
+    return sum(v.nbytes for v in vars(model).values() if isinstance(v, np.ndarray))
+
+
+def time_model(n: int, threads: int, repeats: int, target_work: float = 2e7,
+               precision: str = "float64") -> dict:
+    from sphcli import driver
+    from sphcli.analysis import neighbour_counts
+
+    driver.set_threads(threads)
+    sc = validate_document(pool_document(n, precision=precision), "bench").scenario
+    model = driver.build_model(sc)
+    model.advance(1)
+    steps = max(2, int(target_work / model.n))
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        div = model.advance(steps)
+        dt = time.perf_counter() - t0
+        if div is not None:
+            raise RuntimeError(f"benchmark pool diverged: {div.message}")
+        rates.append(model.n * steps / dt)
+    nbr = neighbour_counts(model.frame([]).position, sc.ddr.radius)
+    return {"n": model.n, "threads": threads, "precision": precision,
+            "particle_steps_per_s": statistics.median(rates), "repeats": repeats,
+            "steps_per_repeat": steps, "neighbours_per_particle": float(nbr.mean()),
+            "bytes_per_particle": model_bytes(model) / model.n}
+
+
+_PROBE = """
+import time; t0 = time.perf_counter()
+from sphcli.bench import pool_document
+from sphcli.scenario.loader import validate_document
+from sphcli.driver import build_model
+m = build_model(validate_document(pool_document(500), "probe").scenario)
+m.advance(1)
+print(time.perf_counter() - t0)
+"""
+
+
+def compile_times() -> dict:
+    """Import + first step in a fresh process: with an empty cache, then with it warm."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        out = {}
+        for label in ("cold", "cached"):
+            t0 = time.perf_counter()
+            res = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True,
+                                 text=True, check=True)
+            out[f"{label}_process_s"] = time.perf_counter() - t0
+            out[f"{label}_to_first_step_s"] = float(res.stdout.strip().splitlines()[-1])
+        return out
+
+
+def run_bench(sizes: list[int], threads: list[int], quick: bool = False, echo=print) -> dict:
+    repeats = 3 if quick else 5
+    rows = []
+    echo(f"{'N':>9} {'threads':>7} {'particle-steps/s':>17} {'neighbours':>10} {'bytes/particle':>14}")
+    for n in sizes:
+        for t in threads:
+            r = time_model(n, t, repeats, target_work=5e6 if quick else 2e7)
+            rows.append(r)
+            echo(f"{r['n']:>9} {t:>7} {r['particle_steps_per_s']:>17.3g} "
+                 f"{r['neighbours_per_particle']:>10.1f} {r['bytes_per_particle']:>14.0f}")
+    by = {(r["n"], r["threads"]): r["particle_steps_per_s"] for r in rows}
+    scaling = {}
+    if len(threads) > 1:
+        lo, hi = min(threads), max(threads)
+        for r in rows:
+            if r["threads"] == hi and (r["n"], lo) in by:
+                scaling[str(r["n"])] = by[(r["n"], hi)] / by[(r["n"], lo)]
+        echo("thread scaling " + ", ".join(f"N={k}: {v:.2f}x" for k, v in scaling.items()))
+    ct = compile_times()
+    echo(f"compile: cold {ct['cold_to_first_step_s']:.1f} s to first step "
+         f"(process {ct['cold_process_s']:.1f} s); cached {ct['cached_to_first_step_s']:.2f} s "
+         f"(process {ct['cached_process_s']:.2f} s)")
+    return {"date": datetime.date.today().isoformat(), "machine": platform.machine(),
+            "cpu_count": os.cpu_count(), "rows": rows, "thread_scaling": scaling,
+            "compile": ct}

@@ -1,0 +1,278 @@
+"""run, validate, inspect, compare, keys, bench."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from pathlib import Path
+
+import click
+
+from sphcli.cli import main
+from sphcli.errors import EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED, InputError
+
+
+def parse_sets(items) -> list:
+    from sphcli.scenario import parse_set
+
+    return [parse_set(i) for i in items]
+
+
+set_option = click.option(
+    "--set", "sets", multiple=True, metavar="KEY=VALUE",
+    help="Override one scenario key with a TOML literal, e.g. --set ddr.stiffness=0.05 "
+         "or --set domain.size=[200.0,100.0]; array entries by index (fluid.0.count). Repeatable.")
+
+
+def load(scenario: str, sets, steps: int | None = None):
+    from sphcli.scenario import load_scenario
+
+    overrides = parse_sets(sets)
+    if steps is not None:
+        overrides.append(("simulation.steps", steps))
+    return load_scenario(scenario, overrides)
+
+
+class _Progress:
+    """tqdm bar on stderr: steps, particle-steps/s, ETA."""
+
+    def __init__(self, total: int, n: int, substeps: int, enabled: bool):
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit="step", file=sys.stderr, dynamic_ncols=True,
+                            leave=False)
+        self.n = n * substeps
+
+    def on_frame(self, frame):
+        pass
+
+    def on_progress(self, step: int, total: int):
+        if self.bar is not None:
+            self.bar.update(step - self.bar.n)
+            rate = self.bar.format_dict.get("rate")
+            if rate:
+                self.bar.set_postfix_str(f"{rate * self.n:.3g} particle-steps/s", refresh=False)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+class _StopFlag:
+    """SIGINT/SIGTERM request a stop after the current chunk of steps."""
+
+    def __init__(self):
+        self.stop = False
+        self._old = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.stop = True
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+    def __call__(self) -> bool:
+        return self.stop
+
+
+@main.command()
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="Output HDF5 file (default: out/<scenario name>.h5).")
+@click.option("--steps", type=click.IntRange(min=0), default=None,
+              help="Override simulation.steps.")
+@set_option
+@click.option("--threads", type=click.IntRange(min=1), default=None,
+              help="Numba threads (default: all cores). Results do not depend on it.")
+@click.option("--force", is_flag=True, help="Overwrite an existing output file.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar and no summary line.")
+@click.option("--render", "render_path", type=click.Path(dir_okay=False), default=None,
+              help="Also render the run to this GIF/PNG/MP4 while it runs.")
+@click.option("--range", "value_range", default=None, metavar="LO,HI",
+              help="Colour range for --render.")
+@click.option("--color-by", default=None, help="Field to colour --render by.")
+@click.option("--no-xdmf", is_flag=True, help="Do not write the ParaView .xdmf sidecar.")
+def run(scenario, output, steps, sets, threads, force, quiet, render_path, value_range,
+        color_by, no_xdmf):
+    """Run a scenario and write its trajectory as H5MD.
+
+    \b
+    Example:
+      sphcli run scenarios/thesis.toml -o out/thesis.h5
+      sphcli run scenarios/thesis.toml -o out/t.h5 --steps 200 --set ddr.rest_density=25 --threads 1
+    """
+    from sphcli.runner import run_to_file
+
+    loaded = load(scenario, sets, steps)
+    out = Path(output) if output else Path("out") / (Path(scenario).stem + ".h5")
+    progress = None
+
+    def make_progress(total, n, substeps):
+        nonlocal progress
+        progress = _Progress(total, n, substeps, enabled=not quiet and sys.stderr.isatty())
+        return progress
+
+    try:
+        with _StopFlag() as stop:
+            result = run_to_file(loaded, out, threads=threads, force=force, should_stop=stop,
+                                 progress_factory=make_progress, xdmf=not no_xdmf,
+                                 render=render_path, render_range=value_range,
+                                 render_color_by=color_by)
+    finally:
+        if progress is not None:
+            progress.close()
+    if result.status == "diverged":
+        click.echo(result.divergence.message, err=True)
+        click.echo(f"kept {result.frames} frames in {out}", err=True)
+        sys.exit(EXIT_DIVERGED)
+    if result.status == "interrupted":
+        click.echo(f"interrupted at step {result.steps_done}; {result.frames} frames flushed "
+                   f"to {out}", err=True)
+        sys.exit(EXIT_INTERRUPTED)
+    if not quiet:
+        click.echo(f"wrote {result.frames} frames of {result.n_particles} particles "
+                   f"({result.steps_done} steps) to {out} in {result.wall_time:.2f} s "
+                   f"({result.particle_steps_per_s:.3g} particle-steps/s)")
+
+
+@main.command()
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@set_option
+def validate(scenario, sets):
+    """Check a scenario: print every error at once, or the fully resolved scenario.
+
+    \b
+    Example:
+      sphcli validate scenarios/thesis.toml
+      sphcli validate scenarios/thesis.toml --set ddr.stiffness=0.5
+    """
+    loaded = load(scenario, sets)
+    click.echo(loaded.toml, nl=False)
+
+
+@main.command()
+@click.argument("path", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+def inspect(path, as_json):
+    """Describe a trajectory file: model, particles, frames, time span, observables, status.
+
+    \b
+    Example:
+      sphcli inspect out/thesis.h5
+      sphcli inspect out/thesis.h5 --json
+    """
+    from sphcli.io.reader import Trajectory
+
+    with Trajectory(path) as tr:
+        times = tr.times()
+        info = {
+            "path": str(path), "model": tr.model, "status": tr.status,
+            "completed": tr.completed,
+            "particles": {g: tr.n_particles(g) for g in tr.groups},
+            "frames": tr.n_frames,
+            "steps": [int(tr.steps()[0]), int(tr.steps()[-1])] if tr.n_frames else [],
+            "time": [float(times[0]), float(times[-1])] if tr.n_frames else [],
+            "fields": tr.fields(),
+            "observables": {n: float(tr.observable(n)[1][-1]) if tr.n_frames else None
+                            for n in tr.observables()},
+            "seed": tr.attrs.get("seed"), "threads": tr.attrs.get("threads"),
+            "sphcli_version": tr.attrs.get("sphcli_version"),
+        }
+        div = tr.divergence
+        if div:
+            info["divergence"] = div["message"]
+    if as_json:
+        click.echo(json.dumps(info, indent=2))
+        return
+    click.echo(f"{info['path']}: model {info['model']}, status {info['status']}"
+               f" (completed: {'yes' if info['completed'] else 'no'})")
+    click.echo("particles: " + ", ".join(f"{g} {n}" for g, n in info["particles"].items()))
+    if info["frames"]:
+        click.echo(f"frames: {info['frames']} (steps {info['steps'][0]}..{info['steps'][1]}, "
+                   f"time {info['time'][0]:g}..{info['time'][1]:g})")
+    else:
+        click.echo("frames: 0")
+    click.echo("fields: " + ", ".join(info["fields"]))
+    click.echo("observables (last frame): " + ", ".join(
+        f"{k} {v:.6g}" for k, v in info["observables"].items() if v is not None))
+    if "divergence" in info:
+        click.echo(info["divergence"])
+
+
+@main.command()
+@click.argument("a", type=click.Path(dir_okay=False))
+@click.argument("b", type=click.Path(dir_okay=False))
+@click.option("--rtol", type=float, default=1e-7, show_default=True,
+              help="Relative tolerance: |a - b| <= atol + rtol |b|.")
+@click.option("--atol", type=float, default=0.0, show_default=True, help="Absolute tolerance.")
+@click.option("--exact", is_flag=True, help="Require bitwise-identical datasets.")
+def compare(a, b, rtol, atol, exact):
+    """Compare two trajectory files field by field; exit 0 within tolerance, 1 not.
+
+    \b
+    Example:
+      sphcli compare out/a.h5 out/b.h5 --exact
+      sphcli compare out/a.h5 out/b.h5 --rtol 1e-5 --atol 1e-9
+    """
+    from sphcli.io.compare import compare_files
+
+    diffs = compare_files(a, b, rtol=rtol, atol=atol, exact=exact)
+    for d in diffs:
+        click.echo(d.line())
+    bad = sum(not d.ok for d in diffs)
+    mode = "exact" if exact else f"rtol {rtol:g}, atol {atol:g}"
+    click.echo(f"{len(diffs)} fields compared ({mode}): {bad} differ")
+    if bad:
+        sys.exit(EXIT_FAILED)
+
+
+@main.command()
+def keys():
+    """Print the scenario key reference (markdown) generated from the schema.
+
+    \b
+    Example:
+      sphcli keys > keys.md
+    """
+    from sphcli.scenario.keyref import key_reference
+
+    click.echo(key_reference())
+
+
+@main.command()
+@click.option("--sizes", default="1000,10000,100000,1000000", show_default=True,
+              help="Comma-separated particle counts.")
+@click.option("--threads", "thread_list", default="1,2", show_default=True,
+              help="Comma-separated thread counts.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None,
+              help="Also write the table as JSON to this file.")
+@click.option("--quick", is_flag=True, help="Fewer repetitions (a smoke run).")
+def bench(sizes, thread_list, json_path, quick):
+    """Measure throughput (particle-steps/s) of the thesis model and compile times.
+
+    \b
+    Example:
+      sphcli bench --sizes 1000,100000 --threads 1,2 --json out/bench.json
+    """
+    from sphcli.bench import run_bench
+
+    try:
+        ns = [int(float(s)) for s in sizes.split(",") if s]
+        ts = [int(t) for t in thread_list.split(",") if t]
+    except ValueError:
+        raise InputError(f"--sizes/--threads: expected comma-separated integers, got "
+                         f"'{sizes}' / '{thread_list}'") from None
+    report = run_bench(ns, ts, quick=quick, echo=click.echo)
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(report, indent=2))
+        click.echo(f"wrote {json_path}")

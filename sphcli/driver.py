@@ -1,0 +1,112 @@
+"""The driver: builds a model from a scenario, advances it, and hands frames to observers.
+
+It does no I/O itself; writers, renderers and progress bars are observers.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numba
+
+from sphcli.io.h5md import Frame
+from sphcli.physics.ddr import OBSERVABLES, DDRModel, Divergence
+from sphcli.scenario.schema import Scenario
+
+MODELS = {"ddr": DDRModel}
+# Work per compiled call between progress/interrupt checks (particle-sub-steps):
+# about 0.1 s at 2e6 particle-steps/s, and never more than one output interval.
+CHUNK_WORK = 200_000
+
+
+class Observer(Protocol):
+    def on_frame(self, frame: Frame) -> None: ...
+    def on_progress(self, step: int, total: int) -> None: ...
+
+
+@dataclass
+class RunResult:
+    status: str  # "completed" | "diverged" | "interrupted"
+    steps_done: int
+    frames: int
+    wall_time: float
+    n_particles: int
+    substeps: int
+    divergence: Divergence | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def particle_steps_per_s(self) -> float:
+        """Particle-sub-steps per second of stepping wall time."""
+        t = self.extra.get("step_time", self.wall_time)
+        return self.n_particles * self.steps_done * self.substeps / t if t > 0 else 0.0
+
+    def summary(self) -> dict:
+        d = {"status": self.status, "steps_done": self.steps_done, "frames": self.frames,
+             "wall_time_s": round(self.wall_time, 4), "n_particles": self.n_particles,
+             "particle_steps_per_s": round(self.particle_steps_per_s, 1)}
+        if self.divergence is not None:
+            d["divergence"] = self.divergence.message
+        return d
+
+
+def set_threads(threads: int | None) -> int:
+    """Set numba's thread count (default: all); returns the count in use."""
+    if threads is not None:
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    return numba.get_num_threads()
+
+
+def build_model(sc: Scenario):
+    return MODELS[sc.simulation.model](sc)
+
+
+def observable_names(sc: Scenario) -> list[str]:
+    return list(OBSERVABLES)
+
+
+def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = lambda: False,
+        model=None) -> RunResult:
+    """Run a scenario to its end (or divergence, or until `should_stop()` is true).
+
+    Frame 0 is the initial state; then a frame every `output_every` steps, and the last
+    step is always written.
+    """
+    t0 = time.perf_counter()
+    model = model if model is not None else build_model(sc)
+    fields = list(sc.output.fields)
+    total = sc.simulation.steps
+    every = sc.simulation.output_every
+    frames = 0
+
+    def emit():
+        nonlocal frames
+        fr = model.frame(fields)
+        for ob in observers:
+            ob.on_frame(fr)
+        frames += 1
+
+    emit()
+    chunk_cap = max(1, CHUNK_WORK // max(1, model.n * sc.simulation.substeps))
+    step_time = 0.0
+    status, divergence = "completed", None
+    while model.step < total:
+        if should_stop():
+            status = "interrupted"
+            break
+        next_frame = min(total, (model.step // every + 1) * every)
+        n = min(next_frame - model.step, chunk_cap)
+        ts = time.perf_counter()
+        divergence = model.advance(n)
+        step_time += time.perf_counter() - ts
+        for ob in observers:
+            ob.on_progress(model.step, total)
+        if divergence is not None:
+            status = "diverged"
+            break
+        if model.step == next_frame:
+            emit()
+    return RunResult(status, model.step, frames, time.perf_counter() - t0, model.n,
+                     sc.simulation.substeps, divergence, {"step_time": step_time})

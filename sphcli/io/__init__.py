@@ -1,0 +1,1 @@
+"""Output writers and readers. The only package that imports h5py."""

@@ -1,0 +1,66 @@
+"""XDMF sidecar so ParaView opens an H5MD trajectory: a temporal collection of Polyvertex
+grids, each pointing at one frame (a hyperslab) of the HDF5 datasets."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from sphcli.io.reader import Trajectory
+
+
+def sidecar_path(h5_path: str | os.PathLike) -> Path:
+    return Path(h5_path).with_suffix(".xdmf")
+
+
+def _hyperslab(h5name: str, dataset: str, frame: int, n_frames: int, shape: tuple, dtype) -> str:
+    rest = list(shape[1:])
+    dims_sel = " ".join(str(d) for d in [1] + rest)
+    start = " ".join(str(v) for v in [frame] + [0] * len(rest))
+    stride = " ".join("1" for _ in range(len(shape)))
+    full = " ".join(str(d) for d in [n_frames] + rest)
+    prec = dtype.itemsize
+    kind = "Float" if dtype.kind == "f" else "Int"
+    return (f'<DataItem ItemType="HyperSlab" Dimensions="{dims_sel}">'
+            f'<DataItem Dimensions="3 {len(shape)}" Format="XML">{start} {stride} {dims_sel}</DataItem>'
+            f'<DataItem Dimensions="{full}" NumberType="{kind}" Precision="{prec}" Format="HDF">'
+            f'{h5name}:{dataset}</DataItem></DataItem>')
+
+
+def write_xdmf(h5_path: str | os.PathLike) -> Path:
+    """Write `<file>.xdmf` next to the trajectory, covering its committed frames."""
+    h5_path = Path(h5_path)
+    out = sidecar_path(h5_path)
+    with Trajectory(h5_path) as tr:
+        n_frames = tr.n_frames
+        times = tr.times()
+        lines = ['<?xml version="1.0" ?>', '<Xdmf Version="3.0">', "<Domain>",
+                 '<Grid Name="trajectory" GridType="Collection" CollectionType="Temporal">']
+        for k in range(n_frames):
+            lines.append(f'<Grid Name="frame{k}" GridType="Collection" CollectionType="Spatial">')
+            lines.append(f'<Time Value="{float(times[k])!r}"/>')
+            for group in tr.groups:
+                g = tr.file["particles"][group]
+                pos = g["position"]["value"]
+                n = pos.shape[1]
+                lines.append(f"<Grid Name={quoteattr(group)} GridType=\"Uniform\">")
+                lines.append(f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>')
+                lines.append('<Geometry GeometryType="XYZ">' + _hyperslab(
+                    h5_path.name, f"/particles/{group}/position/value", k, pos.shape[0],
+                    pos.shape, pos.dtype).replace(f'Dimensions="1 {n} 3"', f'Dimensions="{n} 3"', 1)
+                    + "</Geometry>")
+                for name in tr.fields(group):
+                    if name == "position":
+                        continue
+                    ds = g[name]["value"]
+                    kind = "Vector" if ds.ndim == 3 else "Scalar"
+                    lines.append(f'<Attribute Name={quoteattr(name)} AttributeType="{kind}" '
+                                 f'Center="Node">' + _hyperslab(
+                                     h5_path.name, f"/particles/{group}/{name}/value", k,
+                                     ds.shape[0], ds.shape, ds.dtype) + "</Attribute>")
+                lines.append("</Grid>")
+            lines.append("</Grid>")
+        lines += ["</Grid>", "</Domain>", "</Xdmf>"]
+    out.write_text("\n".join(lines) + "\n")
+    return out

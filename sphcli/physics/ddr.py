@@ -1,0 +1,218 @@
+"""The thesis model ("ddr"): state, set-up from a scenario, stepping, frames.
+
+See ddr_kernels.py for the equations. Time unit: one thesis step (dt = 1 per step);
+velocity is written as position change per step (v / dt with sub-steps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sphcli.io.h5md import Frame
+from sphcli.physics import ddr_kernels as K
+from sphcli.physics.grid import grid_shape
+from sphcli.scenario.loader import block_count, lattice_shape
+from sphcli.scenario.schema import Scenario
+
+N_COINCIDENT_DIRS = 4096  # power of two (bit-masked hash)
+COINCIDENT_FRACTION = 1e-6  # pairs closer than this fraction of r count as coincident
+
+CRITERIA = {K.NON_FINITE: "non-finite position", K.DISPLACEMENT: "displacement",
+            K.OUTSIDE: "outside the box"}
+KNOBS = {K.NON_FINITE: "lower ddr.stiffness or raise simulation.substeps",
+         K.DISPLACEMENT: "lower ddr.stiffness or raise simulation.substeps",
+         K.OUTSIDE: "raise ddr.wall_response or simulation.substeps"}
+
+OBSERVABLES = ("kinetic_energy", "mean_density", "max_density", "outside_box")
+
+
+@dataclass
+class Divergence:
+    step: int
+    criterion: str
+    value: float
+    limit: float
+    particle_ids: list[int]
+    message: str
+
+    def as_dict(self) -> dict:
+        return {"step": self.step, "criterion": self.criterion, "value": self.value,
+                "limit": self.limit, "particle_ids": self.particle_ids, "message": self.message}
+
+
+def initial_positions(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice blocks and their initial velocities (per step), in id order.
+
+    Thesis step 9: x_old = x + jitter U[-1, 1]^2, i.e. a random initial velocity."""
+    pos, vel = [], []
+    for b in sc.fluid:
+        x0, y0, x1, y1 = b.region
+        if b.spacing is not None:
+            nx, ny = lattice_shape(b.region, b.spacing)
+            s = b.spacing
+            count = nx * ny
+        else:
+            count = b.count
+            s = float(np.sqrt((x1 - x0) * (y1 - y0) / count))
+            nx = max(1, int(np.floor((x1 - x0) / s)))
+            while nx * max(1, int(np.floor((y1 - y0) / s))) < count:
+                s *= 0.999
+                nx = max(1, int(np.floor((x1 - x0) / s)))
+            ny = int(np.ceil(count / nx))
+        ox = x0 + 0.5 * ((x1 - x0) - (nx - 1) * s)
+        oy = y0 + 0.5 * s
+        k = np.arange(count)
+        p = np.stack([ox + (k % nx) * s, oy + (k // nx) * s], axis=1)
+        v = rng.uniform(-1.0, 1.0, size=(count, 2)) * b.jitter + np.asarray(b.velocity)
+        pos.append(p)
+        vel.append(v)
+    return np.concatenate(pos), np.concatenate(vel)
+
+
+def nominal_spacing(sc: Scenario) -> float:
+    """Mean lattice spacing of the fluid blocks (for rendering radii)."""
+    sp = []
+    for b in sc.fluid:
+        if b.spacing is not None:
+            sp.append(b.spacing)
+        else:
+            x0, y0, x1, y1 = b.region
+            sp.append(float(np.sqrt((x1 - x0) * (y1 - y0) / b.count)))
+    return float(np.mean(sp))
+
+
+class DDRModel:
+    """Owns the particle state of one run and advances it with the compiled kernels."""
+
+    name = "ddr"
+
+    def __init__(self, sc: Scenario):
+        self.scenario = sc
+        p = sc.ddr
+        self.dtype = np.dtype(sc.simulation.precision)
+        self.substeps = sc.simulation.substeps
+        self.dt = 1.0 / self.substeps
+        rng = np.random.default_rng(sc.simulation.seed)
+        pos, vel = initial_positions(sc, rng)
+        n = self.n = pos.shape[0]
+        self.x = pos.astype(self.dtype)
+        self.v = (vel * self.dt).astype(self.dtype)  # position change per sub-step
+        self.D = np.zeros((n, 2), self.dtype)
+        self.ids = np.arange(n, dtype=np.int64)
+        w, h = sc.domain.size
+        cell, ncx, ncy = grid_shape(w, h, p.radius, n)
+        self.inv_cell = 1.0 / cell
+        self.grid_i = np.array([ncx, ncy], np.int64)
+        self.cell_start = np.zeros(ncx * ncy + 1, np.int64)
+        self.state_scratch = np.empty((2, n, 2), self.dtype)
+        self.int_scratch = np.empty((3, n), np.int64)
+        self.fields = np.zeros((4, n), self.dtype)  # rho, rho_near, P, P_near
+        self.flag = np.zeros(n, np.int8)
+        ang = 2.0 * np.pi * (np.arange(N_COINCIDENT_DIRS) + 0.5) / N_COINCIDENT_DIRS
+        self.coincident_dirs = np.stack([np.cos(ang), np.sin(ang)], 1).astype(self.dtype)
+        self.viscous = bool(p.viscosity_linear > 0 or p.viscosity_quadratic > 0)
+        self.rects = np.array([o.region for o in sc.obstacles if o.shape == "rectangle"],
+                              dtype=self.dtype).reshape(-1, 4)
+        self.circles = np.array([[*o.center, o.radius] for o in sc.obstacles
+                                 if o.shape == "circle"], dtype=self.dtype).reshape(-1, 3)
+        never = float(2**62)
+        self.pointer_spec = np.array(
+            [[1.0 if it.kind == "repel" else -1.0, *it.center, it.radius, it.strength,
+              float(it.start), float(it.stop) if it.stop is not None else never, *it.velocity]
+             for it in sc.interactions], dtype=np.float64).reshape(-1, 9)
+        self.pointer_rows = np.zeros((max(1, len(sc.interactions)), 4), self.dtype)
+        self.has_external = bool(len(sc.obstacles) or len(sc.interactions))
+        self.prm = self.parameter_vector()
+        self.step = 0
+        K.refresh(self.x, self.v, self.ids, self.prm, self.grid_i, self.inv_cell,
+                  self.state_scratch, self.int_scratch, self.cell_start, self.fields,
+                  self.coincident_dirs, self.viscous, self.D)
+        if self.has_external:
+            m = K.resolve_pointers(self.pointer_spec, 0, 0, self.dt, self.pointer_rows)
+            K.external_displacements(self.x, self.prm, self.rects, self.circles,
+                                     self.pointer_rows[:m], self.D)
+
+    def parameter_vector(self) -> np.ndarray:
+        p = self.scenario.ddr
+        w, h = self.scenario.domain.size
+        dt = self.dt
+        prm = np.zeros(K.N_PARAMS, np.float64)
+        prm[K.P_RADIUS] = p.radius
+        prm[K.P_INV_RADIUS] = 1.0 / p.radius
+        prm[K.P_REST] = p.rest_density
+        prm[K.P_K] = p.stiffness
+        prm[K.P_KNEAR] = p.near_stiffness
+        prm[K.P_GRAV_DT2] = p.gravity * dt * dt
+        prm[K.P_WALL_DT2] = p.wall_response * dt * dt
+        prm[K.P_OBST_DT2] = p.obstacle_response * dt * dt
+        prm[K.P_SIGMA] = p.viscosity_linear
+        prm[K.P_BETA] = p.viscosity_quadratic
+        prm[K.P_DT] = dt
+        prm[K.P_DT2] = dt * dt
+        prm[K.P_INV_DT] = 1.0 / dt
+        prm[K.P_HALF] = 0.5
+        prm[K.P_ZERO] = 0.0
+        prm[K.P_ONE] = 1.0
+        prm[K.P_WIDTH] = w
+        prm[K.P_HEIGHT] = h
+        prm[K.P_MAX_DISP] = 0.5 * p.radius
+        prm[K.P_OUT_LIMIT] = p.radius
+        prm[K.P_COINCIDENT2] = (COINCIDENT_FRACTION * p.radius) ** 2
+        return prm.astype(self.dtype)
+
+    @property
+    def time(self) -> float:
+        return float(self.step)
+
+    def advance(self, n_steps: int) -> Divergence | None:
+        """Advance up to n_steps; on divergence the state is not valid any more."""
+        done, sub, n_bad = K.advance(
+            self.x, self.v, self.D, self.ids, self.prm, self.grid_i, self.inv_cell,
+            self.state_scratch, self.int_scratch, self.cell_start, self.fields,
+            self.coincident_dirs, self.viscous, self.rects, self.circles, self.pointer_spec,
+            self.pointer_rows, self.has_external, self.step, n_steps, self.substeps, self.flag)
+        self.step += int(done)
+        if n_bad == 0:
+            return None
+        return self._divergence(self.step + 1)
+
+    def _divergence(self, step: int) -> Divergence:
+        flagged = np.nonzero(self.flag)[0]
+        code = int(self.flag[flagged].min())
+        slots = flagged[self.flag[flagged] == code]
+        ids = np.sort(self.ids[slots]).tolist()
+        p = self.scenario.ddr
+        if code == K.DISPLACEMENT:
+            disp = np.sqrt((self.v[slots].astype(np.float64) ** 2).sum(1))
+            value, limit = float(disp.max()), 0.5 * p.radius
+            what = f"displacement {value:.3g} > {limit:.3g} in one sub-step"
+        elif code == K.OUTSIDE:
+            w, h = self.scenario.domain.size
+            xs = self.x[slots].astype(np.float64)
+            out = np.maximum.reduce([-xs[:, 0], -xs[:, 1], xs[:, 0] - w, xs[:, 1] - h])
+            value, limit = float(out.max()), p.radius
+            what = f"particle {ids[0]} is {value:.3g} outside the box (> {limit:.3g})"
+        else:
+            value, limit = float("nan"), 0.0
+            what = f"non-finite position of particle {ids[0]}"
+        msg = f"diverged at step {step}: {what} - {KNOBS[code]}"
+        return Divergence(step, CRITERIA[code], value, limit, ids[:1000], msg)
+
+    def frame(self, fields: list[str]) -> Frame:
+        """Current state in id order, as float64 copies."""
+        inv = np.empty(self.n, np.int64)
+        inv[self.ids] = np.arange(self.n)
+        x = self.x[inv].astype(np.float64)
+        v = self.v[inv].astype(np.float64) / self.dt
+        rho, rhon, press, pressn = (f[inv].astype(np.float64) for f in self.fields)
+        available = {"velocity": v, "density": rho, "near_density": rhon, "pressure": press,
+                     "near_pressure": pressn, "displacement": self.D[inv].astype(np.float64)}
+        w, h = self.scenario.domain.size
+        outside = int(np.count_nonzero((x[:, 0] < 0) | (x[:, 1] < 0) | (x[:, 0] > w)
+                                       | (x[:, 1] > h)))
+        obs = {"kinetic_energy": float(0.5 * np.mean(np.sum(v * v, axis=1))),
+               "mean_density": float(np.mean(rho)), "max_density": float(np.max(rho)),
+               "outside_box": float(outside)}
+        return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)

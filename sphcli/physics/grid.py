@@ -1,0 +1,108 @@
+"""Uniform cell grid for fixed-radius neighbour search, built by a stable counting sort.
+
+Cells are at least the interaction radius wide, so every neighbour of a particle lies in
+its own or one of the 8 surrounding cells. Positions outside the grid are clamped into the
+border cells; clamping is monotone and 1-Lipschitz in cell units, so the 3x3 search stays
+exact for them too.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# Upper bound on the number of cells per particle: a tiny radius must not allocate
+# millions of empty cells (cells grow beyond the radius instead, which stays exact).
+MAX_CELLS_PER_PARTICLE = 4
+MIN_CELLS = 4096
+
+
+def grid_shape(width: float, height: float, radius: float, n_particles: int) -> tuple[float, int, int]:
+    """(cell size, cells along x, cells along y) for a box and an interaction radius."""
+    max_cells = max(MIN_CELLS, MAX_CELLS_PER_PARTICLE * n_particles)
+    cell = max(radius, math.sqrt(width * height / max_cells))
+    ncx = max(1, math.ceil(width / cell))
+    ncy = max(1, math.ceil(height / cell))
+    return cell, ncx, ncy
+
+
+@njit(cache=True, inline="always")
+def cell_of(xv, yv, inv_cell, ncx, ncy):
+    """Clamped cell coordinates of a point."""
+    cx = int(math.floor(xv * inv_cell))
+    cy = int(math.floor(yv * inv_cell))
+    cx = min(max(cx, 0), ncx - 1)
+    cy = min(max(cy, 0), ncy - 1)
+    return cx, cy
+
+
+@njit(cache=True)
+def counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start):
+    """Stable counting sort of particles by cell.
+
+    Writes keys[i] (cell of particle i), order[k] (old index of the particle that goes to
+    sorted slot k) and cell_start[c] .. cell_start[c + 1] (slots of cell c).
+    O(N + cells), serial (a few percent of a step), deterministic.
+    """
+    n = x.shape[0]
+    n_cells = ncx * ncy
+    for c in range(n_cells + 1):
+        cell_start[c] = 0
+    for i in range(n):
+        cx, cy = cell_of(x[i, 0], x[i, 1], inv_cell, ncx, ncy)
+        k = cy * ncx + cx
+        keys[i] = k
+        cell_start[k + 1] += 1
+    for c in range(n_cells):
+        cell_start[c + 1] += cell_start[c]
+    # cell_start now holds the first slot of every cell; fill in a stable pass
+    for i in range(n):
+        k = keys[i]
+        slot = cell_start[k]
+        order[slot] = i
+        cell_start[k] = slot + 1
+    # shift back: cell_start[k] is now the end of cell k
+    for c in range(n_cells, 0, -1):
+        cell_start[c] = cell_start[c - 1]
+    cell_start[0] = 0
+
+
+@njit(cache=True)
+def neighbour_lists(x, radius, inv_cell, ncx, ncy, cell_start, max_neighbours, nbr, nbr_count):
+    """Neighbour indices (within `radius`, self excluded) of sorted particles, for tests
+    and diagnostics. nbr[i, :nbr_count[i]] in the fixed scan order; returns overflow flag."""
+    n = x.shape[0]
+    r2 = radius * radius
+    overflow = False
+    for i in range(n):
+        cx, cy = cell_of(x[i, 0], x[i, 1], inv_cell, ncx, ncy)
+        m = 0
+        for gy in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                c = gy * ncx + gx
+                for k in range(cell_start[c], cell_start[c + 1]):
+                    if k == i:
+                        continue
+                    dx = x[k, 0] - x[i, 0]
+                    dy = x[k, 1] - x[i, 1]
+                    if dx * dx + dy * dy < r2:
+                        if m < max_neighbours:
+                            nbr[i, m] = k
+                        else:
+                            overflow = True
+                        m += 1
+        nbr_count[i] = m
+    return overflow
+
+
+def build_sorted(x: np.ndarray, radius: float, width: float, height: float):
+    """Convenience for tests: sort positions into the grid; returns (order, cell_start, geom)."""
+    n = x.shape[0]
+    cell, ncx, ncy = grid_shape(width, height, radius, n)
+    keys = np.empty(n, np.int64)
+    order = np.empty(n, np.int64)
+    cell_start = np.empty(ncx * ncy + 1, np.int64)
+    counting_sort(x, 1.0 / cell, ncx, ncy, keys, order, cell_start)
+    return order, cell_start, (1.0 / cell, ncx, ncy)

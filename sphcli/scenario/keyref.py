@@ -1,0 +1,91 @@
+"""Key reference (markdown) generated from the scenario schema, for the README."""
+
+from __future__ import annotations
+
+import json
+import typing
+
+from pydantic import BaseModel
+
+from sphcli.scenario.schema import Circle, Interaction, Rectangle, Scenario
+
+_ARRAYS = {"fluid": "[[fluid]]", "obstacles": "[[obstacles]]", "interactions": "[[interactions]]"}
+
+
+def _type_name(ann) -> str:
+    origin = typing.get_origin(ann)
+    args = typing.get_args(ann)
+    if origin is typing.Annotated:
+        base = _type_name(args[0])
+        for meta in args[1:]:
+            n = getattr(meta, "min_length", None)
+            if n is not None and getattr(meta, "max_length", None) == n:
+                return f"{base.replace('array of ', '')}[{n}]"
+        return base
+    if origin is typing.Literal:
+        return " \\| ".join(f'"{a}"' for a in args)
+    if origin is list:
+        return "array of " + _type_name(args[0])
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        names = [_type_name(a) for a in args if a is not type(None)]
+        return " or ".join(names) + (" (optional)" if type(None) in args else "")
+    if isinstance(ann, type):
+        return {"float": "float", "int": "integer", "str": "string", "bool": "boolean"}.get(
+            ann.__name__, ann.__name__)
+    return str(ann)
+
+
+def _default(field) -> str:
+    if field.is_required():
+        return "required"
+    d = field.default
+    if isinstance(d, BaseModel) or (isinstance(d, list) and d and isinstance(d[0], BaseModel)):
+        return "-"
+    if d is None:
+        return "none"
+    if isinstance(d, float):
+        return f"{d:.6g}"
+    return json.dumps(d)
+
+
+def _rows(model: type[BaseModel], prefix: str):
+    for name, field in model.model_fields.items():
+        ann = field.annotation
+        sub = None
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            sub = ann
+        if sub is not None:
+            yield from _rows(sub, f"{prefix}{name}.")
+            continue
+        unit = (field.json_schema_extra or {}).get("unit", "-")
+        yield (f"`{prefix}{name}`", _type_name(field.metadata and typing.Annotated[ann, *field.metadata] or ann),
+               unit, _default(field), field.description or "")
+
+
+def key_reference() -> str:
+    """Every scenario key with type, unit, default and meaning, as markdown tables."""
+    out = []
+    sections = [("[simulation]", "simulation"), ("[domain]", "domain"), ("[[fluid]]", "fluid"),
+                ("[ddr]", "ddr"), ("[[obstacles]] shape = \"rectangle\"", Rectangle),
+                ("[[obstacles]] shape = \"circle\"", Circle), ("[[interactions]]", Interaction),
+                ("[output]", "output")]
+    for title, key in sections:
+        if isinstance(key, str):
+            f = Scenario.model_fields[key]
+            ann = f.annotation
+            model = typing.get_args(ann)[0] if typing.get_origin(ann) is list else ann
+            prefix = f"{key}."
+        else:
+            model, prefix = key, "obstacles.N." if key in (Rectangle, Circle) else ""
+        if key == "fluid":
+            prefix = "fluid.N."
+        if key is Interaction:
+            prefix = "interactions.N."
+        out.append(f"#### `{title}`\n")
+        out.append("| key | type | unit | default | meaning |")
+        out.append("|---|---|---|---|---|")
+        for row in _rows(model, prefix):
+            out.append("| " + " | ".join(c.replace("|", "\\|") if i != 1 else c
+                                         for i, c in enumerate(row)) + " |")
+        out.append("")
+    return "\n".join(out)

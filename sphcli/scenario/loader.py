@@ -1,0 +1,209 @@
+"""Load, override and validate scenarios; report every error at once, one line each."""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+import tomli_w
+from pydantic import ValidationError
+
+from sphcli.errors import InputError, ScenarioError
+from sphcli.scenario.overrides import apply_override
+from sphcli.scenario.schema import MAX_PARTICLES, Scenario
+
+_UNION_TAGS = {"rectangle", "circle"}
+_PHRASES = [("a valid integer", "an integer"), ("a valid number", "a number"),
+            ("a valid string", "a string"), ("a valid list", "an array"),
+            ("a valid boolean", "a boolean"), ("a valid dictionary", "a table"),
+            ("greater than or equal to", ">="), ("less than or equal to", "<="),
+            ("greater than", ">"), ("less than", "<")]
+_AT_LINE = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
+
+
+@dataclass(frozen=True)
+class LoadedScenario:
+    scenario: Scenario
+    source: str  # file path, for messages
+
+    @property
+    def toml(self) -> str:
+        return dump_toml(self.scenario)
+
+
+def dump_toml(scenario: Scenario) -> str:
+    """The resolved scenario (every default filled in) as TOML text."""
+    return tomli_w.dumps(scenario.model_dump(mode="python", exclude_none=True))
+
+
+def read_toml(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory, expected a TOML scenario file") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    return parse_toml_text(raw, str(path))
+
+
+def parse_toml_text(raw: bytes | str, source: str) -> dict:
+    if isinstance(raw, bytes):
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ScenarioError([f"{source}: not valid UTF-8 (byte {exc.start})"]) from None
+    else:
+        text = raw
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        m = _AT_LINE.search(msg)
+        if m:
+            msg = _AT_LINE.sub("", msg)
+            raise ScenarioError([f"{source}: line {m.group(1)}, column {m.group(2)}: "
+                                 f"TOML syntax error: {msg}"]) from None
+        raise ScenarioError([f"{source}: TOML syntax error: {msg}"]) from None
+
+
+def load_scenario(path: str | Path, overrides: Iterable[tuple[str, Any]] = ()) -> LoadedScenario:
+    """Read a TOML scenario, apply `--set` overrides, validate strictly."""
+    doc = read_toml(path)
+    return validate_document(doc, str(path), overrides)
+
+
+def validate_document(doc: dict, source: str,
+                      overrides: Iterable[tuple[str, Any]] = ()) -> LoadedScenario:
+    doc = copy.deepcopy(doc)
+    overridden = []
+    for key, value in overrides:
+        apply_override(doc, key, value)
+        overridden.append(key)
+    try:
+        scenario = Scenario.model_validate(doc)
+    except ValidationError as exc:
+        raise ScenarioError([f"{source}: {line}" for line in _format_errors(exc, overridden)]) from None
+    problems = semantic_errors(scenario)
+    if problems:
+        raise ScenarioError([f"{source}: {_mark(p, m, overridden)}" for p, m in problems])
+    return LoadedScenario(scenario, source)
+
+
+def _mark(path: str, message: str, overridden: list[str]) -> str:
+    by_set = any(path == k or path.startswith(k + ".") or k.startswith(path + ".")
+                 for k in overridden)
+    return f"{path}: {message}" + (" (set by --set)" if by_set else "")
+
+
+def _loc_path(loc: tuple) -> str:
+    parts: list[str] = []
+    for i, item in enumerate(loc):
+        if isinstance(item, str) and item in _UNION_TAGS and i > 0 and isinstance(loc[i - 1], int):
+            continue
+        parts.append(str(item))
+    return ".".join(parts) or "(top level)"
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return f"an array of {len(value)}"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, str):
+        return f'"{value}"' if len(value) < 40 else "a string"
+    return repr(value)
+
+
+def _format_errors(exc: ValidationError, overridden: list[str]) -> list[str]:
+    lines = []
+    for err in exc.errors(include_url=False):
+        path = _loc_path(err["loc"])
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            msg = "unknown key"
+        elif kind == "missing":
+            msg = "missing required key"
+        elif kind == "union_tag_invalid":
+            msg = f"expected shape \"rectangle\" or \"circle\", got {_describe(err['ctx']['tag'])}"
+            path = _loc_path(tuple(err["loc"]) + ("shape",))
+        elif kind in ("too_short", "too_long"):
+            ctx = err.get("ctx", {})
+            bound = ctx.get("min_length") if kind == "too_short" else ctx.get("max_length")
+            word = "at least" if kind == "too_short" else "at most"
+            msg = f"expected {word} {bound} items, got {ctx.get('actual_length')}"
+        elif kind == "union_tag_not_found":
+            msg = "missing required key shape (\"rectangle\" or \"circle\")"
+        else:
+            text = err["msg"]
+            text = re.sub(r"^Input should be", "expected", text)
+            text = re.sub(r"^Input should have", "expected", text)
+            text = text.replace("Value error, ", "")
+            if kind == "finite_number":
+                text = "expected a finite number"
+            for a, b in _PHRASES:
+                text = text.replace(a, b)
+            msg = f"{text}, got {_describe(err['input'])}"
+        lines.append(_mark(path, msg, overridden))
+    return lines
+
+
+def lattice_shape(region: list[float], spacing: float) -> tuple[int, int]:
+    """Columns and rows of a square lattice of `spacing` that fits in `region`."""
+    x0, y0, x1, y1 = region
+    nx = int(math.floor((x1 - x0) / spacing + 1e-9))
+    ny = int(math.floor((y1 - y0) / spacing + 1e-9))
+    return max(nx, 0), max(ny, 0)
+
+
+def block_count(block) -> int:
+    if block.count is not None:
+        return block.count
+    nx, ny = lattice_shape(block.region, block.spacing)
+    return nx * ny
+
+
+def semantic_errors(sc: Scenario) -> list[tuple[str, str]]:
+    """Cross-key checks pydantic cannot express per field: (key path, message)."""
+    out: list[tuple[str, str]] = []
+    w, h = sc.domain.size
+    if w <= 0 or h <= 0:
+        out.append(("domain.size", f"expected positive width and height, got {sc.domain.size}"))
+    total = 0
+    for i, b in enumerate(sc.fluid):
+        x0, y0, x1, y1 = b.region
+        if not (x1 > x0 and y1 > y0):
+            out.append((f"fluid.{i}.region", f"expected x1 > x0 and y1 > y0, got {b.region}"))
+            continue
+        if (b.count is None) == (b.spacing is None):
+            out.append((f"fluid.{i}", "expected exactly one of count or spacing"))
+            continue
+        if w > 0 and h > 0 and not (0 <= x0 and x1 <= w and 0 <= y0 and y1 <= h):
+            out.append((f"fluid.{i}.region", f"expected a region inside the domain "
+                        f"[0, 0, {w:g}, {h:g}], got {b.region}"))
+        n = block_count(b)
+        if n < 1:
+            out.append((f"fluid.{i}.spacing", f"expected a spacing that fits at least one "
+                        f"particle in the region, got {b.spacing:g}"))
+        total += n
+    if total > MAX_PARTICLES:
+        out.append(("fluid", f"expected at most {MAX_PARTICLES} particles in all, got {total}"))
+    for i, o in enumerate(sc.obstacles):
+        if o.shape == "rectangle":
+            x0, y0, x1, y1 = o.region
+            if not (x1 > x0 and y1 > y0):
+                out.append((f"obstacles.{i}.region", f"expected x1 > x0 and y1 > y0, got {o.region}"))
+    for i, it in enumerate(sc.interactions):
+        if it.stop is not None and it.stop <= it.start:
+            out.append((f"interactions.{i}.stop", f"expected a step after start ({it.start}), "
+                        f"got {it.stop}"))
+    return out

@@ -1,0 +1,111 @@
+"""The scenario model: every key a TOML scenario may contain, with type, unit and default.
+
+Strict: unknown keys are errors, no silent type coercion (an int is accepted where a float is
+expected, nothing else). Each field's description starts with its unit in brackets; the README
+key reference is generated from these models (`sphcli keys`).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Vec2 = Annotated[list[Finite], Field(min_length=2, max_length=2)]
+Rect = Annotated[list[Finite], Field(min_length=4, max_length=4)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+def F(default, description: str, unit: str = "-", **kw):
+    """A field with its unit recorded for the key reference."""
+    return Field(default, description=description, json_schema_extra={"unit": unit}, **kw)
+
+
+# Upper bounds that keep a typo from allocating the machine away; the cost guard
+# (estimated memory / time) is a separate check.
+MAX_PARTICLES = 20_000_000
+MAX_STEPS = 1_000_000_000
+
+
+class Simulation(_Strict):
+    model: Literal["ddr"] = F("ddr", "Physics model: `ddr` = the thesis's double density relaxation liquid (Clavet 2005).")
+    steps: int = F(1000, "Number of steps to run.", "step", ge=0, le=MAX_STEPS)
+    output_every: int = F(10, "Write a frame every this many steps (frame 0 is the initial state).", "step", ge=1)
+    seed: int = F(0, "Seed of the random initial velocities (numpy PCG64).", ge=0, le=2**63 - 1)
+    substeps: int = F(1, "Sub-steps per step: dt = 1/substeps, every displacement scales with dt^2; 1 = the thesis's step.", ge=1, le=4096)
+    precision: Literal["float64", "float32"] = F("float64", "Compute precision of the kernels (float32 kernels are compiled for float32 arrays).")
+
+
+class Domain(_Strict):
+    size: Vec2 = F([100.0, 100.0], "Box [width, height]; origin at (0, 0).", "length")
+
+
+class FluidBlock(_Strict):
+    region: Rect = F(..., "Block [x0, y0, x1, y1] filled with a square lattice of particles.", "length")
+    count: int | None = F(None, "Number of particles (lattice spacing chosen to fill the region). Give count or spacing.", ge=1, le=MAX_PARTICLES)
+    spacing: Finite | None = F(None, "Lattice spacing (the count follows from the region). Give count or spacing.", "length", gt=0)
+    jitter: Finite = F(0.5, "Initial random velocity: each component uniform in [-jitter, jitter] (thesis: 0.5).", "length/step", ge=0)
+    velocity: Vec2 = F([0.0, 0.0], "Initial velocity of the block, added to the jitter.", "length/step")
+
+
+class DDR(_Strict):
+    """Thesis section 8 parameters (SEED_MODEL.md). The thesis contradicts itself on k and G;
+    the defaults are thesis values that are stable with the default single sub-step."""
+
+    radius: Finite = F(6.0, "Interaction radius r (thesis: 6).", "length", gt=0)
+    rest_density: Finite = F(10.0, "Rest density rho0 (thesis: 10; 5 and 25 in its figures).", "-", ge=0)
+    stiffness: Finite = F(0.005, "Pressure stiffness k, P = k (rho - rho0). The thesis states 0.005 (sec. 8) and 0.05 (sec. 8.2 reference); the default is 0.005, the only thesis value stable at 1 sub-step (0.05 needs 4, see scenarios/thesis.toml).", "-", ge=0)
+    near_stiffness: Finite = F(0.01, "Near-pressure stiffness kn, Pn = kn rho_near (not stated in the thesis; 2k by default).", "-", ge=0)
+    gravity: Finite = F(0.00981, "Gravity G along -y, a displacement per step^2. Thesis: 0.0981 (sec. 8) and 0.00981 (sec. 8.2 reference, taken).", "length/step^2")
+    wall_response: Finite = F(1 / 3, "Box wall spring: D += (wall - x) * response for a particle past a wall. 1/30 (thesis's obstacle value) lets a pool sink through the floor; 1/3 holds it.", "1/step^2", ge=0)
+    obstacle_response: Finite = F(1 / 30, "Obstacle spring, same form as the wall (thesis: 1/30 for the obstacle top).", "1/step^2", ge=0)
+    viscosity_linear: Finite = F(0.0, "Clavet 2005 linear viscosity sigma (0 = the thesis exactly).", "-", ge=0)
+    viscosity_quadratic: Finite = F(0.0, "Clavet 2005 quadratic viscosity beta (0 = the thesis exactly).", "step/length", ge=0)
+
+
+class Rectangle(_Strict):
+    shape: Literal["rectangle"] = F(..., "`rectangle`.")
+    region: Rect = F(..., "Rectangle [x0, y0, x1, y1].", "length")
+
+
+class Circle(_Strict):
+    shape: Literal["circle"] = F(..., "`circle`.")
+    center: Vec2 = F(..., "Centre [x, y].", "length")
+    radius: Finite = F(..., "Radius.", "length", gt=0)
+
+
+Obstacle = Annotated[Union[Rectangle, Circle], Field(discriminator="shape")]
+
+
+class Interaction(_Strict):
+    kind: Literal["attract", "repel"] = F(..., "The thesis's mouse: `attract` D -= (x - a) s, `repel` D += (x - a) s.")
+    center: Vec2 = F(..., "Centre a at the start step.", "length")
+    radius: Finite = F(..., "Only particles within this distance of the centre are affected.", "length", ge=0)
+    strength: Finite = F(1 / 256, "s (thesis: 1/256).", "1/step^2", ge=0)
+    start: int = F(0, "First step the interaction is active.", "step", ge=0)
+    stop: int | None = F(None, "Step at which it stops (exclusive); none = until the end.", "step", ge=0)
+    velocity: Vec2 = F([0.0, 0.0], "Velocity of the centre while active.", "length/step")
+
+
+OutputField = Literal["velocity", "density", "near_density", "pressure", "near_pressure", "displacement"]
+
+
+class Output(_Strict):
+    fields: list[OutputField] = F(["velocity", "density"], "Per-particle fields written each frame besides position.")
+    precision: Literal["float32", "float64"] = F("float32", "Stored precision of per-particle fields.")
+    compression: Literal["gzip", "lzf", "none"] = F("gzip", "HDF5 compression filter of per-particle datasets.")
+    compression_level: int = F(4, "gzip level.", ge=0, le=9)
+
+
+class Scenario(_Strict):
+    simulation: Simulation = F(Simulation(), "Run control.")
+    domain: Domain = F(Domain(), "The box.")
+    fluid: list[FluidBlock] = F(..., "Fluid blocks ([[fluid]], at least one).", min_length=1, max_length=1000)
+    ddr: DDR = F(DDR(), "Thesis model parameters.")
+    obstacles: list[Obstacle] = F([], "Obstacles inside the box ([[obstacles]]).", max_length=1000)
+    interactions: list[Interaction] = F([], "Pointer interactions ([[interactions]]).", max_length=1000)
+    output: Output = F(Output(), "What is written.")
