@@ -77,19 +77,23 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
     if out.suffix.lower() not in (".h5", ".hdf5", ".h5md"):
         raise InputError(f"{out}: expected an output file ending in .h5 (or .hdf5, .h5md)")
     rng = parse_range(render_range)
-    used_threads = driver.set_threads(threads)
+    from sphcli.scenario.loader import block_count
+
+    used_threads = driver.set_threads(threads, sum(block_count(b, sc) for b in sc.fluid))
     model = driver.build_model(sc)
     renderer = None
     if render is not None:
         from sphcli.render.api import FrameRenderer
 
         info = run_info(loaded, used_threads)
-        color = render_color_by or "speed"
+        color = render_color_by or ("speed" if "velocity" in sc.output.fields else "uniform")
         if rng is None:
             rng = natural_range(sc, color)
         renderer = FrameRenderer(render, domain_size=info.domain_size, rectangles=info.rectangles,
                                  circles=info.circles, particle_radius=info.particle_radius,
-                                 color_by=color, value_range=rng, force=force)
+                                 color_by=color, value_range=rng, force=force,
+                                 fields=list(sc.output.fields),
+                                 expected_frames=sc.simulation.steps // sc.simulation.output_every + 2)
     writer = H5MDWriter(out, run_info(loaded, used_threads), model.n, list(sc.output.fields),
                         driver.observable_names(sc), precision=sc.output.precision,
                         compression=sc.output.compression,

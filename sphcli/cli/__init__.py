@@ -41,6 +41,10 @@ def main():
 
 
 from sphcli.cli import core_cmds  # noqa: E402,F401  (registers commands)
+from sphcli.cli.render_cmds import plot_command, render_command  # noqa: E402
+
+main.add_command(render_command)
+main.add_command(plot_command)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -35,9 +35,10 @@ H5MD_VERSION = (1, 1)
 FLUID_GROUP = "fluid"
 VECTOR_FIELDS = ("position", "velocity", "displacement")
 
-# Units of stored quantities per model; the thesis model is in screen units
-# (length "1", time measured in thesis steps).
-DDR_UNITS = {"position": "1", "velocity": "1/step", "displacement": "1", "time": "step"}
+# `unit` attributes per model. The thesis model is in screen units and steps, which the
+# H5MD units module cannot express (and MDAnalysis rejects unknown time units even with
+# convert_units=False), so its datasets carry no unit attribute; /parameters says "screen".
+DDR_UNITS: dict[str, str] = {}
 
 
 @dataclass
@@ -130,7 +131,8 @@ class H5MDWriter:
                                           chunks=(256,))
             self._time = g.create_dataset("time", shape=(0,), maxshape=(None,),
                                           dtype=np.float64, chunks=(256,))
-            self._time.attrs["unit"] = self.units.get("time", "1")
+            if "time" in self.units:
+                self._time.attrs["unit"] = self.units["time"]
         else:
             g["step"] = self._step
             g["time"] = self._time
@@ -166,6 +168,7 @@ class H5MDWriter:
         a["python_version"] = sys.version.split()[0]
         a["cpu"] = _cpu_name() or platform.processor() or platform.machine()
         a["git_commit"] = _git_commit()
+        a["units"] = "screen units: length as in the scenario, time in steps" if not self.units else "SI"
         a["status"] = "running"
         a["completed"] = False
         a["frames_committed"] = np.int64(0)

@@ -23,7 +23,9 @@ class Trajectory:
         if not self.path.exists():
             raise InputError(f"{self.path}: no such file")
         try:
-            self.file = h5py.File(self.path, "r")
+            # no HDF5 file lock: reading a file that a run is still appending to is allowed
+            # (readers trust only `frames_committed` frames, flushed before the counter)
+            self.file = h5py.File(self.path, "r", locking=False)
         except OSError:
             raise InputError(f"{self.path}: not an HDF5 file (or truncated/corrupt)") from None
         try:

@@ -13,7 +13,7 @@ import numpy as np
 from sphcli.io.h5md import Frame
 from sphcli.physics import ddr_kernels as K
 from sphcli.physics.grid import grid_shape
-from sphcli.scenario.loader import block_count, lattice_shape
+from sphcli.scenario.loader import block_spacing, lattice_shape
 from sphcli.scenario.schema import Scenario
 
 N_COINCIDENT_DIRS = 4096  # power of two (bit-masked hash)
@@ -42,6 +42,40 @@ class Divergence:
                 "limit": self.limit, "particle_ids": self.particle_ids, "message": self.message}
 
 
+def rest_spacing(radius: float, rest_density: float, stiffness: float,
+                 near_stiffness: float) -> float:
+    """Square-lattice spacing s at which the lattice's pressure vanishes.
+
+    The virial of the pair displacements, sum_j |D_ij| d_ij with
+    |D_ij| = 2 q P + 2 q^2 Pn (q = 1 - d/r), is zero when
+    k (rho - rho0) sum q d + kn rho_near sum q^2 d = 0 (solved by bisection).
+    Gives 1.552 for r = 6, rho0 = 10, kn = 2k (SEED_MODEL.md measured 1.55).
+    """
+    def virial(s):
+        m = int(radius / s) + 1
+        a, b = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1))
+        d = np.hypot(a, b).ravel() * s
+        d = d[(d > 0) & (d < radius)]
+        q = 1.0 - d / radius
+        rho, rho_near = np.sum(q * q), np.sum(q ** 3)
+        return (stiffness * (rho - rest_density) * np.sum(q * d)
+                + near_stiffness * rho_near * np.sum(q * q * d))
+
+    lo, hi = radius / 64, radius * 0.999
+    # repulsive at small spacing (virial > 0), attractive at large spacing (< 0)
+    if virial(hi) >= 0:  # repulsive at any spacing (e.g. rho0 = 0): start at r/2
+        return radius / 2
+    if virial(lo) <= 0:  # attractive at any spacing (e.g. no near pressure, huge rho0)
+        return lo
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if virial(mid) > 0:
+            lo = mid
+        else:
+            hi = mid
+    return float(0.5 * (lo + hi))
+
+
 def initial_positions(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Lattice blocks and their initial velocities (per step), in id order.
 
@@ -49,10 +83,11 @@ def initial_positions(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarra
     pos, vel = [], []
     for b in sc.fluid:
         x0, y0, x1, y1 = b.region
-        if b.spacing is not None:
-            nx, ny = lattice_shape(b.region, b.spacing)
-            s = b.spacing
-            count = nx * ny
+        spacing = block_spacing(b, sc)
+        if spacing is not None:
+            nx, ny = lattice_shape(b.region, spacing)
+            s = spacing
+            count = nx * ny if b.count is None else b.count
         else:
             count = b.count
             s = float(np.sqrt((x1 - x0) * (y1 - y0) / count))
@@ -75,8 +110,8 @@ def nominal_spacing(sc: Scenario) -> float:
     """Mean lattice spacing of the fluid blocks (for rendering radii)."""
     sp = []
     for b in sc.fluid:
-        if b.spacing is not None:
-            sp.append(b.spacing)
+        if block_spacing(b, sc) is not None:
+            sp.append(block_spacing(b, sc))
         else:
             x0, y0, x1, y1 = b.region
             sp.append(float(np.sqrt((x1 - x0) * (y1 - y0) / b.count)))
@@ -131,7 +166,7 @@ class DDRModel:
                   self.coincident_dirs, self.viscous, self.D)
         if self.has_external:
             m = K.resolve_pointers(self.pointer_spec, 0, 0, self.dt, self.pointer_rows)
-            K.external_displacements(self.x, self.prm, self.rects, self.circles,
+            K.external_displacements(self.x, self.v, self.prm, self.rects, self.circles,
                                      self.pointer_rows[:m], self.D)
 
     def parameter_vector(self) -> np.ndarray:

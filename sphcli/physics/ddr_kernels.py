@@ -194,10 +194,10 @@ def displacements(x, v, ids, prm, inv_cell, ncx, ncy, cell_start, press, press_n
 
 
 @njit(cache=True, parallel=True)
-def external_displacements(x, prm, rects, circles, pointers, D):
+def external_displacements(x, v, prm, rects, circles, pointers, D):
     """Steps 3 (obstacles) and 4 (pointer events); called only when the scene declares them.
 
-    Obstacles: a particle inside is pushed toward the nearest surface,
+    Obstacles: a particle inside is pushed back to the surface it came through,
     D += (surface - x) * response dt^2 (thesis: response 1/30 on the obstacle top).
     Pointers (rows: ax, ay, radius^2, signed strength dt^2; already time-resolved):
     within the radius, D += sign (x - a) s dt^2 (repel +, attract -).
@@ -216,19 +216,33 @@ def external_displacements(x, prm, rects, circles, pointers, D):
             x1 = rects[m, 2]
             y1 = rects[m, 3]
             if xi > x0 and xi < x1 and yi > y0 and yi < y1:
-                left = xi - x0
-                right = x1 - xi
-                bottom = yi - y0
-                top = y1 - yi
-                best = min(min(left, right), min(bottom, top))
-                if best == top:
+                # push back through the side the particle entered by (its position one
+                # sub-step ago, x - v); deep inside already, through the nearest side.
+                # (Nearest-side alone lets a fast particle through a thin obstacle.)
+                px = xi - v[i, 0]
+                py = yi - v[i, 1]
+                if py >= y1:
                     ddy += (y1 - yi) * k_dt2
-                elif best == bottom:
+                elif py <= y0:
                     ddy += (y0 - yi) * k_dt2
-                elif best == left:
+                elif px <= x0:
                     ddx += (x0 - xi) * k_dt2
-                else:
+                elif px >= x1:
                     ddx += (x1 - xi) * k_dt2
+                else:
+                    left = xi - x0
+                    right = x1 - xi
+                    bottom = yi - y0
+                    top = y1 - yi
+                    best = min(min(left, right), min(bottom, top))
+                    if best == top:
+                        ddy += (y1 - yi) * k_dt2
+                    elif best == bottom:
+                        ddy += (y0 - yi) * k_dt2
+                    elif best == left:
+                        ddx += (x0 - xi) * k_dt2
+                    else:
+                        ddx += (x1 - xi) * k_dt2
         for m in range(circles.shape[0]):
             dx = xi - circles[m, 0]
             dy = yi - circles[m, 1]
@@ -312,5 +326,5 @@ def advance(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cel
                     fields, coincident_dirs, viscous, D)
             if has_external:
                 m = resolve_pointers(pointer_spec, step, sub + 1, dt, pointer_rows)
-                external_displacements(x, prm, rects, circles, pointer_rows[:m], D)
+                external_displacements(x, v, prm, rects, circles, pointer_rows[:m], D)
     return n_steps, 0, 0

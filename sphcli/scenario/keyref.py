@@ -89,3 +89,26 @@ def key_reference() -> str:
                                          for i, c in enumerate(row)) + " |")
         out.append("")
     return "\n".join(out)
+
+
+START, END = "<!-- keys:start -->", "<!-- keys:end -->"
+
+
+def update_readme(path: str) -> None:
+    """Replace the generated block of the README with the current reference."""
+    from pathlib import Path
+
+    p = Path(path)
+    text = p.read_text()
+    head, rest = text.split(START, 1)
+    _, tail = rest.split(END, 1)
+    p.write_text(f"{head}{START}\n{key_reference().strip()}\n{END}{tail}")
+
+
+if __name__ == "__main__":
+    import sys
+
+    if len(sys.argv) == 3 and sys.argv[1] == "--update":
+        update_readme(sys.argv[2])
+    else:
+        print(key_reference())

@@ -165,10 +165,20 @@ def lattice_shape(region: list[float], spacing: float) -> tuple[int, int]:
     return max(nx, 0), max(ny, 0)
 
 
-def block_count(block) -> int:
+def block_spacing(block, scenario) -> float | None:
+    """The numeric lattice spacing of a block (None when it is chosen from count)."""
+    if block.spacing == "rest":
+        from sphcli.physics.ddr import rest_spacing
+
+        p = scenario.ddr
+        return rest_spacing(p.radius, p.rest_density, p.stiffness, p.near_stiffness)
+    return block.spacing
+
+
+def block_count(block, scenario) -> int:
     if block.count is not None:
         return block.count
-    nx, ny = lattice_shape(block.region, block.spacing)
+    nx, ny = lattice_shape(block.region, block_spacing(block, scenario))
     return nx * ny
 
 
@@ -184,16 +194,26 @@ def semantic_errors(sc: Scenario) -> list[tuple[str, str]]:
         if not (x1 > x0 and y1 > y0):
             out.append((f"fluid.{i}.region", f"expected x1 > x0 and y1 > y0, got {b.region}"))
             continue
-        if (b.count is None) == (b.spacing is None):
-            out.append((f"fluid.{i}", "expected exactly one of count or spacing"))
+        if b.count is None and b.spacing is None:
+            out.append((f"fluid.{i}", "expected count or spacing"))
+            continue
+        if b.count is not None and b.spacing not in (None, "rest"):
+            out.append((f"fluid.{i}", "expected count or a numeric spacing, not both "
+                        "(count combines with spacing = \"rest\")"))
             continue
         if w > 0 and h > 0 and not (0 <= x0 and x1 <= w and 0 <= y0 and y1 <= h):
             out.append((f"fluid.{i}.region", f"expected a region inside the domain "
                         f"[0, 0, {w:g}, {h:g}], got {b.region}"))
-        n = block_count(b)
+        n = block_count(b, sc)
+        s = block_spacing(b, sc)
         if n < 1:
             out.append((f"fluid.{i}.spacing", f"expected a spacing that fits at least one "
-                        f"particle in the region, got {b.spacing:g}"))
+                        f"particle in the region, got {s:g}"))
+        elif b.count is not None and s is not None:
+            nx, ny = lattice_shape(b.region, s)
+            if nx < 1 or nx * ny < b.count:
+                out.append((f"fluid.{i}.count", f"expected at most {nx * ny} particles: the "
+                            f"region holds {nx} x {ny} at the rest spacing {s:.4g}, got {b.count}"))
         total += n
     if total > MAX_PARTICLES:
         out.append(("fluid", f"expected at most {MAX_PARTICLES} particles in all, got {total}"))

@@ -46,8 +46,8 @@ class Domain(_Strict):
 
 class FluidBlock(_Strict):
     region: Rect = F(..., "Block [x0, y0, x1, y1] filled with a square lattice of particles.", "length")
-    count: int | None = F(None, "Number of particles (lattice spacing chosen to fill the region). Give count or spacing.", ge=1, le=MAX_PARTICLES)
-    spacing: Finite | None = F(None, "Lattice spacing (the count follows from the region). Give count or spacing.", "length", gt=0)
+    count: int | None = F(None, "Number of particles. Alone: the lattice spacing is chosen to fill the region; with spacing = \"rest\": stacked in rows from the bottom of the region, centred across it.", ge=1, le=MAX_PARTICLES)
+    spacing: Annotated[float, Field(gt=0, allow_inf_nan=False)] | Literal["rest"] | None = F(None, "Lattice spacing; a number fills the region (not with count). \"rest\" = the model's zero-pressure lattice spacing (ddr: where the lattice virial of P and Pn vanishes; 1.55 for r = 6, rho0 = 10, kn = 2k), which avoids an initial collapse or explosion.", "length")
     jitter: Finite = F(0.5, "Initial random velocity: each component uniform in [-jitter, jitter] (thesis: 0.5).", "length/step", ge=0)
     velocity: Vec2 = F([0.0, 0.0], "Initial velocity of the block, added to the jitter.", "length/step")
 

@@ -1,0 +1,157 @@
+"""Output files: H5MD structure, MDAnalysis, XDMF sidecar, kill safety."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from sphcli.io.reader import Trajectory
+from sphcli.runner import run_to_file
+from sphcli.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+THESIS = ROOT / "scenarios" / "thesis.toml"
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("io") / "t.h5"
+    loaded = load_scenario(THESIS, [("simulation.steps", 60), ("simulation.output_every", 20)])
+    res = run_to_file(loaded, out)
+    assert res.status == "completed"
+    return out
+
+
+def test_h5md_layout(small_run):
+    with h5py.File(small_run, "r") as f:
+        assert list(f["h5md"].attrs["version"]) == [1, 1]
+        assert f["h5md/creator"].attrs["name"] == "sphcli"
+        assert "name" in f["h5md/author"].attrs
+        box = f["particles/fluid/box"]
+        assert box.attrs["dimension"] == 3
+        assert [b.decode() for b in box.attrs["boundary"]] == ["none"] * 3
+        pos = f["particles/fluid/position"]
+        assert pos["value"].shape == (4, 500, 3)
+        assert np.all(pos["value"][:, :, 2] == 0)
+        assert list(pos["step"][()]) == [0, 20, 40, 60]
+        assert f["particles/fluid/velocity/step"].id == pos["step"].id  # hard link
+        for name in ("kinetic_energy", "mean_density", "max_density", "outside_box"):
+            assert f[f"observables/{name}/value"].shape == (4,)
+        p = f["parameters"].attrs
+        assert p["completed"] and p["status"] == "completed"
+        for key in ("scenario", "seed", "threads", "sphcli_version", "numba_version",
+                    "numpy_version", "h5py_version", "cpu", "git_commit"):
+            assert key in p
+        assert "[ddr]" in p["scenario"] and "stiffness = 0.05" in p["scenario"]
+        assert pos["value"].chunks == (1, 500, 3)
+        assert f["particles/fluid/density/value"].compression == "gzip"
+
+
+def test_particles_written_in_id_order(small_run):
+    """Frame 0 is the initial lattice (at the rest spacing), row by row, in id order."""
+    from sphcli.physics.ddr import rest_spacing
+
+    s = rest_spacing(6.0, 10.0, 0.05, 0.05)
+    with Trajectory(small_run) as tr:
+        x0 = tr.positions(0)
+    assert np.allclose(np.diff(x0[:21, 0]), s, atol=1e-5)  # 21 columns of 1.443 in 31
+    assert np.allclose(x0[21, 1] - x0[0, 1], s, atol=1e-5)
+
+
+def test_mdanalysis_reads_the_file(small_run):
+    import MDAnalysis as mda
+
+    with Trajectory(small_run) as tr:
+        expected = tr.positions(-1)
+    u = mda.Universe.empty(500, trajectory=True)
+    u.load_new(str(small_run), format="H5MD", convert_units=False)
+    assert len(u.trajectory) == 4
+    u.trajectory[-1]
+    np.testing.assert_allclose(u.atoms.positions[:, :2], expected, rtol=1e-6)
+    assert np.all(u.atoms.positions[:, 2] == 0)
+    u.trajectory.close()
+
+
+def test_xdmf_sidecar_parses_and_references_exist(small_run):
+    x = small_run.with_suffix(".xdmf")
+    root = ET.parse(x).getroot()
+    grids = root.findall("./Domain/Grid/Grid")
+    assert len(grids) == 4
+    refs = [d.text for d in root.iter("DataItem") if d.get("Format") == "HDF"]
+    assert refs
+    with h5py.File(small_run, "r") as f:
+        for ref in refs:
+            fname, dset = ref.split(":")
+            assert (x.parent / fname).exists()
+            assert dset in f
+    times = [float(g.find("Time").get("Value")) for g in grids]
+    assert times == [0.0, 20.0, 40.0, 60.0]
+
+
+def test_existing_output_is_not_overwritten(small_run):
+    before = small_run.read_bytes()
+    loaded = load_scenario(THESIS, [("simulation.steps", 5)])
+    from sphcli.errors import InputError
+
+    with pytest.raises(InputError, match="output exists; pass --force"):
+        run_to_file(loaded, small_run)
+    assert small_run.read_bytes() == before
+
+
+def test_killed_run_leaves_a_readable_file(tmp_path):
+    """SIGKILL at several moments: h5py opens the file, every committed frame is intact."""
+    env = dict(os.environ)
+    rng = np.random.default_rng(0)
+    survived = 0
+    for trial in range(4):
+        out = tmp_path / f"k{trial}.h5"
+        cmd = [sys.executable, "-m", "sphcli", "run", str(THESIS), "-o", str(out), "-q",
+               "--steps", "100000", "--set", "simulation.output_every=5", "--no-xdmf"]
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        deadline = time.time() + 60
+        while not out.exists() and time.time() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5 + rng.uniform(0, 1.5))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        with Trajectory(out) as tr:
+            n = tr.n_frames
+            assert n >= 1
+            steps = tr.steps()
+            assert np.all(np.diff(steps) > 0)
+            for k in range(n):
+                assert np.all(np.isfinite(tr.positions(k)))
+            assert not tr.completed and tr.status == "running"
+        survived += 1
+    assert survived == 4
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupt_flushes_and_exits_130(tmp_path, sig):
+    out = tmp_path / "i.h5"
+    cmd = [sys.executable, "-m", "sphcli", "run", str(THESIS), "-o", str(out), "-q",
+           "--steps", "1000000", "--set", "simulation.output_every=5"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        time.sleep(0.2)
+        if out.exists():
+            with Trajectory(out) as tr:
+                if tr.n_frames >= 3:
+                    break
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    line = err.strip().splitlines()[-1]
+    assert line.startswith("interrupted at step ") and line.endswith(f"frames flushed to {out}")
+    with Trajectory(out) as tr:
+        assert tr.status == "interrupted" and not tr.completed
+        assert tr.n_frames >= 3
+    assert out.with_suffix(".xdmf").exists()
