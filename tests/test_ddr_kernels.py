@@ -16,11 +16,13 @@ def model(n_side=12, spacing=1.3, **ddr):
     return DDRModel(validate_document(doc, "test").scenario)
 
 
+@pytest.mark.parametrize("cells_per_radius", [1, 2, 3])
 @pytest.mark.parametrize("precision", ["float64", "float32"])
-def test_densities_equal_naive_pairwise_sum(precision):
+def test_densities_equal_naive_pairwise_sum(precision, cells_per_radius):
     doc = {"domain": {"size": [60.0, 60.0]}, "simulation": {"precision": precision},
            "fluid": [{"region": [10.0, 10.0, 25.6, 25.6], "spacing": 1.3, "jitter": 0.4}]}
-    m = DDRModel(validate_document(doc, "t").scenario)
+    m = DDRModel(validate_document(doc, "t").scenario, cells_per_radius=cells_per_radius)
+    assert m.grid_i[2] == cells_per_radius
     m.advance(3)  # a disordered state
     fr = m.frame(["density", "near_density", "pressure", "near_pressure"])
     p = m.scenario.ddr

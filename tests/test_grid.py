@@ -54,6 +54,6 @@ def test_counting_sort_is_stable_and_complete():
 
 
 def test_tiny_radius_does_not_allocate_millions_of_cells():
-    cell, ncx, ncy = grid_shape(100.0, 100.0, 1e-6, 10)
+    cell, ncx, ncy, reach = grid_shape(100.0, 100.0, 1e-6, 10)
     assert ncx * ncy <= 4096 + 2 * 64 + 1
     assert cell >= 1e-6

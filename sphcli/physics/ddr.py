@@ -16,6 +16,7 @@ from sphcli.physics.grid import grid_shape
 from sphcli.scenario.loader import block_spacing, lattice_shape
 from sphcli.scenario.schema import Scenario
 
+CELLS_PER_RADIUS = 1  # grid cell = radius / this (measured in benchmarks/, see README)
 N_COINCIDENT_DIRS = 4096  # power of two (bit-masked hash)
 COINCIDENT_FRACTION = 1e-6  # pairs closer than this fraction of r count as coincident
 
@@ -123,7 +124,7 @@ class DDRModel:
 
     name = "ddr"
 
-    def __init__(self, sc: Scenario):
+    def __init__(self, sc: Scenario, cells_per_radius: int = CELLS_PER_RADIUS):
         self.scenario = sc
         p = sc.ddr
         self.dtype = np.dtype(sc.simulation.precision)
@@ -137,9 +138,9 @@ class DDRModel:
         self.D = np.zeros((n, 2), self.dtype)
         self.ids = np.arange(n, dtype=np.int64)
         w, h = sc.domain.size
-        cell, ncx, ncy = grid_shape(w, h, p.radius, n)
+        cell, ncx, ncy, reach = grid_shape(w, h, p.radius, n, cells_per_radius)
         self.inv_cell = 1.0 / cell
-        self.grid_i = np.array([ncx, ncy], np.int64)
+        self.grid_i = np.array([ncx, ncy, reach], np.int64)
         self.cell_start = np.zeros(ncx * ncy + 1, np.int64)
         self.state_scratch = np.empty((2, n, 2), self.dtype)
         self.int_scratch = np.empty((3, n), np.int64)

@@ -73,7 +73,7 @@ def permute(order, x, v, ids, x_out, v_out, ids_out):
 
 
 @njit(cache=True, parallel=True)
-def densities(x, prm, inv_cell, ncx, ncy, cell_start, rho, rho_near, press, press_near):
+def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, press, press_near):
     """Step 5: q = 1 - d/r over neighbours j != i within r;
     rho_i = sum q^2, rho_near_i = sum q^3, P_i = k (rho_i - rho0), Pn_i = kn rho_near_i."""
     r = prm[P_RADIUS]
@@ -91,18 +91,20 @@ def densities(x, prm, inv_cell, ncx, ncy, cell_start, rho, rho_near, press, pres
         cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
         s2 = zero
         s3 = zero
-        for gy in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            for gx in range(max(cx - 1, 0), min(cx + 2, ncx)):
-                c = gy * ncx + gx
-                for j in range(cell_start[c], cell_start[c + 1]):
-                    dx = x[j, 0] - xi
-                    dy = x[j, 1] - yi
-                    d2 = dx * dx + dy * dy
-                    if d2 < r2 and j != i:
-                        q = one - np.sqrt(d2) * inv_r
-                        q2 = q * q
-                        s2 += q2
-                        s3 += q2 * q
+        for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+            # cells of one row are contiguous in sorted order: one span per row
+            row = gy * ncx
+            j_first = cell_start[row + max(cx - reach, 0)]
+            j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+            for j in range(j_first, j_last):
+                dx = x[j, 0] - xi
+                dy = x[j, 1] - yi
+                d2 = dx * dx + dy * dy
+                if d2 < r2 and j != i:
+                    q = one - np.sqrt(d2) * inv_r
+                    q2 = q * q
+                    s2 += q2
+                    s3 += q2 * q
         rho[i] = s2
         rho_near[i] = s3
         press[i] = k_stiff * (s2 - rest)
@@ -110,7 +112,7 @@ def densities(x, prm, inv_cell, ncx, ncy, cell_start, rho, rho_near, press, pres
 
 
 @njit(cache=True, parallel=True)
-def displacements(x, v, ids, prm, inv_cell, ncx, ncy, cell_start, press, press_near,
+def displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, press, press_near,
                   coincident_dirs, viscous, D):
     """Steps 2, 3 (box walls), 6 and 7, gathered per particle:
 
@@ -158,37 +160,39 @@ def displacements(x, v, ids, prm, inv_cell, ncx, ncy, cell_start, press, press_n
         cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
         sx = zero
         sy = zero
-        for gy in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            for gx in range(max(cx - 1, 0), min(cx + 2, ncx)):
-                c = gy * ncx + gx
-                for j in range(cell_start[c], cell_start[c + 1]):
-                    dx = x[j, 0] - xi
-                    dy = x[j, 1] - yi
-                    d2 = dx * dx + dy * dy
-                    if d2 < r2 and j != i:
-                        if d2 > eps2:
-                            d = np.sqrt(d2)
-                            inv_d = one / d
-                            ux = dx * inv_d
-                            uy = dy * inv_d
-                        else:
-                            d = zero
-                            a = min(ids[i], ids[j])
-                            b = max(ids[i], ids[j])
-                            slot = ((a * 73856093) ^ (b * 19349663)) & (n_dirs - 1)
-                            ux = coincident_dirs[slot, 0]
-                            uy = coincident_dirs[slot, 1]
-                            if ids[i] > ids[j]:
-                                ux = -ux
-                                uy = -uy
-                        q = one - d * inv_r
-                        mag = q * (pi + press[j]) + q * q * (pni + press_near[j])
-                        if viscous:
-                            u = ((v[i, 0] - v[j, 0]) * ux + (v[i, 1] - v[j, 1]) * uy) * inv_dt
-                            if u > zero:
-                                mag += half * q * (sigma * u + beta * u * u)
-                        sx += mag * ux
-                        sy += mag * uy
+        for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+            # cells of one row are contiguous in sorted order: one span per row
+            row = gy * ncx
+            j_first = cell_start[row + max(cx - reach, 0)]
+            j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+            for j in range(j_first, j_last):
+                dx = x[j, 0] - xi
+                dy = x[j, 1] - yi
+                d2 = dx * dx + dy * dy
+                if d2 < r2 and j != i:
+                    if d2 > eps2:
+                        d = np.sqrt(d2)
+                        inv_d = one / d
+                        ux = dx * inv_d
+                        uy = dy * inv_d
+                    else:
+                        d = zero
+                        a = min(ids[i], ids[j])
+                        b = max(ids[i], ids[j])
+                        slot = ((a * 73856093) ^ (b * 19349663)) & (n_dirs - 1)
+                        ux = coincident_dirs[slot, 0]
+                        uy = coincident_dirs[slot, 1]
+                        if ids[i] > ids[j]:
+                            ux = -ux
+                            uy = -uy
+                    q = one - d * inv_r
+                    mag = q * (pi + press[j]) + q * q * (pni + press_near[j])
+                    if viscous:
+                        u = ((v[i, 0] - v[j, 0]) * ux + (v[i, 1] - v[j, 1]) * uy) * inv_dt
+                        if u > zero:
+                            mag += half * q * (sigma * u + beta * u * u)
+                    sx += mag * ux
+                    sy += mag * uy
         D[i, 0] = ddx - dt2 * sx
         D[i, 1] = ddy - dt2 * sy
 
@@ -290,6 +294,7 @@ def refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_s
     """Sort into the grid, then densities and displacements (steps 2, 3, 5-7)."""
     ncx = grid_i[0]
     ncy = grid_i[1]
+    reach = grid_i[2]
     keys = int_scratch[0]
     order = int_scratch[1]
     ids_tmp = int_scratch[2]
@@ -300,8 +305,8 @@ def refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_s
     x[:, :] = x_tmp
     v[:, :] = v_tmp
     ids[:] = ids_tmp
-    densities(x, prm, inv_cell, ncx, ncy, cell_start, fields[0], fields[1], fields[2], fields[3])
-    displacements(x, v, ids, prm, inv_cell, ncx, ncy, cell_start, fields[2], fields[3],
+    densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, fields[0], fields[1], fields[2], fields[3])
+    displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, fields[2], fields[3],
                   coincident_dirs, viscous, D)
 
 

@@ -19,13 +19,19 @@ MAX_CELLS_PER_PARTICLE = 4
 MIN_CELLS = 4096
 
 
-def grid_shape(width: float, height: float, radius: float, n_particles: int) -> tuple[float, int, int]:
-    """(cell size, cells along x, cells along y) for a box and an interaction radius."""
-    max_cells = max(MIN_CELLS, MAX_CELLS_PER_PARTICLE * n_particles)
-    cell = max(radius, math.sqrt(width * height / max_cells))
+def grid_shape(width: float, height: float, radius: float, n_particles: int,
+               cells_per_radius: int = 1) -> tuple[float, int, int, int]:
+    """(cell size, cells along x, cells along y, reach) for a box and a radius.
+
+    Cells are radius / cells_per_radius wide (finer cells: fewer candidate pairs), unless
+    that would exceed the cell budget; `reach` = ceil(radius / cell) cells are searched on
+    each side, so the (2 reach + 1)^2 block always covers the radius."""
+    max_cells = max(MIN_CELLS, MAX_CELLS_PER_PARTICLE * n_particles) * cells_per_radius ** 2
+    cell = max(radius / cells_per_radius, math.sqrt(width * height / max_cells))
     ncx = max(1, math.ceil(width / cell))
     ncy = max(1, math.ceil(height / cell))
-    return cell, ncx, ncy
+    reach = max(1, math.ceil(radius / cell - 1e-12))
+    return cell, ncx, ncy, reach
 
 
 @njit(cache=True, inline="always")
@@ -100,7 +106,7 @@ def neighbour_lists(x, radius, inv_cell, ncx, ncy, cell_start, max_neighbours, n
 def build_sorted(x: np.ndarray, radius: float, width: float, height: float):
     """Convenience for tests: sort positions into the grid; returns (order, cell_start, geom)."""
     n = x.shape[0]
-    cell, ncx, ncy = grid_shape(width, height, radius, n)
+    cell, ncx, ncy, _ = grid_shape(width, height, radius, n)
     keys = np.empty(n, np.int64)
     order = np.empty(n, np.int64)
     cell_start = np.empty(ncx * ncy + 1, np.int64)
