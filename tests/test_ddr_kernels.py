@@ -56,7 +56,7 @@ def test_coincident_particles_separate_without_nan():
     m.v[:] = 0.0
     from sphcli.physics import ddr_kernels as K
     K.refresh(m.x, m.v, m.ids, m.prm, m.grid_i, m.inv_cell, m.state_scratch, m.int_scratch,
-              m.cell_start, m.fields, m.coincident_dirs, m.viscous, m.D)
+              m.cell_start, m.fields, m.coincident_dirs, m.viscosity, m.near, m.D)
     assert np.all(np.isfinite(m.D))
     np.testing.assert_allclose(m.D.sum(axis=0), 0.0, atol=1e-12)  # antisymmetric directions
     div = m.advance(50)
@@ -77,7 +77,7 @@ def test_walls_push_back_inside():
     m.v[:] = 0.0
     from sphcli.physics import ddr_kernels as K
     K.refresh(m.x, m.v, m.ids, m.prm, m.grid_i, m.inv_cell, m.state_scratch, m.int_scratch,
-              m.cell_start, m.fields, m.coincident_dirs, m.viscous, m.D)
+              m.cell_start, m.fields, m.coincident_dirs, m.viscosity, m.near, m.D)
     np.testing.assert_allclose(m.D[0], [0.5 * 1.0, 0.5 * -1.0])
 
 
@@ -97,3 +97,17 @@ def test_substep_scaling_of_gravity():
         steps = 100 * n  # sub-steps; Verlet from rest: sum_k k G dt^2 = G dt^2 N (N + 1) / 2
         assert f == pytest.approx(0.01 / n**2 * steps * (steps + 1) / 2, rel=1e-9)
     assert falls[2] == pytest.approx(0.5 * 0.01 * 100**2, rel=2e-3)  # -> G t^2 / 2
+
+
+def test_undeclared_terms_are_not_computed():
+    """kn = 0 and no near field written: the near term is compiled out (rho_near stays 0);
+    asking for near_density turns it back on, with the same positions."""
+    base = {"domain": {"size": [60.0, 60.0]}, "ddr": {"near_stiffness": 0.0},
+            "fluid": [{"region": [10.0, 10.0, 25.6, 25.6], "spacing": 1.3, "jitter": 0.4}]}
+    off = DDRModel(validate_document(base, "t").scenario)
+    on = DDRModel(validate_document({**base, "output": {"fields": ["near_density"]}}, "t").scenario)
+    assert off.near is None and on.near is not None and off.viscosity is None
+    off.advance(5)
+    on.advance(5)
+    assert np.all(off.fields[1] == 0) and np.all(on.fields[1] > 0)
+    np.testing.assert_array_equal(off.frame([]).position, on.frame([]).position)

@@ -148,7 +148,11 @@ class DDRModel:
         self.flag = np.zeros(n, np.int8)
         ang = 2.0 * np.pi * (np.arange(N_COINCIDENT_DIRS) + 0.5) / N_COINCIDENT_DIRS
         self.coincident_dirs = np.stack([np.cos(ang), np.sin(ang)], 1).astype(self.dtype)
-        self.viscous = bool(p.viscosity_linear > 0 or p.viscosity_quadratic > 0)
+        # Terms the scene does not declare are passed as None: compiled out of the loop.
+        viscous = p.viscosity_linear > 0 or p.viscosity_quadratic > 0
+        self.viscosity = np.zeros(1, self.dtype) if viscous else None
+        wants_near = {"near_density", "near_pressure"} & set(sc.output.fields)
+        self.near = np.zeros(1, self.dtype) if (p.near_stiffness > 0 or wants_near) else None
         self.rects = np.array([o.region for o in sc.obstacles if o.shape == "rectangle"],
                               dtype=self.dtype).reshape(-1, 4)
         self.circles = np.array([[*o.center, o.radius] for o in sc.obstacles
@@ -164,7 +168,7 @@ class DDRModel:
         self.step = 0
         K.refresh(self.x, self.v, self.ids, self.prm, self.grid_i, self.inv_cell,
                   self.state_scratch, self.int_scratch, self.cell_start, self.fields,
-                  self.coincident_dirs, self.viscous, self.D)
+                  self.coincident_dirs, self.viscosity, self.near, self.D)
         if self.has_external:
             m = K.resolve_pointers(self.pointer_spec, 0, 0, self.dt, self.pointer_rows)
             K.external_displacements(self.x, self.v, self.prm, self.rects, self.circles,
@@ -207,7 +211,7 @@ class DDRModel:
         done, sub, n_bad = K.advance(
             self.x, self.v, self.D, self.ids, self.prm, self.grid_i, self.inv_cell,
             self.state_scratch, self.int_scratch, self.cell_start, self.fields,
-            self.coincident_dirs, self.viscous, self.rects, self.circles, self.pointer_spec,
+            self.coincident_dirs, self.viscosity, self.near, self.rects, self.circles, self.pointer_spec,
             self.pointer_rows, self.has_external, self.step, n_steps, self.substeps, self.flag)
         self.step += int(done)
         if n_bad == 0:

@@ -73,9 +73,13 @@ def permute(order, x, v, ids, x_out, v_out, ids_out):
 
 
 @njit(cache=True, parallel=True)
-def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, press, press_near):
+def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, press, press_near,
+              near):
     """Step 5: q = 1 - d/r over neighbours j != i within r;
-    rho_i = sum q^2, rho_near_i = sum q^3, P_i = k (rho_i - rho0), Pn_i = kn rho_near_i."""
+    rho_i = sum q^2, rho_near_i = sum q^3, P_i = k (rho_i - rho0), Pn_i = kn rho_near_i.
+
+    `near` is None when the scene has no near pressure (kn = 0 and no near field written):
+    numba prunes the branch at compile time, so the term is not in the compiled loop."""
     r = prm[P_RADIUS]
     r2 = r * r
     inv_r = prm[P_INV_RADIUS]
@@ -104,7 +108,8 @@ def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, pres
                     q = one - np.sqrt(d2) * inv_r
                     q2 = q * q
                     s2 += q2
-                    s3 += q2 * q
+                    if near is not None:
+                        s3 += q2 * q
         rho[i] = s2
         rho_near[i] = s3
         press[i] = k_stiff * (s2 - rest)
@@ -113,7 +118,7 @@ def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, pres
 
 @njit(cache=True, parallel=True)
 def displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, press, press_near,
-                  coincident_dirs, viscous, D):
+                  coincident_dirs, viscosity, near, D):
     """Steps 2, 3 (box walls), 6 and 7, gathered per particle:
 
     D_i = (0, -G dt^2) + walls - dt^2 sum_j [q (P_i + P_j) + q^2 (Pn_i + Pn_j)] u_ij
@@ -123,6 +128,7 @@ def displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, press, 
     deterministic antisymmetric direction from the two ids, so a pile separates.
     The viscosity impulse is Clavet 2005 eq. (sec. 4.2), I = dt (1-d/r)(sigma u + beta u^2),
     split half per particle; u is the inward radial velocity (per unit time).
+    `viscosity` / `near` are None for a scene without that term (pruned at compile time).
     """
     r = prm[P_RADIUS]
     r2 = r * r
@@ -186,8 +192,10 @@ def displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, press, 
                             ux = -ux
                             uy = -uy
                     q = one - d * inv_r
-                    mag = q * (pi + press[j]) + q * q * (pni + press_near[j])
-                    if viscous:
+                    mag = q * (pi + press[j])
+                    if near is not None:
+                        mag += q * q * (pni + press_near[j])
+                    if viscosity is not None:
                         u = ((v[i, 0] - v[j, 0]) * ux + (v[i, 1] - v[j, 1]) * uy) * inv_dt
                         if u > zero:
                             mag += half * q * (sigma * u + beta * u * u)
@@ -290,7 +298,7 @@ def resolve_pointers(pointer_spec, step, sub, dt, out):
 
 @njit(cache=True)
 def refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start,
-            fields, coincident_dirs, viscous, D):
+            fields, coincident_dirs, viscosity, near, D):
     """Sort into the grid, then densities and displacements (steps 2, 3, 5-7)."""
     ncx = grid_i[0]
     ncy = grid_i[1]
@@ -305,14 +313,15 @@ def refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_s
     x[:, :] = x_tmp
     v[:, :] = v_tmp
     ids[:] = ids_tmp
-    densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, fields[0], fields[1], fields[2], fields[3])
+    densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, fields[0], fields[1], fields[2], fields[3],
+              near)
     displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, fields[2], fields[3],
-                  coincident_dirs, viscous, D)
+                  coincident_dirs, viscosity, near, D)
 
 
 @njit(cache=True)
 def advance(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start,
-            fields, coincident_dirs, viscous, rects, circles, pointer_spec, pointer_rows,
+            fields, coincident_dirs, viscosity, near, rects, circles, pointer_spec, pointer_rows,
             has_external, step0, n_steps, substeps, flag):
     """Advance `n_steps` steps of `substeps` sub-steps each, entirely in compiled code.
 
@@ -328,7 +337,7 @@ def advance(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cel
             if n_bad > 0:
                 return s, sub, n_bad
             refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start,
-                    fields, coincident_dirs, viscous, D)
+                    fields, coincident_dirs, viscosity, near, D)
             if has_external:
                 m = resolve_pointers(pointer_spec, step, sub + 1, dt, pointer_rows)
                 external_displacements(x, v, prm, rects, circles, pointer_rows[:m], D)

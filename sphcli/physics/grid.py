@@ -26,7 +26,7 @@ def grid_shape(width: float, height: float, radius: float, n_particles: int,
     Cells are radius / cells_per_radius wide (finer cells: fewer candidate pairs), unless
     that would exceed the cell budget; `reach` = ceil(radius / cell) cells are searched on
     each side, so the (2 reach + 1)^2 block always covers the radius."""
-    max_cells = max(MIN_CELLS, MAX_CELLS_PER_PARTICLE * n_particles) * cells_per_radius ** 2
+    max_cells = max(MIN_CELLS, MAX_CELLS_PER_PARTICLE * n_particles)
     cell = max(radius / cells_per_radius, math.sqrt(width * height / max_cells))
     ncx = max(1, math.ceil(width / cell))
     ncy = max(1, math.ceil(height / cell))
