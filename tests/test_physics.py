@@ -48,11 +48,11 @@ def test_thesis_without_viscosity_stays_a_moving_liquid():
 
 
 def test_rest_density_packs_tighter():
-    """Thesis figures 5-7: rho0 = 25 packs tighter than 10, 10 tighter than 5 (16 sub-steps,
-    which rho0 = 25 needs; SEED_MODEL.md)."""
+    """Thesis figures 5-7: rho0 = 25 packs tighter than 10, 10 tighter than 5 (8 sub-steps,
+    which rho0 = 25 needs when started at its rest spacing)."""
     dist = {}
     for rho0 in (5.0, 10.0, 25.0):
-        m, frames = run_observed([("ddr.rest_density", rho0), ("simulation.substeps", 16),
+        m, frames = run_observed([("ddr.rest_density", rho0), ("simulation.substeps", 8),
                                   ("ddr.viscosity_linear", 0.3), ("ddr.viscosity_quadratic", 0.1)],
                                  800, every=400)
         dist[rho0] = mean_nearest_neighbour_distance(frames[-1].position, 6.0)
