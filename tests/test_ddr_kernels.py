@@ -110,4 +110,5 @@ def test_undeclared_terms_are_not_computed():
     off.advance(5)
     on.advance(5)
     assert np.all(off.fields[1] == 0) and np.all(on.fields[1] > 0)
-    np.testing.assert_array_equal(off.frame([]).position, on.frame([]).position)
+    # same physics (kn = 0); the two compiled variants may round differently (FMA)
+    np.testing.assert_allclose(off.frame([]).position, on.frame([]).position, rtol=0, atol=1e-9)

@@ -16,7 +16,7 @@ from sphcli.physics.grid import grid_shape
 from sphcli.scenario.loader import block_spacing, lattice_shape
 from sphcli.scenario.schema import Scenario
 
-CELLS_PER_RADIUS = 1  # grid cell = radius / this (measured in benchmarks/, see README)
+CELLS_PER_RADIUS = 3  # grid cell = radius / 3: 1.7 candidates per neighbour instead of 2.9 (README, Benchmarks)
 N_COINCIDENT_DIRS = 4096  # power of two (bit-masked hash)
 COINCIDENT_FRACTION = 1e-6  # pairs closer than this fraction of r count as coincident
 

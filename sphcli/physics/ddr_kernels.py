@@ -72,6 +72,72 @@ def permute(order, x, v, ids, x_out, v_out, ids_out):
         ids_out[k] = ids[j]
 
 
+# Reassociation lets LLVM vectorise the span sums (SIMD sqrt): the order of additions is
+# fixed by the compiled code, not by threads, so results stay deterministic for any thread
+# count (they may differ in the last bits between CPUs with different vector widths).
+_SPAN_MATH = {"reassoc", "nsz", "contract"}
+
+
+@njit(cache=True, fastmath=_SPAN_MATH)
+def _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero):
+    """sum q^2 and sum q^3 over candidates j_first..j_last-1, q = max(0, 1 - d/r):
+    branchless (0 beyond the radius); the caller removes the self term (q = 1)."""
+    s2 = zero
+    s3 = zero
+    for j in range(j_first, j_last):
+        dx = x[j, 0] - xi
+        dy = x[j, 1] - yi
+        q = max(zero, one - np.sqrt(dx * dx + dy * dy) * inv_r)
+        q2 = q * q
+        s2 += q2
+        s3 += q2 * q
+    return s2, s3
+
+
+@njit(cache=True, fastmath=_SPAN_MATH)
+def _density_span_no_near(x, xi, yi, j_first, j_last, inv_r, one, zero):
+    s2 = zero
+    for j in range(j_first, j_last):
+        dx = x[j, 0] - xi
+        dy = x[j, 1] - yi
+        q = max(zero, one - np.sqrt(dx * dx + dy * dy) * inv_r)
+        s2 += q * q
+    return s2
+
+
+@njit(cache=True, fastmath=_SPAN_MATH)
+def _pressure_span(x, v, press, press_near, near, viscosity, xi, yi, vxi, vyi, pi, pni,
+                   j_first, j_last, inv_r, one, zero, half, inv_dt, sigma, beta, eps2):
+    """sum_j mag_ij u_ij over candidates (u_ij = (x_j - x_i)/d), branchless:
+    mag = q (P_i + P_j) [+ q^2 (Pn_i + Pn_j)] [+ q (sigma u + beta u^2)/2, u = max(0, inward
+    radial velocity)], q = max(0, 1 - d/r). Pairs closer than sqrt(eps2) (self included)
+    get no direction here; returns their count (self included) so the caller can add
+    coincident pairs with their id-derived directions."""
+    sx = zero
+    sy = zero
+    n_close = 0
+    for j in range(j_first, j_last):
+        dx = x[j, 0] - xi
+        dy = x[j, 1] - yi
+        d2 = dx * dx + dy * dy
+        d = np.sqrt(d2)
+        close = d2 <= eps2
+        inv_d = zero if close else one / d
+        n_close += 1 if close else 0
+        q = max(zero, one - d * inv_r)
+        mag = q * (pi + press[j])
+        if near is not None:
+            mag += q * q * (pni + press_near[j])
+        if viscosity is not None:
+            u = ((vxi - v[j, 0]) * dx + (vyi - v[j, 1]) * dy) * inv_d * inv_dt
+            u = max(u, zero)
+            mag += half * q * (sigma * u + beta * u * u)
+        c = mag * inv_d
+        sx += c * dx
+        sy += c * dy
+    return sx, sy, n_close
+
+
 @njit(cache=True, parallel=True)
 def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, press, press_near,
               near):
@@ -81,7 +147,6 @@ def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, pres
     `near` is None when the scene has no near pressure (kn = 0 and no near field written):
     numba prunes the branch at compile time, so the term is not in the compiled loop."""
     r = prm[P_RADIUS]
-    r2 = r * r
     inv_r = prm[P_INV_RADIUS]
     one = prm[P_ONE]
     zero = prm[P_ZERO]
@@ -100,16 +165,15 @@ def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, pres
             row = gy * ncx
             j_first = cell_start[row + max(cx - reach, 0)]
             j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
-            for j in range(j_first, j_last):
-                dx = x[j, 0] - xi
-                dy = x[j, 1] - yi
-                d2 = dx * dx + dy * dy
-                if d2 < r2 and j != i:
-                    q = one - np.sqrt(d2) * inv_r
-                    q2 = q * q
-                    s2 += q2
-                    if near is not None:
-                        s3 += q2 * q
+            if near is not None:
+                a2, a3 = _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero)
+                s3 += a3
+            else:
+                a2 = _density_span_no_near(x, xi, yi, j_first, j_last, inv_r, one, zero)
+            s2 += a2
+        s2 -= one
+        if near is not None:
+            s3 -= one
         rho[i] = s2
         rho_near[i] = s3
         press[i] = k_stiff * (s2 - rest)
@@ -171,36 +235,39 @@ def displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, press, 
             row = gy * ncx
             j_first = cell_start[row + max(cx - reach, 0)]
             j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
-            for j in range(j_first, j_last):
-                dx = x[j, 0] - xi
-                dy = x[j, 1] - yi
-                d2 = dx * dx + dy * dy
-                if d2 < r2 and j != i:
-                    if d2 > eps2:
-                        d = np.sqrt(d2)
-                        inv_d = one / d
-                        ux = dx * inv_d
-                        uy = dy * inv_d
-                    else:
-                        d = zero
-                        a = min(ids[i], ids[j])
-                        b = max(ids[i], ids[j])
-                        slot = ((a * 73856093) ^ (b * 19349663)) & (n_dirs - 1)
+            if viscosity is not None:
+                vxi = v[i, 0]
+                vyi = v[i, 1]
+                a, b, n_close = _pressure_span(x, v, press, press_near, near, viscosity, xi, yi,
+                                               vxi, vyi, pi, pni, j_first, j_last, inv_r,
+                                               one, zero, half, inv_dt, sigma, beta, eps2)
+            else:
+                a, b, n_close = _pressure_span(x, v, press, press_near, near, None, xi, yi,
+                                               zero, zero, pi, pni, j_first, j_last, inv_r,
+                                               one, zero, half, inv_dt, sigma, beta, eps2)
+            sx += a
+            sy += b
+            if j_first <= i < j_last:
+                n_close -= 1  # the particle itself
+            if n_close > 0:  # rare: coincident pairs
+                for j in range(j_first, j_last):
+                    dx = x[j, 0] - xi
+                    dy = x[j, 1] - yi
+                    if j != i and dx * dx + dy * dy <= eps2:
+                        p_a = min(ids[i], ids[j])
+                        p_b = max(ids[i], ids[j])
+                        slot = ((p_a * 73856093) ^ (p_b * 19349663)) & (n_dirs - 1)
                         ux = coincident_dirs[slot, 0]
                         uy = coincident_dirs[slot, 1]
                         if ids[i] > ids[j]:
                             ux = -ux
                             uy = -uy
-                    q = one - d * inv_r
-                    mag = q * (pi + press[j])
-                    if near is not None:
-                        mag += q * q * (pni + press_near[j])
-                    if viscosity is not None:
-                        u = ((v[i, 0] - v[j, 0]) * ux + (v[i, 1] - v[j, 1]) * uy) * inv_dt
-                        if u > zero:
-                            mag += half * q * (sigma * u + beta * u * u)
-                    sx += mag * ux
-                    sy += mag * uy
+                        q = one - np.sqrt(dx * dx + dy * dy) * inv_r
+                        mag = q * (pi + press[j])
+                        if near is not None:
+                            mag += q * q * (pni + press_near[j])
+                        sx += mag * ux
+                        sy += mag * uy
         D[i, 0] = ddx - dt2 * sx
         D[i, 1] = ddy - dt2 * sy
 
