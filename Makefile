@@ -28,6 +28,7 @@ validate: $(BIN)/.installed  ## long physics validation runs
 bench: $(BIN)/.installed  ## benchmarks: figures printed and recorded in benchmarks/results/
 	mkdir -p benchmarks/results
 	$(BIN)/sphcli bench --json benchmarks/results/bench_ddr.json
+	$(BIN)/python -m benchmarks.bench_terms --json benchmarks/results/bench_terms.json
 	$(BIN)/python benchmarks/bench_render.py
 
 regen: $(BIN)/.installed  ## rewrite the regression snapshots ON PURPOSE (say why in the commit)

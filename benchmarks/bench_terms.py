@@ -23,8 +23,10 @@ except ModuleNotFoundError:  # run as a script from benchmarks/
 
 
 def scene(n: int, **extra) -> DDRModel:
-    doc = pool_document(n)
-    doc["ddr"] = {"stiffness": 0.02, "near_stiffness": 0.0}  # no viscosity, no near pressure
+    doc = pool_document(n, substeps=2)
+    # no viscosity, no near pressure; rho0 below the lattice density keeps P > 0 (a stable,
+    # expanding pool; with kn = 0 and P < 0 the pool clumps and diverges)
+    doc["ddr"] = {"stiffness": 0.01, "near_stiffness": 0.0, "rest_density": 4.0}
     doc.update(extra.pop("top", {}))
     doc["ddr"].update(extra)
     return DDRModel(validate_document(doc, "bench").scenario)
@@ -51,13 +53,21 @@ def main() -> dict:
         "+ pointer": (scene(a.n, top={"interactions": [{"kind": "attract", "center": far,
                                                         "radius": 3.0}]}), False),
     }
+    def step(m, stripped, n):
+        if stripped:
+            ok = advance_model_minimal(m, n) == n
+        else:
+            ok = m.advance(n) is None
+        if not ok:
+            raise SystemExit(f"benchmark scene diverged ({m.scenario.ddr}): timings would be meaningless")
+
     for m, stripped in variants.values():  # compile and settle the first step
-        advance_model_minimal(m, 1) if stripped else m.advance(1)
+        step(m, stripped, 1)
     times = {k: [] for k in variants}
     for _ in range(a.runs):  # interleaved
         for name, (m, stripped) in variants.items():
             t0 = time.perf_counter()
-            advance_model_minimal(m, a.steps) if stripped else m.advance(a.steps)
+            step(m, stripped, a.steps)
             times[name].append(time.perf_counter() - t0)
     base = statistics.median(times[next(iter(variants))])
     rows = []

@@ -12,9 +12,39 @@ from sphcli.physics import ddr_kernels as K
 from sphcli.physics.grid import cell_of, counting_sort
 
 
+@njit(cache=True, fastmath=K._SPAN_MATH)
+def _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero):
+    s2 = zero
+    for j in range(j_first, j_last):
+        dx = x[j, 0] - xi
+        dy = x[j, 1] - yi
+        q = max(zero, one - np.sqrt(dx * dx + dy * dy) * inv_r)
+        s2 += q * q
+    return s2
+
+
+@njit(cache=True, fastmath=K._SPAN_MATH)
+def _pressure_span(x, press, xi, yi, pi, j_first, j_last, inv_r, one, zero, eps2):
+    sx = zero
+    sy = zero
+    n_close = 0
+    for j in range(j_first, j_last):
+        dx = x[j, 0] - xi
+        dy = x[j, 1] - yi
+        d2 = dx * dx + dy * dy
+        d = np.sqrt(d2)
+        close = d2 <= eps2
+        inv_d = zero if close else one / d
+        n_close += 1 if close else 0
+        q = max(zero, one - d * inv_r)
+        c = q * (pi + press[j]) * inv_d
+        sx += c * dx
+        sy += c * dy
+    return sx, sy, n_close
+
+
 @njit(cache=True, parallel=True)
 def densities_no_near(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, press):
-    r2 = prm[K.P_RADIUS] * prm[K.P_RADIUS]
     inv_r = prm[K.P_INV_RADIUS]
     one = prm[K.P_ONE]
     zero = prm[K.P_ZERO]
@@ -25,14 +55,9 @@ def densities_no_near(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, press)
         s2 = zero
         for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
             row = gy * ncx
-            for j in range(cell_start[row + max(cx - reach, 0)],
-                           cell_start[row + min(cx + reach, ncx - 1) + 1]):
-                dx = x[j, 0] - xi
-                dy = x[j, 1] - yi
-                d2 = dx * dx + dy * dy
-                if d2 < r2 and j != i:
-                    q = one - np.sqrt(d2) * inv_r
-                    s2 += q * q
+            s2 += _density_span(x, xi, yi, cell_start[row + max(cx - reach, 0)],
+                                cell_start[row + min(cx + reach, ncx - 1) + 1], inv_r, one, zero)
+        s2 -= one
         rho[i] = s2
         press[i] = prm[K.P_K] * (s2 - prm[K.P_REST])
 
@@ -40,7 +65,6 @@ def densities_no_near(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, press)
 @njit(cache=True, parallel=True)
 def displacements_no_near_no_viscosity(x, ids, prm, inv_cell, ncx, ncy, reach, cell_start,
                                        press, coincident_dirs, D):
-    r2 = prm[K.P_RADIUS] * prm[K.P_RADIUS]
     inv_r = prm[K.P_INV_RADIUS]
     one = prm[K.P_ONE]
     zero = prm[K.P_ZERO]
@@ -69,31 +93,30 @@ def displacements_no_near_no_viscosity(x, ids, prm, inv_cell, ncx, ncy, reach, c
         sy = zero
         for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
             row = gy * ncx
-            for j in range(cell_start[row + max(cx - reach, 0)],
-                           cell_start[row + min(cx + reach, ncx - 1) + 1]):
-                dx = x[j, 0] - xi
-                dy = x[j, 1] - yi
-                d2 = dx * dx + dy * dy
-                if d2 < r2 and j != i:
-                    if d2 > eps2:
-                        d = np.sqrt(d2)
-                        inv_d = one / d
-                        ux = dx * inv_d
-                        uy = dy * inv_d
-                    else:
-                        d = zero
-                        a = min(ids[i], ids[j])
-                        b = max(ids[i], ids[j])
-                        slot = ((a * 73856093) ^ (b * 19349663)) & (n_dirs - 1)
+            j_first = cell_start[row + max(cx - reach, 0)]
+            j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+            a, b, n_close = _pressure_span(x, press, xi, yi, pi, j_first, j_last, inv_r, one,
+                                           zero, eps2)
+            sx += a
+            sy += b
+            if j_first <= i < j_last:
+                n_close -= 1
+            if n_close > 0:
+                for j in range(j_first, j_last):
+                    dx = x[j, 0] - xi
+                    dy = x[j, 1] - yi
+                    if j != i and dx * dx + dy * dy <= eps2:
+                        p_a = min(ids[i], ids[j])
+                        p_b = max(ids[i], ids[j])
+                        slot = ((p_a * 73856093) ^ (p_b * 19349663)) & (n_dirs - 1)
                         ux = coincident_dirs[slot, 0]
                         uy = coincident_dirs[slot, 1]
                         if ids[i] > ids[j]:
                             ux = -ux
                             uy = -uy
-                    q = one - d * inv_r
-                    mag = q * (pi + press[j])
-                    sx += mag * ux
-                    sy += mag * uy
+                        mag = (one - np.sqrt(dx * dx + dy * dy) * inv_r) * (pi + press[j])
+                        sx += mag * ux
+                        sy += mag * uy
         D[i, 0] = ddx - dt2 * sx
         D[i, 1] = ddy - dt2 * sy
 

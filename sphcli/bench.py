@@ -94,6 +94,72 @@ def compile_times() -> dict:
         return out
 
 
+def small_scene_rate(repeats: int = 5) -> dict:
+    """The thesis scenario (500 particles, 4 sub-steps) in sub-steps per second with the
+    default thread count, including the per-call Python overhead of a run."""
+    from pathlib import Path
+
+    from sphcli import driver
+    from sphcli.scenario import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "thesis.toml"
+    sc = load_scenario(path, [("simulation.steps", 500)]).scenario
+    threads = driver.set_threads(None)
+    rates = []
+    for _ in range(repeats):
+        res = driver.run(sc, [])
+        rates.append(res.steps_done * sc.simulation.substeps / res.extra["step_time"])
+    return {"n": 500, "threads": threads, "substeps_per_s": statistics.median(rates)}
+
+
+def output_cost(n: int = 100_000, steps: int = 40, repeats: int = 3) -> dict:
+    """Wall time of the 1e5 pool with a frame written every 10th step vs. no output."""
+    import shutil
+
+    from sphcli import driver
+    from sphcli.runner import run_to_file
+    from sphcli.scenario.loader import LoadedScenario
+
+    doc = pool_document(n)
+    doc["simulation"].update({"steps": steps, "output_every": 10})
+    loaded = validate_document(doc, "bench")
+    tmp = tempfile.mkdtemp()
+    with_out, without = [], []
+    try:
+        for k in range(repeats):
+            t0 = time.perf_counter()
+            driver.run(loaded.scenario, [])
+            without.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            run_to_file(LoadedScenario(loaded.scenario, "bench"), f"{tmp}/o{k}.h5", xdmf=False)
+            with_out.append(time.perf_counter() - t0)
+    finally:
+        shutil.rmtree(tmp)
+    a, b = statistics.median(with_out), statistics.median(without)
+    return {"n": n, "steps": steps, "output_every": 10, "with_output_s": a, "without_s": b,
+            "output_fraction": (a - b) / a}
+
+
+def float32_deviation(steps: int = 200) -> dict:
+    """float32 vs float64 on the thesis scenario: position difference after `steps`."""
+    from pathlib import Path
+
+    from sphcli import driver
+    from sphcli.scenario import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "thesis.toml"
+    out = {}
+    for prec in ("float64", "float32"):
+        m = driver.build_model(load_scenario(path, [("simulation.precision", prec)]).scenario)
+        m.advance(steps)
+        out[prec] = m.frame(["density"])
+    dx = np.linalg.norm(out["float32"].position - out["float64"].position, axis=1)
+    return {"steps": steps, "max_position_diff": float(dx.max()),
+            "median_position_diff": float(np.median(dx)),
+            "mean_density_float64": out["float64"].observables["mean_density"],
+            "mean_density_float32": out["float32"].observables["mean_density"]}
+
+
 def run_bench(sizes: list[int], threads: list[int], quick: bool = False, echo=print) -> dict:
     repeats = 3 if quick else 5
     rows = []
@@ -112,10 +178,27 @@ def run_bench(sizes: list[int], threads: list[int], quick: bool = False, echo=pr
             if r["threads"] == hi and (r["n"], lo) in by:
                 scaling[str(r["n"])] = by[(r["n"], hi)] / by[(r["n"], lo)]
         echo("thread scaling " + ", ".join(f"N={k}: {v:.2f}x" for k, v in scaling.items()))
+    prec_rows = []
+    for prec in ("float64", "float32"):
+        prec_rows.append(time_model(100_000 if not quick else 10_000, max(threads), repeats,
+                                    target_work=5e6 if quick else 2e7, precision=prec))
+    ratio32 = prec_rows[1]["particle_steps_per_s"] / prec_rows[0]["particle_steps_per_s"]
+    echo(f"precision at N={prec_rows[0]['n']}: float64 {prec_rows[0]['particle_steps_per_s']:.3g}, "
+         f"float32 {prec_rows[1]['particle_steps_per_s']:.3g} particle-steps/s ({ratio32:.2f}x)")
+    dev = float32_deviation(50 if quick else 200)
+    echo(f"float32 vs float64, thesis scenario after {dev['steps']} steps: max position "
+         f"difference {dev['max_position_diff']:.3g} (median {dev['median_position_diff']:.3g}); "
+         f"mean density {dev['mean_density_float64']:.4f} vs {dev['mean_density_float32']:.4f}")
+    small = small_scene_rate(3 if quick else 5)
+    echo(f"thesis scene (500 particles, {small['threads']} thread): "
+         f"{small['substeps_per_s']:.0f} sub-steps/s")
+    oc = output_cost(10_000 if quick else 100_000)
+    echo(f"output every 10th frame at N={oc['n']}: {100 * oc['output_fraction']:.1f} % of the run")
     ct = compile_times()
     echo(f"compile: cold {ct['cold_to_first_step_s']:.1f} s to first step "
          f"(process {ct['cold_process_s']:.1f} s); cached {ct['cached_to_first_step_s']:.2f} s "
          f"(process {ct['cached_process_s']:.2f} s)")
     return {"date": datetime.date.today().isoformat(), "machine": platform.machine(),
             "cpu_count": os.cpu_count(), "rows": rows, "thread_scaling": scaling,
-            "compile": ct}
+            "precision": prec_rows, "float32_over_float64": ratio32, "float32_deviation": dev,
+            "small_scene": small, "output_cost": oc, "compile": ct}

@@ -52,22 +52,14 @@ class RunResult:
         return d
 
 
-# Below this many particles a sub-step is too short to amortise a parallel launch (four
-# per sub-step), and on a loaded machine each launch waits for a time slice: small scenes
-# run on one thread unless --threads says otherwise. Results do not depend on it.
-PARALLEL_MIN_PARTICLES = 4000
-
-
-def auto_threads(n_particles: int) -> int:
-    return 1 if n_particles < PARALLEL_MIN_PARTICLES else numba.config.NUMBA_NUM_THREADS
-
-
-def set_threads(threads: int | None, n_particles: int | None = None) -> int:
-    """Set numba's thread count (default: all, or 1 for small scenes); returns it."""
-    if threads is None and n_particles is not None:
-        threads = auto_threads(n_particles)
-    if threads is not None:
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+def set_threads(threads: int | None) -> int:
+    """Set numba's thread count (default: all cores); returns it. Results do not depend on
+    it. Each sub-step launches four parallel loops, so on a machine whose cores are busy
+    with other work, a small scene runs faster with --threads 1 (measured: a 500-particle
+    run 20x slower with 2 threads while two other processes competed for the 2 cores)."""
+    if threads is None:
+        threads = numba.config.NUMBA_NUM_THREADS
+    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
     return numba.get_num_threads()
 
 

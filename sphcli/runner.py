@@ -77,9 +77,7 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
     if out.suffix.lower() not in (".h5", ".hdf5", ".h5md"):
         raise InputError(f"{out}: expected an output file ending in .h5 (or .hdf5, .h5md)")
     rng = parse_range(render_range)
-    from sphcli.scenario.loader import block_count
-
-    used_threads = driver.set_threads(threads, sum(block_count(b, sc) for b in sc.fluid))
+    used_threads = driver.set_threads(threads)
     model = driver.build_model(sc)
     renderer = None
     if render is not None:

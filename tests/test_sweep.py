@@ -517,7 +517,7 @@ def test_thesis_figure_trends_small(tmp_path):
     assert rho5[nn] > 1.2 * rho10[nn] and rho10[nn] > 1.3 * rho25[nn]
     assert rho5["mean_density"] < rho10["mean_density"] < rho25["mean_density"]
     # figures 8-9: k = 0.5 (larger repulsion) makes the liquid hot, bouncing and taller. On
-    # this model it does not spread it: area and neighbour distance decrease (docs/sweeps.md)
+    # this model it does not spread it: area and neighbour distance decrease (README, "The thesis figures")
     assert k["kinetic_energy"] > 5 * ref["kinetic_energy"]
     assert k["height_p98_std"] > 2 * ref["height_p98_std"]
     assert k["height_p98"] > 1.3 * ref["height_p98"]
