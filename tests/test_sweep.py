@@ -496,7 +496,7 @@ vary = { "ddr.gravity" = [0.00981, 0.981], "ddr.wall_response" = [0.333333333333
 
 
 def test_thesis_figure_trends_small(tmp_path):
-    """The trends the thesis reports, measured from the member files (docs/sweeps.md has the
+    """The trends the thesis reports, measured from the member files (the README has the
     full-size numbers)."""
     (tmp_path / "small.toml").write_text(SMALL_BASE)
     (tmp_path / "figs.toml").write_text(SMALL_FIGURES)

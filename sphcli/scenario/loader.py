@@ -112,7 +112,10 @@ def _loc_path(loc: tuple) -> str:
     return ".".join(parts) or "(top level)"
 
 
-def _describe(value: Any) -> str:
+def describe_value(value: Any) -> str:
+    """How an error message names a wrong value ("a table", "an array of 3", "\"x\"")."""
+    if value is None:
+        return "nothing"
     if isinstance(value, dict):
         return "a table"
     if isinstance(value, list):
@@ -134,7 +137,7 @@ def _format_errors(exc: ValidationError, overridden: list[str]) -> list[str]:
         elif kind == "missing":
             msg = "missing required key"
         elif kind == "union_tag_invalid":
-            msg = f"expected shape \"rectangle\" or \"circle\", got {_describe(err['ctx']['tag'])}"
+            msg = f"expected shape \"rectangle\" or \"circle\", got {describe_value(err['ctx']['tag'])}"
             path = _loc_path(tuple(err["loc"]) + ("shape",))
         elif kind in ("too_short", "too_long"):
             ctx = err.get("ctx", {})
@@ -152,7 +155,7 @@ def _format_errors(exc: ValidationError, overridden: list[str]) -> list[str]:
                 text = "expected a finite number"
             for a, b in _PHRASES:
                 text = text.replace(a, b)
-            msg = f"{text}, got {_describe(err['input'])}"
+            msg = f"{text}, got {describe_value(err['input'])}"
         lines.append(_mark(path, msg, overridden))
     return lines
 

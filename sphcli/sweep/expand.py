@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from sphcli.errors import InputError, ScenarioError
-from sphcli.scenario.loader import read_toml, validate_document
+from sphcli.scenario.loader import describe_value, read_toml, validate_document
 from sphcli.scenario.overrides import apply_override
 from sphcli.scenario.schema import Simulation
 
@@ -147,7 +147,7 @@ def parse_sweep_document(doc: dict, path: Path) -> SweepSpec:
     base_path = None
     base = doc.get("base")
     if not isinstance(base, str) or not base:
-        bad("base", f"expected the path of the base scenario (a string), got {_describe(base)}")
+        bad("base", f"expected the path of the base scenario (a string), got {describe_value(base)}")
     else:
         base_path = Path(base)
         if not base_path.is_absolute():
@@ -163,12 +163,12 @@ def parse_sweep_document(doc: dict, path: Path) -> SweepSpec:
                 bad("base", f"{base_path} is itself a sweep file; expected a scenario")
     description = doc.get("description", "")
     if not isinstance(description, str):
-        bad("description", f"expected a string, got {_describe(description)}")
+        bad("description", f"expected a string, got {describe_value(description)}")
         description = ""
     sets = _settings(doc.get("set", {}), "set", f"{path.name} set", bad)
     seeds = doc.get("seeds")
     if seeds is not None and (isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1):
-        bad("seeds", f"expected a positive integer, got {_describe(seeds)}")
+        bad("seeds", f"expected a positive integer, got {describe_value(seeds)}")
         seeds = None
     series: list[Series] = []
     if "series" in doc:
@@ -177,7 +177,7 @@ def parse_sweep_document(doc: dict, path: Path) -> SweepSpec:
                 bad(k, "give the top-level vary/mode/label or [[series]], not both")
         raw = doc["series"]
         if not isinstance(raw, list) or not all(isinstance(s, dict) for s in raw) or not raw:
-            bad("series", f"expected an array of tables ([[series]]), got {_describe(raw)}")
+            bad("series", f"expected an array of tables ([[series]]), got {describe_value(raw)}")
         else:
             names = set()
             for i, s in enumerate(raw):
@@ -205,11 +205,11 @@ def _parse_series(s: dict, prefix: str, path: Path, bad, named: bool) -> Series:
                 bad(at(k), "unknown key (expected name, mode, vary, set, label)")
     name = s.get("name", prefix.replace(".", "") if prefix else "")
     if not isinstance(name, str) or (named and not name):
-        bad(at("name"), f"expected a non-empty string, got {_describe(name)}")
+        bad(at("name"), f"expected a non-empty string, got {describe_value(name)}")
         name = prefix
     mode = s.get("mode", "product")
     if mode not in MODES:
-        bad(at("mode"), f"expected \"product\" or \"zip\", got {_describe(mode)}")
+        bad(at("mode"), f"expected \"product\" or \"zip\", got {describe_value(mode)}")
         mode = "product"
     axes = []
     vary = s.get("vary", {} if not named else None)
@@ -220,7 +220,7 @@ def _parse_series(s: dict, prefix: str, path: Path, bad, named: bool) -> Series:
     for st in _settings(vary, at("vary"), origin, bad):
         if not isinstance(st.value, list) or not st.value:
             bad(f"{at('vary')}.{st.key}", f"expected a non-empty array of values, got "
-                f"{_describe(st.value)}")
+                f"{describe_value(st.value)}")
             continue
         axes.append((st.key, st.value))
     sets = _settings(s.get("set", {}), at("set"), f"{path.name} {at('set')}", bad) if named else []
@@ -228,7 +228,7 @@ def _parse_series(s: dict, prefix: str, path: Path, bad, named: bool) -> Series:
     if label is not None:
         varied = [k for k, _ in axes]
         if not isinstance(label, list) or not all(isinstance(x, str) for x in label):
-            bad(at("label"), f"expected an array of varied keys, got {_describe(label)}")
+            bad(at("label"), f"expected an array of varied keys, got {describe_value(label)}")
             label = None
         else:
             for x in label:
@@ -240,7 +240,7 @@ def _parse_series(s: dict, prefix: str, path: Path, bad, named: bool) -> Series:
 def _settings(table, where: str, origin: str, bad) -> list[Setting]:
     """Flatten `{ "a.b" = 1, c = { d = 2 } }` into settings a.b = 1, c.d = 2."""
     if not isinstance(table, dict):
-        bad(where, f"expected a table of key = value, got {_describe(table)}")
+        bad(where, f"expected a table of key = value, got {describe_value(table)}")
         return []
     out: list[Setting] = []
 
@@ -256,20 +256,6 @@ def _settings(table, where: str, origin: str, bad) -> list[Setting]:
 
     walk(table, "")
     return out
-
-
-def _describe(value: Any) -> str:
-    if value is None:
-        return "nothing"
-    if isinstance(value, dict):
-        return "a table"
-    if isinstance(value, list):
-        return f"an array of {len(value)}"
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, str):
-        return f'"{value}"' if len(value) < 40 else "a string"
-    return repr(value)
 
 
 # --- expansion ----------------------------------------------------------------------------

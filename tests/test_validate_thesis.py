@@ -1,0 +1,31 @@
+"""Long validation runs (`make validate`, excluded from `make test`): the shipped thesis
+figures sweep at full size reproduces the thesis's trends (numbers in the README)."""
+
+import os
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from sphcli.cli import main
+from sphcli.sweep import read_summary
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.validate
+def test_thesis_figures_full_size(tmp_path):
+    out = tmp_path / "figs"
+    jobs = str(min(2, os.cpu_count() or 1))
+    r = CliRunner().invoke(main, ["sweep", str(ROOT / "scenarios/sweeps/thesis_figures.toml"),
+                                  "-o", str(out), "--jobs", jobs, "--quiet"])
+    assert r.exit_code == 0, r.output
+    rows = {row["run_id"].rsplit("-", 1)[0]: row for row in read_summary(out / "summary.csv")}
+    nn = "mean_nn_distance"
+    rho5, rho10, rho25 = (rows[f"rest_density={v}"] for v in (5, 10, 25))
+    ref, k, g = rows["stiffness=0.05"], rows["stiffness=0.5"], rows["gravity=0.981"]
+    assert rho5[nn] > rho10[nn] > rho25[nn]  # figures 5-7: tighter packing
+    assert k["kinetic_energy"] > 5 * ref["kinetic_energy"]  # figure 9: larger repulsion
+    assert k["height_p98"] > 1.3 * ref["height_p98"]
+    assert g["kinetic_energy"] > 10 * ref["kinetic_energy"]  # figure 11: gas-like
+    assert g[nn] > 1.2 * ref[nn] and g["height_p98_std"] > 1.5 * ref["height_p98_std"]
