@@ -72,13 +72,14 @@ def permute(order, x, v, ids, x_out, v_out, ids_out):
         ids_out[k] = ids[j]
 
 
-# Reassociation lets LLVM vectorise the span sums (SIMD sqrt): the order of additions is
-# fixed by the compiled code, not by threads, so results stay deterministic for any thread
-# count (they may differ in the last bits between CPUs with different vector widths).
-_SPAN_MATH = {"reassoc", "nsz", "contract"}
+# Strict IEEE arithmetic in the span sums, on purpose. With fastmath reassociation LLVM
+# vectorised them (+9 % throughput), but the summation order then depended on inlining
+# decisions that differ between a fresh compile and a cache load: two processes gave
+# different last bits for the same scenario (caught by the sweep tests on a cold cache).
+_SPAN_MATH = False
 
 
-@njit(cache=True, fastmath=_SPAN_MATH)
+@njit(cache=True, fastmath=_SPAN_MATH, inline="always")
 def _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero):
     """sum q^2 and sum q^3 over candidates j_first..j_last-1, q = max(0, 1 - d/r):
     branchless (0 beyond the radius); the caller removes the self term (q = 1)."""
@@ -94,7 +95,7 @@ def _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero):
     return s2, s3
 
 
-@njit(cache=True, fastmath=_SPAN_MATH)
+@njit(cache=True, fastmath=_SPAN_MATH, inline="always")
 def _density_span_no_near(x, xi, yi, j_first, j_last, inv_r, one, zero):
     s2 = zero
     for j in range(j_first, j_last):
@@ -105,7 +106,7 @@ def _density_span_no_near(x, xi, yi, j_first, j_last, inv_r, one, zero):
     return s2
 
 
-@njit(cache=True, fastmath=_SPAN_MATH)
+@njit(cache=True, fastmath=_SPAN_MATH, inline="always")
 def _pressure_span(x, v, press, press_near, near, viscosity, xi, yi, vxi, vyi, pi, pni,
                    j_first, j_last, inv_r, one, zero, half, inv_dt, sigma, beta, eps2):
     """sum_j mag_ij u_ij over candidates (u_ij = (x_j - x_i)/d), branchless:
