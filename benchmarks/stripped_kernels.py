@@ -12,7 +12,7 @@ from sphcli.physics import ddr_kernels as K
 from sphcli.physics.grid import cell_of, counting_sort
 
 
-@njit(cache=True, fastmath=K._SPAN_MATH)
+@njit(cache=True, fastmath=K._SPAN_MATH, inline="always")
 def _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero):
     s2 = zero
     for j in range(j_first, j_last):
@@ -23,7 +23,7 @@ def _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero):
     return s2
 
 
-@njit(cache=True, fastmath=K._SPAN_MATH)
+@njit(cache=True, fastmath=K._SPAN_MATH, inline="always")
 def _pressure_span(x, press, xi, yi, pi, j_first, j_last, inv_r, one, zero, eps2):
     sx = zero
     sy = zero
