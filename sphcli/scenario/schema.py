@@ -98,7 +98,7 @@ class Output(_Strict):
     fields: list[OutputField] = F(["velocity", "density"], "Per-particle fields written each frame besides position.")
     precision: Literal["float32", "float64"] = F("float32", "Stored precision of per-particle fields.")
     compression: Literal["gzip", "lzf", "none"] = F("gzip", "HDF5 compression filter of per-particle datasets.")
-    compression_level: int = F(4, "gzip level.", ge=0, le=9)
+    compression_level: int = F(1, "gzip level (1: measured 9.8 % of a 1e5-particle run writing every 10th frame, level 4: 18 % for 3 % smaller files).", ge=0, le=9)
 
 
 class Scenario(_Strict):
