@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # One numba cache for tests, CI and runs, inside the build tree (numba compiles per process).
 export NUMBA_CACHE_DIR := $(CURDIR)/build/numba_cache
 
-.PHONY: run test validate bench regen docs clean
+.PHONY: run test validate bench regen docs lint clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,9 @@ regen: $(BIN)/.installed  ## rewrite the regression snapshots ON PURPOSE (say wh
 
 docs: $(BIN)/.installed  ## regenerate the README key reference from the schema
 	$(BIN)/python -m sphcli.scenario.keyref --update README.md
+
+lint: $(BIN)/.installed  ## ruff (default rules)
+	$(BIN)/ruff check .
 
 clean:
 	rm -rf build out .pytest_cache

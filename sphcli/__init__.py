@@ -1,6 +1,7 @@
 """sphcli: a batch simulator for 2D particle-based fluids that produces trajectory datasets."""
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
 try:
     __version__ = _version("sphcli")

@@ -152,8 +152,9 @@ def test_diverging_scenario_exits_3_and_keeps_frames(tmp_path):
     info = json.loads(invoke("inspect", out, "--json").output)
     assert info["status"] == "diverged" and not info["completed"]
     assert info["frames"] >= 2 and info["divergence"] == first
-    from sphcli.io.reader import Trajectory
     import numpy as np
+
+    from sphcli.io.reader import Trajectory
 
     with Trajectory(out) as tr:
         assert all(np.all(np.isfinite(tr.positions(k))) for k in range(tr.n_frames))

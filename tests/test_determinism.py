@@ -3,7 +3,6 @@
 from pathlib import Path
 
 import numba
-import numpy as np
 import pytest
 
 from sphcli.io.compare import compare_files

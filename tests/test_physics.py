@@ -3,7 +3,6 @@
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from sphcli.analysis import mean_nearest_neighbour_distance
 from sphcli.physics.ddr import DDRModel

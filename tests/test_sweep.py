@@ -19,8 +19,15 @@ from sphcli.cli import main
 from sphcli.cli.sweep_cmds import sweep_command
 from sphcli.io.compare import compare_files
 from sphcli.io.reader import Trajectory
-from sphcli.sweep import (expand, load_spec, member_metrics, occupied_area, read_manifest,
-                          read_summary, run_sweep)
+from sphcli.sweep import (
+    expand,
+    load_spec,
+    member_metrics,
+    occupied_area,
+    read_manifest,
+    read_summary,
+    run_sweep,
+)
 from sphcli.sweep.expand import scenario_hash
 
 if "sweep" not in main.commands:
@@ -180,8 +187,8 @@ extra = 1
                       'vary = { "ddr.stiffness" = [0.05, 0.5], "simulation.substeps" = [4] }\n')
     r = sweep(zipbad, "--dry-run")
     assert r.exit_code == 2
-    assert r.stderr == (f"error: zip.toml vary: zip needs the same number of values on every "
-                        f"axis, got ddr.stiffness 2, simulation.substeps 1\n")
+    assert r.stderr == ("error: zip.toml vary: zip needs the same number of values on every "
+                        "axis, got ddr.stiffness 2, simulation.substeps 1\n")
     missing = tmp_path / "missing.toml"
     missing.write_text('base = "nope.toml"\nvary = { "ddr.stiffness" = [0.05] }\n')
     r = sweep(missing, "--dry-run")

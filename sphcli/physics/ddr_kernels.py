@@ -147,7 +147,6 @@ def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, pres
 
     `near` is None when the scene has no near pressure (kn = 0 and no near field written):
     numba prunes the branch at compile time, so the term is not in the compiled loop."""
-    r = prm[P_RADIUS]
     inv_r = prm[P_INV_RADIUS]
     one = prm[P_ONE]
     zero = prm[P_ZERO]
@@ -195,8 +194,6 @@ def displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, press, 
     split half per particle; u is the inward radial velocity (per unit time).
     `viscosity` / `near` are None for a scene without that term (pruned at compile time).
     """
-    r = prm[P_RADIUS]
-    r2 = r * r
     inv_r = prm[P_INV_RADIUS]
     one = prm[P_ONE]
     zero = prm[P_ZERO]

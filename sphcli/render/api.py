@@ -31,7 +31,7 @@ import numpy as np
 from sphcli.errors import InputError, SphcliError
 from sphcli.io.reader import Trajectory
 from sphcli.render import colormaps, raster, text
-from sphcli.render.writer import FORMATS, has_ffmpeg, open_sink, PngSink
+from sphcli.render.writer import FORMATS, PngSink, has_ffmpeg, open_sink
 
 DEFAULT_SIZE = (640, 480)
 GIF_MAX_FRAMES = 300

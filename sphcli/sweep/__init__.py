@@ -6,10 +6,17 @@ pool) or on a Dask cluster, resumable, summarised.
     outcome = run_sweep(members, "out/study", jobs=2)
 """
 
-from sphcli.sweep.execute import (SweepOutcome, Task, default_threads, run_member,
-                                  run_sweep)
-from sphcli.sweep.expand import (Member, Series, Setting, SweepSpec, expand, load_spec,
-                                 parse_sweep_document, spec_from_scenario)
+from sphcli.sweep.execute import SweepOutcome, Task, default_threads, run_member, run_sweep
+from sphcli.sweep.expand import (
+                                  Member,
+                                  Series,
+                                  Setting,
+                                  SweepSpec,
+                                  expand,
+                                  load_spec,
+                                  parse_sweep_document,
+                                  spec_from_scenario,
+)
 from sphcli.sweep.manifest import Manifest, read_manifest, run_path
 from sphcli.sweep.summary import member_metrics, occupied_area, read_summary, write_summary
 

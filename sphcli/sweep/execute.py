@@ -300,8 +300,14 @@ def run_sweep(members, out_dir, *, source: str = "", description: str = "", jobs
     """
     from pathlib import Path
 
-    from sphcli.sweep.manifest import (RUNS_DIR, SCENARIOS_DIR, Manifest, check_out_dir,
-                                       file_status, run_path)
+    from sphcli.sweep.manifest import (
+        RUNS_DIR,
+        SCENARIOS_DIR,
+        Manifest,
+        check_out_dir,
+        file_status,
+        run_path,
+    )
     from sphcli.sweep.summary import summary_rows, write_summary
 
     out_dir = Path(out_dir)
