@@ -26,7 +26,6 @@ SPACING = 1.55
 
 def pool_document(n: int, substeps: int = 1, precision: str = "float64") -> dict:
     """A resting-pool scenario of about n particles, 25 layers deep."""
-    cols = max(1, int(round(n / POOL_LAYERS)))
     rows = max(1, min(POOL_LAYERS, n))
     cols = max(1, n // rows)
     width = cols * SPACING

@@ -79,11 +79,11 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
     rng = parse_range(render_range)
     used_threads = driver.set_threads(threads)
     model = driver.build_model(sc)
+    info = run_info(loaded, used_threads)
     renderer = None
     if render is not None:
         from sphcli.render.api import FrameRenderer
 
-        info = run_info(loaded, used_threads)
         color = render_color_by or ("speed" if "velocity" in sc.output.fields else "uniform")
         if rng is None:
             rng = natural_range(sc, color)
@@ -92,7 +92,7 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
                                  color_by=color, value_range=rng, force=force,
                                  fields=list(sc.output.fields),
                                  expected_frames=sc.simulation.steps // sc.simulation.output_every + 2)
-    writer = H5MDWriter(out, run_info(loaded, used_threads), model.n, list(sc.output.fields),
+    writer = H5MDWriter(out, info, model.n, list(sc.output.fields),
                         driver.observable_names(sc), precision=sc.output.precision,
                         compression=sc.output.compression,
                         compression_level=sc.output.compression_level, force=force)

@@ -54,9 +54,7 @@ def test_coincident_particles_separate_without_nan():
     m = DDRModel(validate_document(doc, "t").scenario)
     m.x[:] = 25.0  # everyone at one point
     m.v[:] = 0.0
-    from sphcli.physics import ddr_kernels as K
-    K.refresh(m.x, m.v, m.ids, m.prm, m.grid_i, m.inv_cell, m.state_scratch, m.int_scratch,
-              m.cell_start, m.fields, m.coincident_dirs, m.viscosity, m.near, m.D)
+    m.update_displacements()
     assert np.all(np.isfinite(m.D))
     np.testing.assert_allclose(m.D.sum(axis=0), 0.0, atol=1e-12)  # antisymmetric directions
     div = m.advance(50)
@@ -75,9 +73,7 @@ def test_walls_push_back_inside():
     m = DDRModel(validate_document(doc, "t").scenario)
     m.x[0] = (-1.0, 51.0)
     m.v[:] = 0.0
-    from sphcli.physics import ddr_kernels as K
-    K.refresh(m.x, m.v, m.ids, m.prm, m.grid_i, m.inv_cell, m.state_scratch, m.int_scratch,
-              m.cell_start, m.fields, m.coincident_dirs, m.viscosity, m.near, m.D)
+    m.update_displacements()
     np.testing.assert_allclose(m.D[0], [0.5 * 1.0, 0.5 * -1.0])
 
 

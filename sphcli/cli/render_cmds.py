@@ -11,26 +11,24 @@ from pathlib import Path
 import click
 
 
-def _size(ctx, param, value):
-    if value is None:
-        return None
-    from sphcli.render.api import parse_size
+def _parsed_by(parser_name: str):
+    """A click callback that parses the option with sphcli.render.api.<parser_name>."""
 
-    try:
-        return parse_size(value)
-    except ValueError as exc:
-        raise click.BadParameter(str(exc), ctx=ctx, param=param) from None
+    def callback(ctx, param, value):
+        if value is None:
+            return None
+        from sphcli.render import api
+
+        try:
+            return getattr(api, parser_name)(value)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), ctx=ctx, param=param) from None
+
+    return callback
 
 
-def _range(ctx, param, value):
-    if value is None:
-        return None
-    from sphcli.render.api import parse_range
-
-    try:
-        return parse_range(value)
-    except ValueError as exc:
-        raise click.BadParameter(str(exc), ctx=ctx, param=param) from None
+_size = _parsed_by("parse_size")
+_range = _parsed_by("parse_range")
 
 
 @click.command("render")

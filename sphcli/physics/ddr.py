@@ -166,13 +166,7 @@ class DDRModel:
         self.has_external = bool(len(sc.obstacles) or len(sc.interactions))
         self.prm = self.parameter_vector()
         self.step = 0
-        K.refresh(self.x, self.v, self.ids, self.prm, self.grid_i, self.inv_cell,
-                  self.state_scratch, self.int_scratch, self.cell_start, self.fields,
-                  self.coincident_dirs, self.viscosity, self.near, self.D)
-        if self.has_external:
-            m = K.resolve_pointers(self.pointer_spec, 0, 0, self.dt, self.pointer_rows)
-            K.external_displacements(self.x, self.v, self.prm, self.rects, self.circles,
-                                     self.pointer_rows[:m], self.D)
+        self.update_displacements()
 
     def parameter_vector(self) -> np.ndarray:
         p = self.scenario.ddr
@@ -201,6 +195,13 @@ class DDRModel:
         prm[K.P_OUT_LIMIT] = p.radius
         prm[K.P_COINCIDENT2] = (COINCIDENT_FRACTION * p.radius) ** 2
         return prm.astype(self.dtype)
+
+    def update_displacements(self) -> None:
+        """Recompute D (and densities) for the current state, as a sub-step ends with."""
+        K.update(self.x, self.v, self.D, self.ids, self.prm, self.grid_i, self.inv_cell,
+                 self.state_scratch, self.int_scratch, self.cell_start, self.fields,
+                 self.coincident_dirs, self.viscosity, self.near, self.rects, self.circles,
+                 self.pointer_spec, self.pointer_rows, self.has_external, self.step, 0, self.dt)
 
     @property
     def time(self) -> float:

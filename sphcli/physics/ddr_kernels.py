@@ -80,9 +80,10 @@ _SPAN_MATH = False
 
 
 @njit(cache=True, fastmath=_SPAN_MATH, inline="always")
-def _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero):
+def _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero, near):
     """sum q^2 and sum q^3 over candidates j_first..j_last-1, q = max(0, 1 - d/r):
-    branchless (0 beyond the radius); the caller removes the self term (q = 1)."""
+    branchless (0 beyond the radius); the caller removes the self term (q = 1).
+    sum q^3 stays 0 when `near` is None (pruned at compile time)."""
     s2 = zero
     s3 = zero
     for j in range(j_first, j_last):
@@ -91,19 +92,9 @@ def _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero):
         q = max(zero, one - np.sqrt(dx * dx + dy * dy) * inv_r)
         q2 = q * q
         s2 += q2
-        s3 += q2 * q
+        if near is not None:
+            s3 += q2 * q
     return s2, s3
-
-
-@njit(cache=True, fastmath=_SPAN_MATH, inline="always")
-def _density_span_no_near(x, xi, yi, j_first, j_last, inv_r, one, zero):
-    s2 = zero
-    for j in range(j_first, j_last):
-        dx = x[j, 0] - xi
-        dy = x[j, 1] - yi
-        q = max(zero, one - np.sqrt(dx * dx + dy * dy) * inv_r)
-        s2 += q * q
-    return s2
 
 
 @njit(cache=True, fastmath=_SPAN_MATH, inline="always")
@@ -165,12 +156,9 @@ def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, pres
             row = gy * ncx
             j_first = cell_start[row + max(cx - reach, 0)]
             j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
-            if near is not None:
-                a2, a3 = _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero)
-                s3 += a3
-            else:
-                a2 = _density_span_no_near(x, xi, yi, j_first, j_last, inv_r, one, zero)
+            a2, a3 = _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero, near)
             s2 += a2
+            s3 += a3
         s2 -= one
         if near is not None:
             s3 -= one
@@ -385,6 +373,19 @@ def refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_s
 
 
 @njit(cache=True)
+def update(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start, fields,
+           coincident_dirs, viscosity, near, rects, circles, pointer_spec, pointer_rows,
+           has_external, step, sub, dt):
+    """D for the current positions (steps 2-7): grid, densities, pair displacements, then
+    obstacles and pointers active at (step, sub-step) when the scene has any."""
+    refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start, fields,
+            coincident_dirs, viscosity, near, D)
+    if has_external:
+        m = resolve_pointers(pointer_spec, step, sub, dt, pointer_rows)
+        external_displacements(x, v, prm, rects, circles, pointer_rows[:m], D)
+
+
+@njit(cache=True)
 def advance(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start,
             fields, coincident_dirs, viscosity, near, rects, circles, pointer_spec, pointer_rows,
             has_external, step0, n_steps, substeps, flag):
@@ -401,9 +402,7 @@ def advance(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cel
             n_bad = integrate(x, v, D, prm, flag)
             if n_bad > 0:
                 return s, sub, n_bad
-            refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start,
-                    fields, coincident_dirs, viscosity, near, D)
-            if has_external:
-                m = resolve_pointers(pointer_spec, step, sub + 1, dt, pointer_rows)
-                external_displacements(x, v, prm, rects, circles, pointer_rows[:m], D)
+            update(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start,
+                   fields, coincident_dirs, viscosity, near, rects, circles, pointer_spec,
+                   pointer_rows, has_external, step, sub + 1, dt)
     return n_steps, 0, 0

@@ -31,7 +31,7 @@ import numpy as np
 from sphcli.errors import InputError, SphcliError
 from sphcli.io.reader import Trajectory
 from sphcli.render import colormaps, raster, text
-from sphcli.render.writer import FORMATS, PngSink, has_ffmpeg, open_sink
+from sphcli.render.writer import FORMATS, CloseOrAbort, PngSink, has_ffmpeg, open_sink
 
 DEFAULT_SIZE = (640, 480)
 GIF_MAX_FRAMES = 300
@@ -425,6 +425,17 @@ def _read_frame(traj: Trajectory, k: int, groups, per_fields, field_name):
     return data
 
 
+def _colouring(traj, color_by: str):
+    """Frames, particle groups, fields per group and the resolved colour mode of a file
+    (a file without frames is an error)."""
+    n = traj.n_frames
+    if n == 0:
+        raise InputError(f"{traj.path}: the file holds no frames")
+    fields, per_fields = _group_fields(traj)
+    mode, field_name = resolve_color_by(color_by, fields, str(traj.path))
+    return n, traj.groups, per_fields, mode, field_name
+
+
 def render_file(path, out, *, fmt: str | None = None, frame: int | None = None,
                 every: int | None = None, color_by: str = "uniform", size=DEFAULT_SIZE,
                 fps: float = 20, value_range=None, radius: float | None = None,
@@ -444,12 +455,7 @@ def render_file(path, out, *, fmt: str | None = None, frame: int | None = None,
         value_range = _widen(float(value_range[0]), float(value_range[1]))
     kind, out = resolve_output(out, fmt)
     with Trajectory(path) as traj:
-        n = traj.n_frames
-        if n == 0:
-            raise InputError(f"{traj.path}: the file holds no frames")
-        groups = traj.groups
-        fields, per_fields = _group_fields(traj)
-        mode, field_name = resolve_color_by(color_by, fields, str(traj.path))
+        n, groups, per_fields, mode, field_name = _colouring(traj, color_by)
         step_by = 1 if every is None else int(every)
         if frame is not None:
             frames = [traj.frame_index(int(frame))]
@@ -510,7 +516,7 @@ def _scan_range(traj, frames, groups, per_fields, field_name, progress):
     return _widen(lo, hi)
 
 
-class FrameRenderer:
+class FrameRenderer(CloseOrAbort):
     """Streaming renderer fed frame by frame (``sphcli run --render``).
 
     out/fmt as for `render_file`. `color_by` is checked against `fields` (the names the
@@ -633,15 +639,6 @@ class FrameRenderer:
         self._buffer = []
         self.sink.abort()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-
 
 # --- last frames and contact sheets --------------------------------------------------------
 def render_last_frame_array(path, size=(320, 240), *, color_by: str = "uniform",
@@ -649,12 +646,7 @@ def render_last_frame_array(path, size=(320, 240), *, color_by: str = "uniform",
     """The last frame of a trajectory as uint8 [H, W, 3] (field range from that frame)."""
     size = check_size(size)
     with Trajectory(path) as traj:
-        n = traj.n_frames
-        if n == 0:
-            raise InputError(f"{traj.path}: the file holds no frames")
-        groups = traj.groups
-        fields, per_fields = _group_fields(traj)
-        mode, field_name = resolve_color_by(color_by, fields, str(traj.path))
+        n, groups, per_fields, mode, field_name = _colouring(traj, color_by)
         k = n - 1
         data = _read_frame(traj, k, groups, per_fields, field_name)
         vr = None

@@ -66,7 +66,20 @@ def _prepare_file(path: Path, force: bool) -> Path:
     return tmp
 
 
-class _FileSink:
+class CloseOrAbort:
+    """Context manager for outputs: close (commit) on success, abort (drop) on an error."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+class _FileSink(CloseOrAbort):
     def __init__(self, path: Path, force: bool):
         self.path = Path(path)
         self.tmp = _prepare_file(self.path, force)
@@ -85,14 +98,6 @@ class _FileSink:
         except OSError:
             pass
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 class PngSink(_FileSink):
