@@ -12,10 +12,14 @@ from typing import Callable, Protocol
 import numba
 
 from sphcli.io.h5md import Frame
-from sphcli.physics.ddr import OBSERVABLES, DDRModel, Divergence
+from sphcli.physics import ddr, wcsph
+from sphcli.physics.ddr import DDRModel, Divergence
+from sphcli.physics.wcsph import WCSPHModel
 from sphcli.scenario.schema import Scenario
 
-MODELS = {"ddr": DDRModel}
+# A model: done(), steps_to_next_frame(), advance(n) -> Divergence | None, frame_due(),
+# frame(fields) -> Frame, progress() -> (value, total, unit), n, step, time, substeps.
+MODELS = {"ddr": DDRModel, "wcsph": WCSPHModel}
 # Work per compiled call between progress/interrupt checks (particle-sub-steps):
 # about 0.1 s at 2e6 particle-steps/s, and never more than one output interval.
 CHUNK_WORK = 200_000
@@ -68,21 +72,22 @@ def build_model(sc: Scenario):
 
 
 def observable_names(sc: Scenario) -> list[str]:
-    return list(OBSERVABLES)
+    if sc.simulation.model == "wcsph":
+        return list(wcsph.observables_for(sc))
+    return list(ddr.OBSERVABLES)
 
 
 def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = lambda: False,
         model=None) -> RunResult:
     """Run a scenario to its end (or divergence, or until `should_stop()` is true).
 
-    Frame 0 is the initial state; then a frame every `output_every` steps, and the last
-    step is always written.
+    Frame 0 is the initial state; then a frame whenever the model says one is due (ddr:
+    every `output_every` steps; wcsph: every `output.interval` seconds), and the last step
+    is always written.
     """
     t0 = time.perf_counter()
     model = model if model is not None else build_model(sc)
     fields = list(sc.output.fields)
-    total = sc.simulation.steps
-    every = sc.simulation.output_every
     frames = 0
 
     def emit():
@@ -93,24 +98,24 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
         frames += 1
 
     emit()
-    chunk_cap = max(1, CHUNK_WORK // max(1, model.n * sc.simulation.substeps))
+    chunk_cap = max(1, CHUNK_WORK // max(1, model.n * model.substeps))
     step_time = 0.0
     status, divergence = "completed", None
-    while model.step < total:
+    while not model.done():
         if should_stop():
             status = "interrupted"
             break
-        next_frame = min(total, (model.step // every + 1) * every)
-        n = min(next_frame - model.step, chunk_cap)
+        n = min(model.steps_to_next_frame(), chunk_cap)
         ts = time.perf_counter()
         divergence = model.advance(n)
         step_time += time.perf_counter() - ts
+        value, total, _ = model.progress()
         for ob in observers:
-            ob.on_progress(model.step, total)
+            ob.on_progress(value, total)
         if divergence is not None:
             status = "diverged"
             break
-        if model.step == next_frame:
+        if model.frame_due():
             emit()
     return RunResult(status, model.step, frames, time.perf_counter() - t0, model.n,
-                     sc.simulation.substeps, divergence, {"step_time": step_time})
+                     model.substeps, divergence, {"step_time": step_time})

@@ -54,14 +54,27 @@ def run_info(loaded: LoadedScenario, threads: int) -> RunInfo:
     circles = [[*o.center, o.radius] for o in sc.obstacles if o.shape == "circle"]
     import numpy as np
 
+    if sc.simulation.model == "wcsph":
+        spacing = sc.simulation.spacing
+        extra = {"kernel": sc.sph.kernel, "spacing": spacing}
+    else:
+        spacing = nominal_spacing(sc)
+        extra = {"substeps": sc.simulation.substeps}
     return RunInfo(model=sc.simulation.model, scenario_toml=loaded.toml, seed=sc.simulation.seed,
                    threads=threads, domain_size=tuple(sc.domain.size),
-                   particle_radius=0.5 * nominal_spacing(sc),
+                   particle_radius=0.5 * spacing,
                    rectangles=np.array(rects, float).reshape(-1, 4),
                    circles=np.array(circles, float).reshape(-1, 3),
-                   extra={"substeps": sc.simulation.substeps,
-                          "precision": sc.simulation.precision,
+                   extra={**extra, "precision": sc.simulation.precision,
                           "source": loaded.source})
+
+
+def expected_frames(sc, model) -> int:
+    """Frames a complete run writes (for renderers that size their output up front)."""
+    value, total, unit = model.progress()
+    if unit == "s" and sc.output.interval:
+        return int(total / sc.output.interval) + 2
+    return int(total) // sc.simulation.output_every + 2
 
 
 def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None = None,
@@ -91,17 +104,19 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
                                  circles=info.circles, particle_radius=info.particle_radius,
                                  color_by=color, value_range=rng, force=force,
                                  fields=list(sc.output.fields),
-                                 expected_frames=sc.simulation.steps // sc.simulation.output_every + 2)
+                                 expected_frames=expected_frames(sc, model))
+    static = {"walls": model.wall_positions()} if hasattr(model, "wall_positions") else {}
     writer = H5MDWriter(out, info, model.n, list(sc.output.fields),
                         driver.observable_names(sc), precision=sc.output.precision,
                         compression=sc.output.compression,
-                        compression_level=sc.output.compression_level, force=force)
+                        compression_level=sc.output.compression_level, units=model.units,
+                        static_groups=static, force=force)
     observers = [_WriterObserver(writer)]
     if renderer is not None:
         observers.append(_RenderObserver(renderer))
     progress = None
     if progress_factory is not None:
-        progress = progress_factory(sc.simulation.steps, model.n, sc.simulation.substeps)
+        progress = progress_factory(model)
         observers.append(progress)
     result = None
     try:

@@ -26,3 +26,17 @@ def densities_pairwise(x: np.ndarray, radius: float, rest: float, k: float, kn: 
                 rho[i] += q * q
                 rhon[i] += q ** 3
     return rho, rhon, k * (rho - rest), kn * rhon
+
+
+def spiky_value(r: np.ndarray, h: float) -> np.ndarray:
+    """Mueller 2003 spiky kernel in 2D with radius R = 2h: 10 / (pi R^5) (R - r)^3
+    (its gradient is what the poly6_spiky kernel uses for pressure)."""
+    big_r = 2.0 * h
+    return np.where(r < big_r, 10.0 / (np.pi * big_r**5) * (big_r - r) ** 3, 0.0)
+
+
+def summation_density(x: np.ndarray, xw: np.ndarray, mass: float, w_of_r) -> np.ndarray:
+    """rho_i = m sum_j W(|x_i - x_j|) over every fluid and wall particle (self included)."""
+    pts = np.concatenate([x, xw])
+    d = np.sqrt(((x[:, None, :] - pts[None, :, :]) ** 2).sum(-1))
+    return mass * w_of_r(d.ravel()).reshape(d.shape).sum(1)

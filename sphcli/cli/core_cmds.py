@@ -35,26 +35,29 @@ def load(scenario: str, sets, steps: int | None = None):
 
 
 class _Progress:
-    """tqdm bar on stderr: steps, particle-steps/s, ETA."""
+    """tqdm bar on stderr: steps (or simulated seconds), particle-steps/s, ETA."""
 
-    def __init__(self, total: int, n: int, substeps: int, enabled: bool):
+    def __init__(self, model, enabled: bool):
         self.bar = None
+        _, total, unit = model.progress()
+        self.model = model
         if enabled:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, unit="step", file=sys.stderr, dynamic_ncols=True,
+            self.bar = tqdm(total=total, unit=unit, file=sys.stderr, dynamic_ncols=True,
                             leave=False)
-        self.n = n * substeps
+        self.n = model.n * model.substeps
 
     def on_frame(self, frame):
         pass
 
-    def on_progress(self, step: int, total: int):
+    def on_progress(self, value: float, total: float):
         if self.bar is not None:
-            self.bar.update(step - self.bar.n)
-            rate = self.bar.format_dict.get("rate")
-            if rate:
-                self.bar.set_postfix_str(f"{rate * self.n:.3g} particle-steps/s", refresh=False)
+            self.bar.update(value - self.bar.n)
+            elapsed = self.bar.format_dict.get("elapsed") or 0
+            if elapsed > 0:
+                rate = self.model.step * self.n / elapsed
+                self.bar.set_postfix_str(f"{rate:.3g} particle-steps/s", refresh=False)
 
     def close(self):
         if self.bar is not None:
@@ -116,9 +119,9 @@ def run(scenario, output, steps, sets, threads, force, quiet, render_path, value
     out = Path(output) if output else Path("out") / (Path(scenario).stem + ".h5")
     progress = None
 
-    def make_progress(total, n, substeps):
+    def make_progress(model):
         nonlocal progress
-        progress = _Progress(total, n, substeps, enabled=not quiet and sys.stderr.isatty())
+        progress = _Progress(model, enabled=not quiet and sys.stderr.isatty())
         return progress
 
     try:

@@ -7,6 +7,8 @@ Layout written by sphcli (2D data stored with z = 0 so MDAnalysis can read it)::
     /particles/fluid/position   step [F] int64, time [F] float64, value [F, N, 3]
     /particles/fluid/velocity   same step/time (hard links), value [F, N, 3]
     /particles/fluid/<field>    density, pressure, ... value [F, N]
+    /particles/walls/position   wcsph only: static boundary particles [Nw, 3] (a
+                                time-independent H5MD element), with its own box
     /observables/<name>         step, time, value [F]
     /parameters                 attrs: scenario (resolved TOML), model, seed, threads,
                                 versions, cpu, git_commit, status, completed,
@@ -67,6 +69,12 @@ class RunInfo:
     extra: dict = field(default_factory=dict)
 
 
+def _make_box(grp) -> None:
+    box = grp.create_group("box")
+    box.attrs["dimension"] = np.int32(3)
+    box.attrs["boundary"] = np.array([b"none"] * 3, dtype="S4")
+
+
 def _vec3(a: np.ndarray, dtype) -> np.ndarray:
     out = np.zeros((a.shape[0], 3), dtype=dtype)
     out[:, :2] = a
@@ -79,7 +87,8 @@ class H5MDWriter:
     def __init__(self, path: str | os.PathLike, info: RunInfo, n_particles: int,
                  fields: list[str], observables: list[str], precision: str = "float32",
                  compression: str = "gzip", compression_level: int = 4,
-                 units: dict[str, str] | None = None, force: bool = False):
+                 units: dict[str, str] | None = None,
+                 static_groups: dict[str, np.ndarray] | None = None, force: bool = False):
         self.path = Path(path)
         if self.path.exists() and not force:
             raise InputError(f"{self.path}: output exists; pass --force to overwrite it")
@@ -105,9 +114,13 @@ class H5MDWriter:
         creator.attrs["version"] = __version__
 
         grp = f.create_group(f"particles/{FLUID_GROUP}")
-        box = grp.create_group("box")
-        box.attrs["dimension"] = np.int32(3)
-        box.attrs["boundary"] = np.array([b"none"] * 3, dtype="S4")
+        _make_box(grp)
+        for name, pos in (static_groups or {}).items():
+            g = f.create_group(f"particles/{name}")
+            _make_box(g)
+            ds = g.create_dataset("position", data=_vec3(pos, self.dtype))
+            if "position" in self.units:
+                ds.attrs["unit"] = self.units["position"]
         self._step = None
         self._time = None
         self._elements: dict[str, h5py.Dataset] = {}
@@ -168,7 +181,8 @@ class H5MDWriter:
         a["python_version"] = sys.version.split()[0]
         a["cpu"] = _cpu_name() or platform.processor() or platform.machine()
         a["git_commit"] = _git_commit()
-        a["units"] = "screen units: length as in the scenario, time in steps" if not self.units else "SI"
+        a["units"] = ("screen units: length as in the scenario, time in steps" if not self.units
+                      else ", ".join(f"{k}: {v}" for k, v in self.units.items()))
         a["status"] = "running"
         a["completed"] = False
         a["frames_committed"] = np.int64(0)

@@ -41,7 +41,9 @@ class Trajectory:
         if "particles" not in f or len(f["particles"]) == 0:
             raise InputError(f"{self.path}: no particle groups (missing /particles)")
         for name in self.groups:
-            if "position/value" not in f["particles"][name]:
+            g = f["particles"][name]
+            static = isinstance(g.get("position"), h5py.Dataset)
+            if not static and "position/value" not in g:
                 raise InputError(f"{self.path}: missing dataset particles/{name}/position/value")
         if "parameters" not in f:
             raise InputError(f"{self.path}: not an sphcli file (missing /parameters)")
@@ -117,7 +119,13 @@ class Trajectory:
 
     # --- time-dependent data --------------------------------------------------------------
     def n_particles(self, group: str = "fluid") -> int:
+        if self.is_static(group):
+            return int(self._element(group, "position").shape[0])
         return int(self._element(group, "position")["value"].shape[1])
+
+    def is_static(self, group: str) -> bool:
+        """True for a group whose positions are time-independent (wcsph wall particles)."""
+        return isinstance(self._element(group, "position"), h5py.Dataset)
 
     @property
     def n_frames(self) -> int:
@@ -134,8 +142,11 @@ class Trajectory:
             raise InputError(f"{self.path}: missing dataset particles/{group}/{name}") from None
 
     def fields(self, group: str = "fluid") -> list[str]:
+        """Per-particle elements of a group: time-dependent ones, or the datasets of a
+        time-independent group."""
         g = self.file["particles"][group]
-        return sorted(k for k in g.keys() if isinstance(g[k], h5py.Group) and "value" in g[k])
+        return sorted(k for k in g.keys() if (isinstance(g[k], h5py.Group) and "value" in g[k])
+                      or (isinstance(g[k], h5py.Dataset) and k != "box"))
 
     def steps(self) -> np.ndarray:
         return self._element(self.groups[0], "position")["step"][: self.n_frames]
@@ -158,7 +169,11 @@ class Trajectory:
         if name not in self.fields(group):
             raise InputError(f"{self.path}: no field '{name}' in particles/{group} "
                              f"(has: {', '.join(self.fields(group))})")
-        ds = self.file["particles"][group][name]["value"]
+        el = self.file["particles"][group][name]
+        if isinstance(el, h5py.Dataset):  # time-independent: the same in every frame
+            data = el[()]
+            return np.asarray(data[:, :2] if data.ndim == 2 and data.shape[1] == 3 else data)
+        ds = el["value"]
         data = ds[k]
         return np.asarray(data[:, :2] if ds.ndim == 3 else data)
 
@@ -182,7 +197,10 @@ class Trajectory:
         for group in self.groups:
             for name in self.fields(group):
                 el = self.file["particles"][group][name]
-                out[f"particles/{group}/{name}/value"] = el["value"]
+                if isinstance(el, h5py.Dataset):
+                    out[f"particles/{group}/{name}"] = el
+                else:
+                    out[f"particles/{group}/{name}/value"] = el["value"]
         out[f"particles/{self.groups[0]}/position/step"] = self._element(self.groups[0], "position")["step"]
         out[f"particles/{self.groups[0]}/position/time"] = self._element(self.groups[0], "position")["time"]
         for name in self.observables():

@@ -42,6 +42,17 @@ def write_xdmf(h5_path: str | os.PathLike) -> Path:
             lines.append(f'<Time Value="{float(times[k])!r}"/>')
             for group in tr.groups:
                 g = tr.file["particles"][group]
+                if tr.is_static(group):  # time-independent positions (wall particles)
+                    pos = g["position"]
+                    n = pos.shape[0]
+                    lines.append(f"<Grid Name={quoteattr(group)} GridType=\"Uniform\">")
+                    lines.append(f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>')
+                    lines.append(f'<Geometry GeometryType="XYZ"><DataItem Dimensions="{n} 3" '
+                                 f'NumberType="Float" Precision="{pos.dtype.itemsize}" '
+                                 f'Format="HDF">{h5_path.name}:/particles/{group}/position'
+                                 '</DataItem></Geometry>')
+                    lines.append("</Grid>")
+                    continue
                 pos = g["position"]["value"]
                 n = pos.shape[1]
                 lines.append(f"<Grid Name={quoteattr(group)} GridType=\"Uniform\">")

@@ -26,6 +26,8 @@ KNOBS = {K.NON_FINITE: "lower ddr.stiffness or raise simulation.substeps",
          K.DISPLACEMENT: "lower ddr.stiffness or raise simulation.substeps",
          K.OUTSIDE: "raise ddr.wall_response or simulation.substeps"}
 
+DEFAULT_STEPS = 1000  # simulation.steps when not given
+DEFAULT_JITTER = 0.5  # the thesis's initial velocity jitter
 OBSERVABLES = ("kinetic_energy", "mean_density", "max_density", "outside_box")
 
 
@@ -101,7 +103,8 @@ def initial_positions(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarra
         oy = y0 + 0.5 * s
         k = np.arange(count)
         p = np.stack([ox + (k % nx) * s, oy + (k // nx) * s], axis=1)
-        v = rng.uniform(-1.0, 1.0, size=(count, 2)) * b.jitter + np.asarray(b.velocity)
+        jitter = DEFAULT_JITTER if b.jitter is None else b.jitter
+        v = rng.uniform(-1.0, 1.0, size=(count, 2)) * jitter + np.asarray(b.velocity)
         pos.append(p)
         vel.append(v)
     return np.concatenate(pos), np.concatenate(vel)
@@ -123,6 +126,7 @@ class DDRModel:
     """Owns the particle state of one run and advances it with the compiled kernels."""
 
     name = "ddr"
+    units: dict[str, str] = {}  # screen units: no H5MD unit attributes (see io/h5md.py)
 
     def __init__(self, sc: Scenario, cells_per_radius: int = CELLS_PER_RADIUS):
         self.scenario = sc
@@ -166,6 +170,9 @@ class DDRModel:
         self.has_external = bool(len(sc.obstacles) or len(sc.interactions))
         self.prm = self.parameter_vector()
         self.step = 0
+        steps = sc.simulation.steps
+        self.total_steps = DEFAULT_STEPS if steps is None else steps
+        self.every = sc.simulation.output_every
         self.update_displacements()
 
     def parameter_vector(self) -> np.ndarray:
@@ -206,6 +213,19 @@ class DDRModel:
     @property
     def time(self) -> float:
         return float(self.step)
+
+    # --- the driver's interface: done / steps_to_next_frame / advance / frame_due / frame --
+    def done(self) -> bool:
+        return self.step >= self.total_steps
+
+    def steps_to_next_frame(self) -> int:
+        return min(self.total_steps, (self.step // self.every + 1) * self.every) - self.step
+
+    def frame_due(self) -> bool:
+        return self.step % self.every == 0 or self.step == self.total_steps
+
+    def progress(self) -> tuple[float, float, str]:
+        return float(self.step), float(self.total_steps), "step"
 
     def advance(self, n_steps: int) -> Divergence | None:
         """Advance up to n_steps; on divergence the state is not valid any more."""

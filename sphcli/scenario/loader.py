@@ -38,7 +38,20 @@ class LoadedScenario:
 
 def dump_toml(scenario: Scenario) -> str:
     """The resolved scenario (every default filled in) as TOML text."""
-    return tomli_w.dumps(scenario.model_dump(mode="python", exclude_none=True))
+    doc = scenario.model_dump(mode="python", exclude_none=True)
+    # keys of the other model are left out, so the text reloads as the same scenario
+    model = scenario.simulation.model
+    for owner, keys in _MODEL_ONLY.items():
+        if owner != model:
+            for table, key in keys:
+                if key is None:
+                    doc.pop(table, None)
+                else:
+                    doc.get(table, {}).pop(key, None)
+    if scenario.output.interval is not None and "output_every" not in \
+            scenario.simulation.model_fields_set:
+        doc["simulation"].pop("output_every", None)
+    return tomli_w.dumps(doc)
 
 
 def read_toml(path: str | Path) -> dict:
@@ -191,6 +204,55 @@ def semantic_errors(sc: Scenario) -> list[tuple[str, str]]:
     w, h = sc.domain.size
     if w <= 0 or h <= 0:
         out.append(("domain.size", f"expected positive width and height, got {sc.domain.size}"))
+    out += _foreign_keys(sc)
+    if sc.simulation.model == "wcsph":
+        out += _wcsph_errors(sc)
+    else:
+        out += _ddr_fluid_errors(sc)
+    for i, o in enumerate(sc.obstacles):
+        if o.shape == "rectangle":
+            x0, y0, x1, y1 = o.region
+            if not (x1 > x0 and y1 > y0):
+                out.append((f"obstacles.{i}.region", f"expected x1 > x0 and y1 > y0, got {o.region}"))
+    for i, it in enumerate(sc.interactions):
+        if it.stop is not None and it.stop <= it.start:
+            out.append((f"interactions.{i}.stop", f"expected a step after start ({it.start}), "
+                        f"got {it.stop}"))
+    return out
+
+
+# keys that belong to one model only: declaring them for the other is an error, so a scene
+# never silently carries physics it does not run
+_MODEL_ONLY = {
+    "ddr": [("ddr", None), ("interactions", None), ("simulation", "substeps")],
+    "wcsph": [("sph", None), ("reference", None), ("simulation", "t_end"),
+              ("simulation", "spacing"), ("output", "interval")],
+}
+
+
+def _foreign_keys(sc: Scenario) -> list[tuple[str, str]]:
+    model = sc.simulation.model
+    out = []
+    for owner, keys in _MODEL_ONLY.items():
+        if owner == model:
+            continue
+        for table, key in keys:
+            if key is None:
+                if table in sc.model_fields_set and getattr(sc, table) not in (None, []):
+                    out.append((table, f"expected no [{table}] with simulation.model = "
+                                f"\"{model}\" (it belongs to model \"{owner}\")"))
+            elif key in getattr(sc, table).model_fields_set:
+                out.append((f"{table}.{key}", f"expected no {table}.{key} with "
+                            f"simulation.model = \"{model}\" (it belongs to model \"{owner}\")"))
+    return out
+
+
+WCSPH_FIELDS = ("velocity", "density", "pressure")
+
+
+def _ddr_fluid_errors(sc: Scenario) -> list[tuple[str, str]]:
+    out: list[tuple[str, str]] = []
+    w, h = sc.domain.size
     total = 0
     for i, b in enumerate(sc.fluid):
         x0, y0, x1, y1 = b.region
@@ -220,13 +282,62 @@ def semantic_errors(sc: Scenario) -> list[tuple[str, str]]:
         total += n
     if total > MAX_PARTICLES:
         out.append(("fluid", f"expected at most {MAX_PARTICLES} particles in all, got {total}"))
-    for i, o in enumerate(sc.obstacles):
-        if o.shape == "rectangle":
-            x0, y0, x1, y1 = o.region
-            if not (x1 > x0 and y1 > y0):
-                out.append((f"obstacles.{i}.region", f"expected x1 > x0 and y1 > y0, got {o.region}"))
-    for i, it in enumerate(sc.interactions):
-        if it.stop is not None and it.stop <= it.start:
-            out.append((f"interactions.{i}.stop", f"expected a step after start ({it.start}), "
-                        f"got {it.stop}"))
+    return out
+
+
+def _wcsph_errors(sc: Scenario) -> list[tuple[str, str]]:
+    out: list[tuple[str, str]] = []
+    sim = sc.simulation
+    w, h = sc.domain.size
+    dx = sim.spacing
+    if dx is None:
+        out.append(("simulation.spacing", "expected a particle spacing (m) for "
+                    "simulation.model = \"wcsph\""))
+    if sim.t_end is None and sim.steps is None:
+        out.append(("simulation.t_end", "expected t_end (s) or steps for "
+                    "simulation.model = \"wcsph\""))
+    if sim.precision != "float64":
+        out.append(("simulation.precision", "expected \"float64\" (the wcsph kernels compute "
+                    f"in float64), got \"{sim.precision}\""))
+    if "output_every" in sim.model_fields_set and sc.output.interval is not None:
+        out.append(("simulation.output_every", "expected either output.interval or "
+                    "simulation.output_every, not both"))
+    bad = [f for f in sc.output.fields if f not in WCSPH_FIELDS]
+    if bad:
+        out.append(("output.fields", f"expected fields of model \"wcsph\" "
+                    f"({', '.join(WCSPH_FIELDS)}), got {', '.join(bad)}"))
+    p = sc.sph
+    if p.dt is not None and "cfl" in p.model_fields_set:
+        out.append(("sph.dt", "expected either sph.dt (fixed) or sph.cfl (adaptive), not both"))
+    if math.hypot(*p.gravity) == 0 and p.max_velocity is None and p.sound_speed is None and \
+            all(math.hypot(*b.velocity) == 0 for b in sc.fluid):
+        out.append(("sph.sound_speed", "expected sph.sound_speed or sph.max_velocity: "
+                    "without gravity or an initial velocity there is no speed to derive it from"))
+    total = 0
+    for i, b in enumerate(sc.fluid):
+        x0, y0, x1, y1 = b.region
+        for key in ("count", "spacing"):
+            if getattr(b, key) is not None:
+                out.append((f"fluid.{i}.{key}", "expected no per-block count or spacing with "
+                            "simulation.model = \"wcsph\" (simulation.spacing sets the lattice)"))
+        if not (x1 > x0 and y1 > y0):
+            out.append((f"fluid.{i}.region", f"expected x1 > x0 and y1 > y0, got {b.region}"))
+            continue
+        if w > 0 and h > 0 and not (0 <= x0 and x1 <= w and 0 <= y0 and y1 <= h):
+            out.append((f"fluid.{i}.region", f"expected a region inside the domain "
+                        f"[0, 0, {w:g}, {h:g}], got {b.region}"))
+        if dx is not None:
+            nx, ny = lattice_shape(b.region, dx)
+            if nx * ny < 1:
+                out.append((f"fluid.{i}.region", f"expected a region that holds at least one "
+                            f"particle at simulation.spacing = {dx:g}, got {b.region}"))
+            total += nx * ny
+    if total > MAX_PARTICLES:
+        out.append(("fluid", f"expected at most {MAX_PARTICLES} particles in all, got {total}"))
+    if dx is not None and w > 0 and h > 0 and (w / dx) * (h / dx) > 4 * MAX_PARTICLES:
+        out.append(("simulation.spacing", f"expected a spacing that gives at most "
+                    f"{4 * MAX_PARTICLES} lattice sites in the domain, got {dx:g}"))
+    if sc.reference is not None and len(sc.fluid) != 1:
+        out.append(("reference", "expected exactly one [[fluid]] block (the reference case "
+                    "takes its column from it)"))
     return out

@@ -32,9 +32,11 @@ MAX_STEPS = 1_000_000_000
 
 
 class Simulation(_Strict):
-    model: Literal["ddr"] = F("ddr", "Physics model: `ddr` = the thesis's double density relaxation liquid (Clavet 2005).")
-    steps: int = F(1000, "Number of steps to run.", "step", ge=0, le=MAX_STEPS)
-    output_every: int = F(10, "Write a frame every this many steps (frame 0 is the initial state).", "step", ge=1)
+    model: Literal["ddr", "wcsph"] = F("ddr", "Physics model: `ddr` = the thesis's double density relaxation liquid (Clavet 2005), screen units; `wcsph` = weakly compressible SPH in SI units ([sph] table).")
+    steps: int | None = F(None, "Number of steps to run. ddr: 1000 when not given; wcsph: a cap on the number of time steps (none = run to t_end).", "step", ge=0, le=MAX_STEPS)
+    t_end: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "wcsph: end time of the run (the run also stops after `steps` when given).", "s")
+    spacing: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "wcsph: particle spacing dx; smoothing length, masses and wall layers follow from it.", "m")
+    output_every: int = F(10, "Write a frame every this many steps (frame 0 is the initial state); wcsph: used when output.interval is not given.", "step", ge=1)
     seed: int = F(0, "Seed of the random initial velocities (numpy PCG64).", ge=0, le=2**63 - 1)
     substeps: int = F(1, "Sub-steps per step: dt = 1/substeps, every displacement scales with dt^2; 1 = the thesis's step.", ge=1, le=4096)
     precision: Literal["float64", "float32"] = F("float64", "Compute precision of the kernels (float32 kernels are compiled for float32 arrays).")
@@ -48,7 +50,7 @@ class FluidBlock(_Strict):
     region: Rect = F(..., "Block [x0, y0, x1, y1] filled with a square lattice of particles.", "length")
     count: int | None = F(None, "Number of particles. Alone: the lattice spacing is chosen to fill the region; with spacing = \"rest\": stacked in rows from the bottom of the region, centred across it.", ge=1, le=MAX_PARTICLES)
     spacing: Annotated[float, Field(gt=0, allow_inf_nan=False)] | Literal["rest"] | None = F(None, "Lattice spacing; a number fills the region (not with count). \"rest\" = the model's zero-pressure lattice spacing (ddr: where the lattice virial of P and Pn vanishes; 1.55 for r = 6, rho0 = 10, kn = 2k), which avoids an initial collapse or explosion.", "length")
-    jitter: Finite = F(0.5, "Initial random velocity: each component uniform in [-jitter, jitter] (thesis: 0.5).", "length/step", ge=0)
+    jitter: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = F(None, "Initial random velocity: each component uniform in [-jitter, jitter]. ddr: 0.5 when not given (the thesis's value); wcsph: 0.", "length/step", )
     velocity: Vec2 = F([0.0, 0.0], "Initial velocity of the block, added to the jitter.", "length/step")
 
 
@@ -65,6 +67,25 @@ class DDR(_Strict):
     obstacle_response: Finite = F(1 / 30, "Obstacle spring, same form as the wall (thesis: 1/30 for the obstacle top).", "1/step^2", ge=0)
     viscosity_linear: Finite = F(0.0, "Clavet 2005 linear viscosity sigma (0 = the thesis exactly).", "-", ge=0)
     viscosity_quadratic: Finite = F(0.0, "Clavet 2005 quadratic viscosity beta (0 = the thesis exactly).", "step/length", ge=0)
+
+
+class SPH(_Strict):
+    """Weakly compressible SPH (model = "wcsph"): Tait EOS, summation density, Monaghan
+    artificial viscosity, Adami 2012 wall particles, kick-drift-kick leapfrog."""
+
+    kernel: Literal["wendland", "cubic", "gaussian", "poly6_spiky"] = F("wendland", "Smoothing kernel: Wendland C2, cubic spline (Monaghan 1992), Gaussian truncated at 3h and renormalised, or poly6 density with spiky gradient (Mueller 2003). Support 2h (Gaussian 3h).")
+    h_factor: Finite = F(1.3, "Smoothing length h = h_factor * simulation.spacing.", "-", gt=0.5, le=4)
+    rest_density: Finite = F(1000.0, "Rest density rho0 (masses per metre of depth: m = rho0 / sum_j W on the initial lattice).", "kg/m^3", gt=0)
+    gamma: Finite = F(7.0, "Tait exponent: p = rho0 c0^2 / gamma ((rho/rho0)^gamma - 1).", "-", ge=1)
+    max_velocity: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Expected maximum flow speed; none = sqrt(2 |g| H), H = the highest fluid top above the floor.", "m/s")
+    sound_speed: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Artificial speed of sound c0; none = 10 max_velocity (density varies about 1 %).", "m/s")
+    alpha: Finite = F(0.1, "Monaghan 1992 artificial viscosity alpha (0 = the term is compiled out).", "-", ge=0)
+    gravity: Vec2 = F([0.0, -9.81], "Body acceleration.", "m/s^2")
+    gravity_ramp: Finite = F(0.0, "Gravity rises smoothly from 0 over this time (damps the start-up transient of a tank at rest).", "s", ge=0)
+    cfl: Finite = F(0.25, "Time-step factor: dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0)).", "-", gt=0)
+    dt: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Fixed time step instead of the adaptive one.", "s")
+    negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps); allow: the EOS as is.")
+    walls: list[Literal["left", "right", "bottom", "top"]] = F(["left", "right", "bottom", "top"], "Box sides lined with wall particles (others are open).")
 
 
 class Rectangle(_Strict):
@@ -94,10 +115,17 @@ class Interaction(_Strict):
 OutputField = Literal["velocity", "density", "near_density", "pressure", "near_pressure", "displacement"]
 
 
+class Reference(_Strict):
+    """A validation case's analytic reference; its error measure becomes an observable."""
+
+    case: Literal["hydrostatic", "dam_break"] = F(..., "hydrostatic: pressure vs rho0 |g| (H - y) in the interior (observable hydrostatic_error, relative to rho0 |g| H); dam_break: surge front vs the shallow-water bound x - a <= 2 sqrt(|g| H) t (observable front_excess, <= 0).")
+
+
 class Output(_Strict):
     fields: list[OutputField] = F(["velocity", "density"], "Per-particle fields written each frame besides position.")
     precision: Literal["float32", "float64"] = F("float32", "Stored precision of per-particle fields.")
     compression: Literal["gzip", "lzf", "none"] = F("gzip", "HDF5 compression filter of per-particle datasets.")
+    interval: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "wcsph: write a frame every this much simulated time (the step is shortened to land on it).", "s")
     compression_level: int = F(1, "gzip level (1: measured 9.8 % of a 1e5-particle run writing every 10th frame, level 4: 18 % for 3 % smaller files).", ge=0, le=9)
 
 
@@ -105,7 +133,9 @@ class Scenario(_Strict):
     simulation: Simulation = F(Simulation(), "Run control.")
     domain: Domain = F(Domain(), "The box.")
     fluid: list[FluidBlock] = F(..., "Fluid blocks ([[fluid]], at least one).", min_length=1, max_length=1000)
-    ddr: DDR = F(DDR(), "Thesis model parameters.")
+    ddr: DDR = F(DDR(), "Thesis model parameters (model = \"ddr\").")
+    sph: SPH = F(SPH(), "WCSPH parameters (model = \"wcsph\").")
+    reference: Reference | None = F(None, "Validation reference of the scene ([reference]).")
     obstacles: list[Obstacle] = F([], "Obstacles inside the box ([[obstacles]]).", max_length=1000)
     interactions: list[Interaction] = F([], "Pointer interactions ([[interactions]]).", max_length=1000)
     output: Output = F(Output(), "What is written.")

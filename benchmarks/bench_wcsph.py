@@ -1,0 +1,155 @@
+"""WCSPH throughput: particle-steps/s of a resting tank at about 2e4 and 1e5 particles with
+1 and 2 threads, the time of each pass at 1e5, and wall time per simulated second of the
+dam break (scenarios/validation/dam_break.toml). Medians of repeated timings; the thread
+ratio is measured in the same run.
+
+    python -m benchmarks.bench_wcsph [--json out.json] [--repeats 5] [--dam-spacing 0.02]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from sphcli import driver
+from sphcli.physics import wcsph_kernels as K
+from sphcli.physics.wcsph import WCSPHModel
+from sphcli.scenario import load_scenario
+from sphcli.scenario.loader import validate_document
+
+ROOT = Path(__file__).resolve().parents[1]
+DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
+SPACING = 0.01
+
+
+def tank(n: int, kernel: str = "wendland") -> WCSPHModel:
+    """A tank of about n fluid particles, twice as wide as deep, walls on three sides."""
+    nx = int(round(math.sqrt(2 * n)))
+    ny = max(1, n // nx)
+    w, d = nx * SPACING, ny * SPACING
+    doc = {"simulation": {"model": "wcsph", "spacing": SPACING, "t_end": 1.0},
+           "domain": {"size": [w, 1.5 * d]},
+           "fluid": [{"region": [0.0, 0.0, w, d]}],
+           "sph": {"kernel": kernel, "walls": ["left", "right", "bottom"]}}
+    return WCSPHModel(validate_document(doc, "bench").scenario)
+
+
+def rate(model: WCSPHModel, repeats: int, work: float = 2e7) -> float:
+    steps = max(2, int(work / model.n))
+    model.advance(1)
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        model.advance(steps)
+        rates.append(model.n * steps / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def pass_times(model: WCSPHModel, repeats: int) -> dict:
+    """Median seconds of each pass of one step (sort, density, wall pressure, forces, rest)."""
+    m = model
+    ncx, ncy, reach = (int(v) for v in m.grid_i)
+    out: dict[str, list[float]] = {k: [] for k in ("sort", "density", "wall_pressure",
+                                                   "forces", "kicks_dt")}
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        K.counting_sort(m.x, m.inv_cell, ncx, ncy, m.keys, m.order, m.cell_start)
+        K.permute(m.order, m.x, m.v, m.ids, m.x_tmp, m.v_tmp, m.ids_tmp)
+        m.x[:] = m.x_tmp
+        m.v[:] = m.v_tmp
+        m.ids[:] = m.ids_tmp
+        t1 = time.perf_counter()
+        K.density(m.kid, m.x, m.xw, m.prm, m.inv_cell, ncx, ncy, reach, m.cell_start,
+                  m.wall_start, m.rho, m.press, m.p_over_rho2)
+        t2 = time.perf_counter()
+        gx, gy = m.prm[K.P_GX], m.prm[K.P_GY]
+        K.wall_pressure(m.kid, m.xw, m.x, m.rho, m.press, m.prm, gx, gy, m.inv_cell, ncx, ncy,
+                        reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2)
+        t3 = time.perf_counter()
+        K.forces(m.kid, m.x, m.v, m.rho, m.p_over_rho2, m.xw, m.wall_rho, m.wall_p_over_rho2,
+                 m.prm, gx, gy, m.inv_cell, ncx, ncy, reach, m.cell_start, m.wall_start,
+                 m.viscous, m.a)
+        t4 = time.perf_counter()
+        K.kick(m.v, m.a, 0.0)
+        K.next_dt(m.v, m.a, m.prm, m.chunk_out)
+        t5 = time.perf_counter()
+        for k, v in zip(out, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
+            out[k].append(v)
+    return {k: statistics.median(v) for k, v in out.items()}
+
+
+def dam_break(spacing: float, t_end: float, threads: int) -> dict:
+    driver.set_threads(threads)
+    sc = load_scenario(DAM, [("simulation.spacing", spacing),
+                             ("simulation.t_end", t_end)]).scenario
+    m = WCSPHModel(sc)
+    m.advance(1)
+    t0 = time.perf_counter()
+    while not m.done():
+        m.advance(10**9)
+    wall = time.perf_counter() - t0
+    return {"spacing": spacing, "fluid": m.n, "walls": m.n_walls, "steps": m.step,
+            "simulated_s": m.time, "wall_s": round(wall, 3),
+            "wall_per_simulated_s": round(wall / m.time, 3),
+            "particle_steps_per_s": round(m.n * m.step / wall)}
+
+
+def main() -> dict:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--dam-spacing", type=float, default=0.02)
+    ap.add_argument("--dam-time", type=float, default=0.3)
+    a = ap.parse_args()
+    cores = numba.config.NUMBA_NUM_THREADS
+    report = {"date": datetime.date.today().isoformat(), "cpu": platform.processor(),
+              "cores": cores, "rows": []}
+    for n in (20_000, 100_000):
+        m = tank(n)
+        row = {"n": m.n, "walls": m.n_walls}
+        for threads in sorted({1, cores}):
+            driver.set_threads(threads)
+            row[f"rate_{threads}t"] = round(rate(m, a.repeats))
+        row["thread_ratio"] = round(row[f"rate_{cores}t"] / row["rate_1t"], 2)
+        print(f"N = {m.n:>7} (+{m.n_walls} wall):  " + "  ".join(
+            f"{t} thr {row[f'rate_{t}t']:.3g}/s" for t in sorted({1, cores}))
+              + f"  ratio {row['thread_ratio']}")
+        report["rows"].append(row)
+    driver.set_threads(cores)
+    m = tank(100_000)
+    m.advance(1)
+    passes = pass_times(m, a.repeats)
+    total = sum(passes.values())
+    report["passes_1e5"] = {k: round(v * 1e3, 3) for k, v in passes.items()}
+    print("passes at 1e5 (ms): " + ", ".join(f"{k} {v * 1e3:.2f} ({v / total:.0%})"
+                                             for k, v in passes.items()))
+    kernels = {}
+    for kernel in ("wendland", "cubic", "gaussian", "poly6_spiky"):
+        km = tank(20_000, kernel)
+        driver.set_threads(cores)
+        kernels[kernel] = round(rate(km, a.repeats))
+    report["kernels_2e4"] = kernels
+    print("kernels at 2e4: " + ", ".join(f"{k} {v:.3g}/s" for k, v in kernels.items()))
+    report["dam_break"] = [dam_break(a.dam_spacing, a.dam_time, t) for t in sorted({1, cores})]
+    for d in report["dam_break"]:
+        print(f"dam break dx = {d['spacing']}: {d['fluid']} fluid + {d['walls']} wall, "
+              f"{d['steps']} steps to t = {d['simulated_s']:.2f} s in {d['wall_s']} s -> "
+              f"{d['wall_per_simulated_s']} s per simulated s "
+              f"({d['particle_steps_per_s']:.3g} particle-steps/s)")
+    if a.json:
+        Path(a.json).write_text(json.dumps(report, indent=2) + "\n")
+    return report
+
+
+if __name__ == "__main__":
+    np.seterr(all="ignore")
+    main()

@@ -1,0 +1,144 @@
+"""2D SPH smoothing kernels, chosen by a literal id so the hot loops specialise per kernel.
+
+Every kernel is written with q = r / h and a support radius `support_factor * h`:
+
+- cubic spline (Monaghan 1992): sigma = 10 / (7 pi h^2),
+  W = sigma (1 - 3/2 q^2 + 3/4 q^3) for q < 1, sigma (2 - q)^3 / 4 for 1 <= q < 2.
+- Wendland C2 (Wendland 1995; Dehnen & Aly 2012): sigma = 7 / (4 pi h^2),
+  W = sigma (1 - q/2)^4 (2 q + 1) for q < 2; dW/dr = -5 sigma q (1 - q/2)^3 / h.
+- Gaussian truncated at q = 3 and shifted to vanish there (continuous), renormalised:
+  W = sigma (exp(-q^2) - exp(-9)), sigma = 1 / (pi h^2 (1 - 10 exp(-9))).
+- poly6 / spiky (Mueller, Charypar, Gross 2003) with radius R = 2 h:
+  W = 4 / (pi R^8) (R^2 - r^2)^3 for density; the pressure gradient uses the spiky kernel,
+  dW/dr = -30 / (pi R^5) (R - r)^2 (the 2D constant; 3D is -45 / (pi R^6)).
+
+`kernel_value(kid, r, h)` and `kernel_slope(kid, r, h)` (dW/dr) are the scalar forms used
+inside the pair loops; `W` and `dW` are numpy conveniences for tests and set-up.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+CUBIC, WENDLAND, GAUSSIAN, POLY6_SPIKY = 0, 1, 2, 3
+KERNEL_IDS = {"cubic": CUBIC, "wendland": WENDLAND, "gaussian": GAUSSIAN,
+              "poly6_spiky": POLY6_SPIKY}
+SUPPORT_FACTOR = {CUBIC: 2.0, WENDLAND: 2.0, GAUSSIAN: 3.0, POLY6_SPIKY: 2.0}
+_EXP9 = math.exp(-9.0)
+
+
+@njit(cache=True, inline="always")
+def kernel_value(kid, r, inv_h, sigma):
+    """W(r), exactly 0 outside the support. Branch-free in r (max/min instead of cases), so
+    the pair loops have no unpredictable branches; `kid` is the same for every pair."""
+    q = r * inv_h
+    if kid == WENDLAND:
+        t = max(0.0, 1.0 - 0.5 * q)
+        t2 = t * t
+        return sigma * t2 * t2 * (2.0 * q + 1.0)
+    elif kid == CUBIC:
+        a = max(0.0, 2.0 - q)
+        b = max(0.0, 1.0 - q)
+        return sigma * 0.25 * (a * a * a - 4.0 * b * b * b)
+    elif kid == GAUSSIAN:
+        inside = 1.0 if q < 3.0 else 0.0
+        return inside * sigma * (np.exp(-q * q) - _EXP9)
+    else:  # poly6 with R = 2h
+        t = max(0.0, 4.0 / (inv_h * inv_h) - r * r)
+        return sigma * t * t * t
+
+
+@njit(cache=True, inline="always")
+def kernel_slope(kid, r, inv_h, sigma_d):
+    """dW/dr (<= 0), exactly 0 outside the support. sigma_d from normalisation()."""
+    q = r * inv_h
+    if kid == WENDLAND:
+        t = max(0.0, 1.0 - 0.5 * q)
+        return -5.0 * sigma_d * q * t * t * t
+    elif kid == GAUSSIAN:
+        inside = 1.0 if q < 3.0 else 0.0
+        return -2.0 * inside * sigma_d * q * np.exp(-q * q)
+    elif kid == CUBIC:
+        a = max(0.0, 2.0 - q)
+        b = max(0.0, 1.0 - q)
+        return sigma_d * (-0.75 * a * a + 3.0 * b * b)
+    else:  # spiky with R = 2h: sigma_d already holds -30 / (pi R^5)
+        t = max(0.0, 2.0 / inv_h - r)
+        return sigma_d * t * t
+
+
+@njit(cache=True, inline="always")
+def kernel_slope_over_r(kid, r, inv_h, sigma_d):
+    """(dW/dr) / r, the factor of grad W = (dW/dr / r) (x_i - x_j). Wendland and Gaussian
+    need no division: Wendland -5 sigma_d (1 - q/2)^3 / h, Gaussian -2 sigma_d exp(-q^2) / h.
+    At r = 0 the cubic and spiky forms divide by 1 instead (the pair vector is 0 there)."""
+    q = r * inv_h
+    if kid == WENDLAND:
+        t = max(0.0, 1.0 - 0.5 * q)
+        return -5.0 * sigma_d * inv_h * t * t * t
+    elif kid == GAUSSIAN:
+        inside = 1.0 if q < 3.0 else 0.0
+        return -2.0 * inside * sigma_d * inv_h * np.exp(-q * q)
+    safe_r = r if r > 0.0 else 1.0
+    if kid == CUBIC:
+        a = max(0.0, 2.0 - q)
+        b = max(0.0, 1.0 - q)
+        return sigma_d * (-0.75 * a * a + 3.0 * b * b) / safe_r
+    t = max(0.0, 2.0 / inv_h - r)  # spiky
+    return sigma_d * t * t / safe_r
+
+
+@njit(cache=True)
+def normalisation(kid, h):
+    """(sigma of W, sigma of dW/dr) for a kernel id and smoothing length h."""
+    if kid == CUBIC:
+        s = 10.0 / (7.0 * np.pi * h * h)
+        return s, s / h
+    if kid == WENDLAND:
+        s = 7.0 / (4.0 * np.pi * h * h)
+        return s, s / h
+    if kid == GAUSSIAN:
+        s = 1.0 / (np.pi * h * h * (1.0 - 10.0 * _EXP9))
+        return s, s / h
+    big_r = 2.0 * h
+    return 4.0 / (np.pi * big_r**8), -30.0 / (np.pi * big_r**5)
+
+
+@njit(cache=True)
+def _eval(kid, r, h, slope, out):
+    s, sd = normalisation(kid, h)
+    inv_h = 1.0 / h
+    for i in range(r.shape[0]):
+        if slope:
+            out[i] = kernel_slope(kid, r[i], inv_h, sd)
+        else:
+            out[i] = kernel_value(kid, r[i], inv_h, s)
+
+
+def W(kid: int, r, h: float) -> np.ndarray:
+    """Kernel values at distances r (numpy array in, float64 array out)."""
+    r = np.ascontiguousarray(np.asarray(r, np.float64).ravel())
+    out = np.empty_like(r)
+    _eval(kid, r, float(h), False, out)
+    return out
+
+
+def dW(kid: int, r, h: float) -> np.ndarray:
+    """dW/dr at distances r."""
+    r = np.ascontiguousarray(np.asarray(r, np.float64).ravel())
+    out = np.empty_like(r)
+    _eval(kid, r, float(h), True, out)
+    return out
+
+
+def lattice_sum(kid: int, h: float, dx: float) -> float:
+    """sum_j W(|x_i - x_j|) over an infinite square lattice of spacing dx (self included):
+    the value that makes m = rho0 / lattice_sum give rho = rho0 exactly in the interior."""
+    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / dx)) + 1
+    k = np.arange(-reach, reach + 1) * dx
+    gx, gy = np.meshgrid(k, k)
+    return float(W(kid, np.hypot(gx, gy), h).sum())
+

@@ -1,0 +1,361 @@
+"""Numba kernels of the weakly compressible SPH solver (model "wcsph"), SI units, float64.
+
+One time step (kick-drift-kick leapfrog, symplectic; Monaghan 2005 sec. 9):
+    v += dt/2 a;  x += dt v                         (kick_drift)
+    sort fluid particles into the cell grid          (grid.counting_sort + permute)
+    rho_i = m sum_j W_ij  over fluid and wall j      (density; Monaghan 1992 eq. 2.6)
+    p_i = B ((rho_i / rho0)^gamma - 1), B = rho0 c0^2 / gamma      (Tait; Monaghan 1994)
+    wall pressure p_w = (sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf) / sum_f W_wf
+                                                     (Adami, Hu, Adams 2012 eq. 27; a_w = 0)
+    a_i = g - sum_j m (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij   (forces)
+    Pi_ij = -alpha c0 mu_ij / rho_ij,  mu_ij = h v_ij.r_ij / (r_ij^2 + 0.01 h^2) if v_ij.r_ij < 0
+                                                     (Monaghan 1992 eq. 4.1, beta = 0)
+    v += dt/2 a                                      (kick)
+    dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0))   (next_dt)
+
+Every pass gathers per particle over the neighbours in a fixed scan order, so the result
+does not depend on the thread count. Wall particles are static and sorted once.
+Scalar parameters arrive in `prm` (index names below); the kernel id `kid` is a literal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from sphcli.physics.grid import cell_of, counting_sort
+from sphcli.physics.sph_kernels import kernel_slope_over_r, kernel_value
+
+P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_SUPPORT2, P_MASS, P_RHO0, P_B = 0, 1, 2, 3, 4, 5, 6, 7
+P_GAMMA, P_C0, P_ALPHA, P_ETA2, P_GX, P_GY, P_RAMP, P_CFL = 8, 9, 10, 11, 12, 13, 14, 15
+P_DT_FIXED, P_CLAMP, P_MAX_DISP = 16, 17, 18
+N_PARAMS = 19
+
+# time-step limiters (observable dt_limit)
+LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_FIXED = 0, 1, 2, 3
+# divergence codes
+OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
+
+
+@njit(cache=True, parallel=True)
+def kick_drift(x, v, a, dt, max_disp, flag):
+    """v += dt/2 a; x += dt v. Flags (and counts) particles whose move is non-finite or
+    longer than max_disp (one smoothing length: the step was far too large)."""
+    n = x.shape[0]
+    half = 0.5 * dt
+    lim2 = max_disp * max_disp
+    n_bad = 0
+    for i in prange(n):
+        vx = v[i, 0] + half * a[i, 0]
+        vy = v[i, 1] + half * a[i, 1]
+        dx = dt * vx
+        dy = dt * vy
+        d2 = dx * dx + dy * dy
+        code = OK
+        if not np.isfinite(d2):
+            code = NON_FINITE
+        elif d2 > lim2:
+            code = DISPLACEMENT
+        flag[i] = code
+        n_bad += 1 if code != OK else 0
+        v[i, 0] = vx
+        v[i, 1] = vy
+        x[i, 0] += dx
+        x[i, 1] += dy
+    return n_bad
+
+
+@njit(cache=True, parallel=True)
+def kick(v, a, dt):
+    half = 0.5 * dt
+    for i in prange(v.shape[0]):
+        v[i, 0] += half * a[i, 0]
+        v[i, 1] += half * a[i, 1]
+
+
+@njit(cache=True, parallel=True)
+def permute(order, x, v, ids, x_out, v_out, ids_out):
+    """Gather state into cell-sorted order: out[k] = in[order[k]]."""
+    for k in prange(order.shape[0]):
+        j = order[k]
+        x_out[k, 0] = x[j, 0]
+        x_out[k, 1] = x[j, 1]
+        v_out[k, 0] = v[j, 0]
+        v_out[k, 1] = v[j, 1]
+        ids_out[k] = ids[j]
+
+
+@njit(cache=True, inline="always")
+def _row_span(cell_start, gy, cx, reach, ncx):
+    row = gy * ncx
+    return cell_start[row + max(cx - reach, 0)], cell_start[row + min(cx + reach, ncx - 1) + 1]
+
+
+@njit(cache=True, inline="always")
+def _kernel_sum(kid, pts, j_first, j_last, xi, yi, inv_h, sigma):
+    """sum_j W_ij over one span; branch-free (W is 0 beyond the support)."""
+    s = 0.0
+    for j in range(j_first, j_last):
+        dx = xi - pts[j, 0]
+        dy = yi - pts[j, 1]
+        s += kernel_value(kid, np.sqrt(dx * dx + dy * dy), inv_h, sigma)
+    return s
+
+
+@njit(cache=True, inline="always")
+def tait(rho, rho0, b, gamma, clamp):
+    """p = B ((rho/rho0)^gamma - 1), clamped at 0 when `clamp` (free surfaces)."""
+    p = b * ((rho / rho0) ** gamma - 1.0)
+    if clamp and p < 0.0:
+        p = 0.0
+    return p
+
+
+@njit(cache=True, parallel=True)
+def density(kid, x, xw, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho, press,
+            p_over_rho2):
+    """Summation density over fluid and wall particles (self included), the Tait pressure
+    and p / rho^2 (hoisted out of the force loop)."""
+    inv_h = prm[P_INV_H]
+    sigma = prm[P_SIGMA]
+    mass = prm[P_MASS]
+    rho0 = prm[P_RHO0]
+    b = prm[P_B]
+    gamma = prm[P_GAMMA]
+    clamp = prm[P_CLAMP] > 0.0
+    for i in prange(x.shape[0]):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
+        s = 0.0
+        for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+            j0, j1 = _row_span(cell_start, gy, cx, reach, ncx)
+            s += _kernel_sum(kid, x, j0, j1, xi, yi, inv_h, sigma)
+            j0, j1 = _row_span(wall_start, gy, cx, reach, ncx)
+            s += _kernel_sum(kid, xw, j0, j1, xi, yi, inv_h, sigma)
+        r = mass * s
+        p = tait(r, rho0, b, gamma, clamp)
+        rho[i] = r
+        press[i] = p
+        p_over_rho2[i] = p / (r * r)
+
+
+@njit(cache=True, parallel=True)
+def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, reach,
+                  cell_start, wall_rho, wall_p_over_rho2):
+    """Adami 2012 eq. 27 for static walls: p_w extrapolated from the fluid around it with
+    the hydrostatic correction; rho_w from the inverse Tait equation. Walls with no fluid
+    in reach get p = 0, rho = rho0."""
+    inv_h = prm[P_INV_H]
+    sigma = prm[P_SIGMA]
+    support2 = prm[P_SUPPORT2]
+    rho0 = prm[P_RHO0]
+    b = prm[P_B]
+    inv_gamma = 1.0 / prm[P_GAMMA]
+    clamp = prm[P_CLAMP] > 0.0
+    for w in prange(xw.shape[0]):
+        xi = xw[w, 0]
+        yi = xw[w, 1]
+        cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
+        sw = 0.0
+        sp = 0.0
+        srx = 0.0
+        sry = 0.0
+        for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+            j0, j1 = _row_span(cell_start, gy, cx, reach, ncx)
+            for j in range(j0, j1):
+                dx = xi - x[j, 0]
+                dy = yi - x[j, 1]
+                r2 = dx * dx + dy * dy
+                if r2 < support2:
+                    wv = kernel_value(kid, np.sqrt(r2), inv_h, sigma)
+                    sw += wv
+                    sp += press[j] * wv
+                    srx += rho[j] * dx * wv
+                    sry += rho[j] * dy * wv
+        if sw > 0.0:
+            p = (sp + gx * srx + gy_acc * sry) / sw
+            if clamp and p < 0.0:
+                p = 0.0
+            r = rho0 * (p / b + 1.0) ** inv_gamma
+        else:
+            p = 0.0
+            r = rho0
+        wall_rho[w] = r
+        wall_p_over_rho2[w] = p / (r * r)
+
+
+@njit(cache=True, inline="always")
+def _force_span(kid, pts, vel, rho_j, por2_j, j_first, j_last, xi, yi, vxi, vyi, rho_i, por2_i,
+                inv_h, sigma_d, eta2, visc_coef, viscous, moving):
+    """sum_j (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) (dW/dr / r) (x_i - x_j) over one span,
+    branch-free: the kernel factor is 0 beyond the support and the pair vector is 0 for the
+    particle itself. Pi_ij = -alpha c0 h min(v_ij.x_ij, 0) / ((r^2 + eta^2) rho_ij) with
+    rho_ij = (rho_i + rho_j)/2 (visc_coef = 2 alpha c0 h). `moving` is False for walls
+    (v_j = 0); `viscous` None compiles Pi out."""
+    sx = 0.0
+    sy = 0.0
+    for j in range(j_first, j_last):
+        dx = xi - pts[j, 0]
+        dy = yi - pts[j, 1]
+        r2 = dx * dx + dy * dy
+        f = kernel_slope_over_r(kid, np.sqrt(r2), inv_h, sigma_d)
+        term = por2_i + por2_j[j]
+        if viscous is not None:
+            if moving:
+                vdotr = (vxi - vel[j, 0]) * dx + (vyi - vel[j, 1]) * dy
+            else:
+                vdotr = vxi * dx + vyi * dy
+            term -= visc_coef * min(vdotr, 0.0) / ((r2 + eta2) * (rho_i + rho_j[j]))
+        c = term * f
+        sx += c * dx
+        sy += c * dy
+    return sx, sy
+
+
+@njit(cache=True, parallel=True)
+def forces(kid, x, v, rho, p_over_rho2, xw, wall_rho, wall_p_over_rho2, prm, gx, gy_acc,
+           inv_cell, ncx, ncy, reach, cell_start, wall_start, viscous, a):
+    """a_i = g - m sum_j (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij, fluid and walls."""
+    inv_h = prm[P_INV_H]
+    sigma_d = prm[P_SIGMA_D]
+    mass = prm[P_MASS]
+    eta2 = prm[P_ETA2]
+    visc_coef = 2.0 * prm[P_ALPHA] * prm[P_C0] * prm[P_H]
+    for i in prange(x.shape[0]):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        vxi = v[i, 0]
+        vyi = v[i, 1]
+        rho_i = rho[i]
+        por2_i = p_over_rho2[i]
+        cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
+        sx = 0.0
+        sy = 0.0
+        for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+            j0, j1 = _row_span(cell_start, gy, cx, reach, ncx)
+            ax, ay = _force_span(kid, x, v, rho, p_over_rho2, j0, j1, xi, yi, vxi, vyi, rho_i,
+                                 por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, True)
+            sx += ax
+            sy += ay
+            j0, j1 = _row_span(wall_start, gy, cx, reach, ncx)
+            ax, ay = _force_span(kid, xw, xw, wall_rho, wall_p_over_rho2, j0, j1, xi, yi, vxi,
+                                 vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous,
+                                 False)
+            sx += ax
+            sy += ay
+        a[i, 0] = gx - mass * sx
+        a[i, 1] = gy_acc - mass * sy
+
+
+@njit(cache=True, parallel=True)
+def _chunk_max(v, a, chunk_out):
+    """Per-chunk max |v|^2 and |a|^2 (max is exact, so the result is thread-independent)."""
+    n = v.shape[0]
+    n_chunks = chunk_out.shape[0]
+    size = (n + n_chunks - 1) // n_chunks
+    for c in prange(n_chunks):
+        mv = 0.0
+        ma = 0.0
+        for i in range(c * size, min(n, (c + 1) * size)):
+            mv = max(mv, v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
+            ma = max(ma, a[i, 0] * a[i, 0] + a[i, 1] * a[i, 1])
+        chunk_out[c, 0] = mv
+        chunk_out[c, 1] = ma
+
+
+@njit(cache=True)
+def next_dt(v, a, prm, chunk_out):
+    """(dt, limiter): the smallest of the CFL, force and viscous conditions
+    (Monaghan 1992; Morris, Fox, Zhu 1997), or the fixed dt."""
+    if prm[P_DT_FIXED] > 0.0:
+        return prm[P_DT_FIXED], LIMIT_FIXED
+    _chunk_max(v, a, chunk_out)
+    vmax2 = 0.0
+    amax2 = 0.0
+    for c in range(chunk_out.shape[0]):
+        vmax2 = max(vmax2, chunk_out[c, 0])
+        amax2 = max(amax2, chunk_out[c, 1])
+    h = prm[P_H]
+    cfl = prm[P_CFL]
+    c0 = prm[P_C0]
+    dt = cfl * h / (c0 + np.sqrt(vmax2))
+    limiter = LIMIT_CFL
+    if amax2 > 0.0:
+        dt_force = cfl * np.sqrt(h / np.sqrt(amax2))
+        if dt_force < dt:
+            dt = dt_force
+            limiter = LIMIT_FORCE
+    if prm[P_ALPHA] > 0.0:
+        dt_visc = h / (prm[P_ALPHA] * c0)
+        if dt_visc < dt:
+            dt = dt_visc
+            limiter = LIMIT_VISCOUS
+    return dt, limiter
+
+
+@njit(cache=True)
+def gravity_at(prm, t):
+    """g(t): a smooth ramp 0.5 (1 + sin(pi (t/T - 1/2))) over T = prm[P_RAMP] (Adami 2012
+    sec. 4.1 damping of the start), then g."""
+    ramp = prm[P_RAMP]
+    scale = 1.0
+    if ramp > 0.0 and t < ramp:
+        scale = 0.5 * (1.0 + np.sin(np.pi * (t / ramp - 0.5)))
+    return prm[P_GX] * scale, prm[P_GY] * scale
+
+
+@njit(cache=True)
+def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start,
+                  x_tmp, v_tmp, ids_tmp, keys, order, rho, press, p_over_rho2, wall_rho,
+                  wall_p_over_rho2, viscous, t, a):
+    """Sort the fluid into the grid, then density, wall pressure and forces at time t."""
+    ncx = grid_i[0]
+    ncy = grid_i[1]
+    reach = grid_i[2]
+    counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start)
+    permute(order, x, v, ids, x_tmp, v_tmp, ids_tmp)
+    x[:, :] = x_tmp
+    v[:, :] = v_tmp
+    ids[:] = ids_tmp
+    density(kid, x, xw, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho, press,
+            p_over_rho2)
+    gx, gy = gravity_at(prm, t)
+    wall_pressure(kid, xw, x, rho, press, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start,
+                  wall_rho, wall_p_over_rho2)
+    forces(kid, x, v, rho, p_over_rho2, xw, wall_rho, wall_p_over_rho2, prm, gx, gy, inv_cell,
+           ncx, ncy, reach, cell_start, wall_start, viscous, a)
+
+
+@njit(cache=True)
+def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
+            v_tmp, ids_tmp, keys, order, rho, press, p_over_rho2, wall_rho, wall_p_over_rho2,
+            viscous, clock, max_steps, t_stop, flag, chunk_out):
+    """Up to `max_steps` leapfrog steps, the last one shortened to land on t_stop exactly.
+
+    clock = [t, dt_next, limiter, dt_last] (float64) is read and updated. Returns
+    (steps done, landed on t_stop, number of flagged particles); on a non-zero count the
+    state is left as it diverged and `flag` marks the particles."""
+    t = clock[0]
+    for s in range(max_steps):
+        dt = clock[1]
+        landed = False
+        if t + dt >= t_stop:
+            dt = t_stop - t
+            landed = True
+        n_bad = kick_drift(x, v, a, dt, prm[P_MAX_DISP], flag)
+        if n_bad > 0:
+            return s, False, n_bad
+        t = t_stop if landed else t + dt
+        accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
+                      v_tmp, ids_tmp, keys, order, rho, press, p_over_rho2, wall_rho,
+                      wall_p_over_rho2, viscous, t, a)
+        kick(v, a, dt)
+        clock[0] = t
+        clock[3] = dt
+        dt_next, limiter = next_dt(v, a, prm, chunk_out)
+        clock[1] = dt_next
+        clock[2] = limiter
+        if landed:
+            return s + 1, True, 0
+    return max_steps, False, 0

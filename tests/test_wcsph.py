@@ -1,0 +1,232 @@
+"""The WCSPH solver: integrator, conservation, density vs a brute-force oracle, reduced
+validation cases (the full sizes run in `make validate`), determinism, leaks, CLI."""
+
+import tomllib
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from sphcli.cli import main
+from sphcli.driver import run, set_threads
+from sphcli.physics.sph_kernels import KERNEL_IDS, W
+from sphcli.physics.wcsph import WCSPHModel
+from sphcli.scenario import load_scenario
+from sphcli.scenario.loader import validate_document
+from tests.naive import summation_density
+
+ROOT = Path(__file__).resolve().parents[1]
+DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
+TANK = ROOT / "scenarios" / "validation" / "hydrostatic.toml"
+
+
+def scenario(text: str, overrides=()):
+    return validate_document(tomllib.loads(text), "test", overrides).scenario
+
+
+FREE_BLOB = """
+[simulation]
+model = "wcsph"
+spacing = 0.02
+t_end = 0.05
+[domain]
+size = [1.0, 1.0]
+[[fluid]]
+region = [0.3, 0.3, 0.7, 0.7]
+jitter = 0.5
+[sph]
+gravity = [0.0, 0.0]
+alpha = 0.0
+sound_speed = 20.0
+negative_pressure = "allow"
+walls = []
+"""
+
+
+def run_model(m: WCSPHModel):
+    frames = []
+
+    class Keep:
+        def on_frame(self, fr):
+            frames.append(fr)
+
+        def on_progress(self, *a):
+            pass
+
+    result = run(m.scenario, [Keep()], model=m)
+    return result, frames
+
+
+def test_free_fall_is_exact_and_frames_land_on_the_interval():
+    """One particle, no neighbours: leapfrog integrates constant gravity exactly, and the
+    shortened steps put every frame on a multiple of output.interval."""
+    sc = scenario("""
+[simulation]
+model = "wcsph"
+spacing = 0.1
+t_end = 0.5
+[domain]
+size = [1.0, 10.0]
+[[fluid]]
+region = [0.45, 8.45, 0.55, 8.55]
+[output]
+interval = 0.07
+""")
+    m = WCSPHModel(sc)
+    assert m.n == 1
+    y0 = float(m.frame([]).position[0, 1])
+    result, frames = run_model(m)
+    assert result.status == "completed"
+    times = np.array([f.time for f in frames])
+    expected = np.append(np.arange(8) * 0.07, 0.5)
+    assert np.allclose(times, expected, rtol=0, atol=1e-12)
+    for f in frames:
+        y = f.position[0, 1]
+        assert y == pytest.approx(y0 - 0.5 * 9.81 * f.time**2, rel=0, abs=1e-12)
+
+
+@pytest.mark.parametrize("kernel", sorted(KERNEL_IDS))
+def test_summation_density_matches_brute_force(kernel):
+    sc = scenario(FREE_BLOB.replace('walls = []', 'walls = ["left", "bottom"]')
+                  .replace("[0.3, 0.3, 0.7, 0.7]", "[0.0, 0.0, 0.2, 0.16]"),
+                  [("sph.kernel", kernel)])
+    m = WCSPHModel(sc)
+    frame = m.frame(["density"])
+    xw = m.wall_positions()
+    oracle = summation_density(frame.position, xw, m.mass, lambda r: W(m.kid, r, m.h))
+    assert np.allclose(frame.fields["density"], oracle, rtol=1e-12)
+
+
+def _energy(m: WCSPHModel) -> tuple[float, float]:
+    """(kinetic, internal) energy; internal e(rho) = int p / rho^2 drho for the Tait EOS."""
+    p = m.scenario.sph
+    b = p.rest_density * m.c0**2 / p.gamma
+    g, r0 = p.gamma, p.rest_density
+    e = b * (m.rho ** (g - 1) / (r0**g * (g - 1)) + 1.0 / m.rho)
+    return 0.5 * m.mass * float(np.sum(m.v * m.v)), m.mass * float(np.sum(e))
+
+
+def test_energy_is_conserved_to_second_order_in_dt():
+    """Without walls, gravity or viscosity, summation density with the symmetric pressure
+    force conserves energy in semi-discrete form: the leapfrog error must fall as dt^2,
+    and momentum must be conserved to rounding."""
+    errors = []
+    for dt in (2e-4, 1e-4):
+        m = WCSPHModel(scenario(FREE_BLOB, [("sph.dt", dt)]))
+        ke0, ie0 = _energy(m)
+        p0 = m.v.sum(0)
+        result, _ = run_model(m)
+        assert result.status == "completed"
+        ke, ie = _energy(m)
+        errors.append(abs(ke + ie - ke0 - ie0) / ke0)
+        assert np.abs(m.v.sum(0) - p0).max() < 1e-9 * np.abs(m.v).sum()
+    order = np.log2(errors[0] / errors[1])
+    assert 1.7 < order < 2.3, (errors, order)
+    assert errors[1] < 0.02
+
+
+def reduced_dam_break(threads: int, t_end: float = 1.0):
+    set_threads(threads)
+    try:
+        sc = load_scenario(DAM, [("simulation.spacing", 0.05), ("simulation.t_end", t_end),
+                                 ("output.interval", 0.05)]).scenario
+        m = WCSPHModel(sc)
+        result, frames = run_model(m)
+    finally:
+        set_threads(None)
+    return result, frames
+
+
+def test_reduced_dam_break_bound_leaks_and_impact():
+    """dx = 0.05 (800 particles): the front never outruns the shallow-water bound, reaches
+    the far wall (x = 4 a) before t = 1 s, and no particle crosses a wall - including the
+    violent impact on the far wall."""
+    result, frames = reduced_dam_break(2, t_end=1.2)
+    assert result.status == "completed"
+    excess = np.array([f.observables["front_excess"] for f in frames])
+    assert np.all(excess <= 0), excess.max()
+    leaks = np.array([f.observables["leaks"] for f in frames])
+    assert np.all(leaks == 0)
+    front = {round(f.time, 6): f.observables["surge_front"] for f in frames}
+    assert front[0.0] < 1.0
+    assert front[1.0] > 3.8  # the surge has hit the wall at x = 4 m
+    assert all(np.isfinite(f.position).all() for f in frames)
+    assert max(f.observables["max_compression"] for f in frames) < 0.2
+
+
+def test_dam_break_is_identical_with_one_and_two_threads():
+    _, one = reduced_dam_break(1, t_end=0.4)
+    _, two = reduced_dam_break(2, t_end=0.4)
+    assert len(one) == len(two)
+    for a, b in zip(one, two):
+        assert a.time == b.time
+        assert np.array_equal(a.position, b.position)
+        assert a.observables == b.observables
+
+
+def test_reduced_hydrostatic_tank():
+    """dx = 0.05 (400 particles, 20 deep, h = 2 dx): the pressure profile within 2.5 % of
+    rho g H (measured 1.7 %; 1 % at the full size in make validate), the start-up
+    transient's kinetic energy below half its peak at the end, no leaks."""
+    sc = load_scenario(TANK, [("simulation.spacing", 0.05), ("simulation.t_end", 2.0)]).scenario
+    result, frames = run_model(WCSPHModel(sc))
+    assert result.status == "completed"
+    err = frames[-1].observables["hydrostatic_error"]
+    assert err < 0.025, err
+    ke = np.array([f.observables["kinetic_energy"] for f in frames])
+    assert ke[-1] < 0.5 * ke.max()
+    assert all(f.observables["leaks"] == 0 for f in frames)
+
+
+def test_cli_run_writes_fluid_and_walls(tmp_path):
+    out = tmp_path / "db.h5"
+    r = CliRunner().invoke(main, ["run", str(DAM), "-o", str(out), "--threads", "1",
+                                  "--set", "simulation.spacing=0.1",
+                                  "--set", "simulation.t_end=0.1"])
+    assert r.exit_code == 0, r.output
+    with h5py.File(out, "r") as f:
+        assert list(f["particles"]) == ["fluid", "walls"]
+        walls = f["particles/walls/position"]
+        assert walls.ndim == 2 and walls.shape[1] == 3
+        assert f["particles/fluid/position/value"].attrs["unit"] == "m"
+        times = f["particles/fluid/position/time"][()]
+        assert np.allclose(times, np.arange(6) * 0.02, atol=1e-12)
+        assert f["parameters"].attrs["model"] == "wcsph"
+        assert "front_excess" in f["observables"]
+
+
+def test_cli_divergence_stop(tmp_path):
+    out = tmp_path / "bad.h5"
+    r = CliRunner().invoke(main, ["run", str(DAM), "-o", str(out), "--threads", "1",
+                                  "--set", "simulation.spacing=0.1", "--set", "sph.dt=0.01",
+                                  "--set", "simulation.t_end=1.0"])
+    assert r.exit_code == 3, r.output
+    assert "diverged at step" in r.output
+    assert "lower sph.cfl (or sph.dt), or raise sph.sound_speed" in r.output
+    with h5py.File(out, "r") as f:
+        assert f["parameters"].attrs["status"] == "diverged"
+        assert np.isfinite(f["particles/fluid/position/value"][()]).all()
+
+
+@pytest.mark.parametrize("sets,message", [
+    (["simulation.spacing=0.0"], "simulation.spacing: expected > 0, got 0.0 (set by --set)"),
+    (["simulation.precision=\"float32\""],
+     "simulation.precision: expected \"float64\" (the wcsph kernels compute in float64), got \"float32\" (set by --set)"),
+    (["ddr.stiffness=0.1"],
+     "ddr: expected no [ddr] with simulation.model = \"wcsph\" (it belongs to model \"ddr\") (set by --set)"),
+    (["simulation.spacing=5.0"],
+     "fluid.0.region: expected a region that holds at least one particle at simulation.spacing = 5, got [0.0, 0.0, 1.0, 2.0]"),
+    (["simulation.substeps=4"],
+     "simulation.substeps: expected no simulation.substeps with simulation.model = \"wcsph\" (it belongs to model \"ddr\") (set by --set)"),
+    (["output.fields=[\"near_density\"]"],
+     "output.fields: expected fields of model \"wcsph\" (velocity, density, pressure), got near_density (set by --set)"),
+])
+def test_cli_rejects_bad_wcsph_input(tmp_path, sets, message):
+    args = ["validate", str(DAM)]
+    for s in sets:
+        args += ["--set", s]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 2, r.output
+    assert r.output == f"error: {DAM}: {message}\n"
