@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import types
 import typing
 
 from pydantic import BaseModel
@@ -68,12 +69,15 @@ def key_reference() -> str:
     sections = [("[simulation]", "simulation"), ("[domain]", "domain"), ("[[fluid]]", "fluid"),
                 ("[ddr]", "ddr"), ("[[obstacles]] shape = \"rectangle\"", Rectangle),
                 ("[[obstacles]] shape = \"circle\"", Circle), ("[[interactions]]", Interaction),
-                ("[output]", "output")]
+                ("[output]", "output"), ("[randomize]", "randomize")]
     for title, key in sections:
         if isinstance(key, str):
             f = Scenario.model_fields[key]
             ann = f.annotation
-            model = typing.get_args(ann)[0] if typing.get_origin(ann) is list else ann
+            if typing.get_origin(ann) in (list, typing.Union, types.UnionType):
+                model = next(a for a in typing.get_args(ann) if a is not type(None))
+            else:
+                model = ann
             prefix = f"{key}."
         else:
             model, prefix = key, "obstacles.N." if key in (Rectangle, Circle) else ""

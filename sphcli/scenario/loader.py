@@ -14,6 +14,7 @@ import tomli_w
 from pydantic import ValidationError
 
 from sphcli.errors import InputError, ScenarioError
+from sphcli.scenario import randomize
 from sphcli.scenario.overrides import apply_override
 from sphcli.scenario.schema import MAX_PARTICLES, Scenario
 
@@ -92,6 +93,11 @@ def validate_document(doc: dict, source: str,
     except ValidationError as exc:
         raise ScenarioError([f"{source}: {line}" for line in _format_errors(exc, overridden)]) from None
     problems = semantic_errors(scenario)
+    if not problems and scenario.randomize is not None:
+        # the concrete scene of this seed; the worst case was checked above, this re-check
+        # only guards the drawing code
+        scenario = randomize.resolve(scenario)
+        problems = semantic_errors(scenario)
     if problems:
         raise ScenarioError([f"{source}: {_mark(p, m, overridden)}" for p, m in problems])
     return LoadedScenario(scenario, source)
@@ -229,4 +235,6 @@ def semantic_errors(sc: Scenario) -> list[tuple[str, str]]:
         if it.stop is not None and it.stop <= it.start:
             out.append((f"interactions.{i}.stop", f"expected a step after start ({it.start}), "
                         f"got {it.stop}"))
+    if not out:
+        out.extend(randomize.range_errors(sc))
     return out

@@ -101,6 +101,28 @@ class Output(_Strict):
     compression_level: int = F(1, "gzip level (1: measured 9.8 % of a 1e5-particle run writing every 10th frame, level 4: 18 % for 3 % smaller files).", ge=0, le=9)
 
 
+Range = Annotated[list[Finite], Field(min_length=2, max_length=2)]
+
+
+class Offset(_Strict):
+    x: Range = F([0.0, 0.0], "Shift along x, drawn uniformly from [lo, hi] per seed.", "length")
+    y: Range = F([0.0, 0.0], "Shift along y, drawn uniformly from [lo, hi] per seed.", "length")
+
+
+class Randomize(_Strict):
+    """Initial geometry drawn per `simulation.seed` within stated ranges (sphcli/scenario/
+    randomize.py). Every fluid block and obstacle gets its own draws; each quantity has its
+    own random stream derived from the seed, so the particle jitter is unchanged and adding
+    one range does not change the draws of another."""
+
+    fluid_offset: Offset = F(Offset(), "Shift of each fluid block (region moves, its size stays).")
+    fluid_scale: Range = F([1.0, 1.0], "Size factor of each fluid block, drawn from [lo, hi] (lo > 0): width and height scale about the bottom centre of the region, before the shift. With count and spacing = \"rest\" the count stays (the block gets wider or narrower, and so lower or taller); with count alone the lattice spacing follows; with a spacing alone the count follows the area.", "-")
+    obstacle_offset: Offset = F(Offset(), "Shift of each obstacle (rectangle region or circle centre).")
+    velocity_amplitude: Range = F([0.0, 0.0], "Speed added to each fluid block's velocity, drawn from [lo, hi] (lo >= 0), in a direction drawn from velocity_angle.", "length/step")
+    velocity_angle: Range = F([0.0, 360.0], "Direction of that velocity, drawn from [lo, hi], counter-clockwise from +x.", "degree")
+    applied_seed: int | None = F(None, "Written by sphcli into resolved scenarios: the geometry is already the one drawn for this seed, so loading it again draws nothing (a different simulation.seed is then an error). Leave it out in scenarios you write.", ge=0, le=2**63 - 1)
+
+
 class Scenario(_Strict):
     simulation: Simulation = F(Simulation(), "Run control.")
     domain: Domain = F(Domain(), "The box.")
@@ -109,3 +131,4 @@ class Scenario(_Strict):
     obstacles: list[Obstacle] = F([], "Obstacles inside the box ([[obstacles]]).", max_length=1000)
     interactions: list[Interaction] = F([], "Pointer interactions ([[interactions]]).", max_length=1000)
     output: Output = F(Output(), "What is written.")
+    randomize: Randomize | None = F(None, "Per-seed randomised initial geometry ([randomize]).")
