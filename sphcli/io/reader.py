@@ -41,7 +41,9 @@ class Trajectory:
         if "particles" not in f or len(f["particles"]) == 0:
             raise InputError(f"{self.path}: no particle groups (missing /particles)")
         for name in self.groups:
-            if "position/value" not in f["particles"][name]:
+            grp = f["particles"][name]
+            # time-dependent (position/value), or a time-independent dataset (wall particles)
+            if "position/value" not in grp and not isinstance(grp.get("position"), h5py.Dataset):
                 raise InputError(f"{self.path}: missing dataset particles/{name}/position/value")
         if "parameters" not in f:
             raise InputError(f"{self.path}: not an sphcli file (missing /parameters)")
