@@ -1,0 +1,51 @@
+"""`sphcli export`: a sweep folder -> a LagrangeBench or GNS dataset."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command("export")
+@click.argument("sweep_dir", type=click.Path(file_okay=False))
+@click.option("--format", "fmt", type=click.Choice(["lagrangebench", "gns"]), required=True,
+              help="lagrangebench: <OUT>/2D_<CASE>_<N>_<T>every<W>/ with train/valid/test.h5, "
+                   "metadata.json, force.py; gns: <OUT>/ with train/valid/test.npz, metadata.json.")
+@click.option("-o", "--output", type=click.Path(), required=True,
+              help="Output folder (lagrangebench: the dataset folder is created inside it).")
+@click.option("--split", default="2:1:1", show_default=True, metavar="TRAIN:VALID:TEST",
+              help="Ratio of member seeds per split (sorted seeds, cut in this ratio).")
+@click.option("--case", default=None, metavar="ABC",
+              help="LagrangeBench case name, three capital letters (default: from the model, "
+                   "DDR for the thesis model).")
+@click.option("--force", is_flag=True, help="Replace an existing sphcli dataset at the output.")
+@click.option("--quiet", "-q", is_flag=True, help="No summary line (excluded members are "
+              "still listed on stderr).")
+def export_command(sweep_dir, fmt, output, split, case, force, quiet):
+    """Export the completed members of a sweep as a dataset for learned simulators.
+
+    Members that diverged, failed or are incomplete are left out and listed (on stderr and
+    in the dataset card README.md). Splits are by member seed. Every position is checked
+    (finite, inside the bounds); statistics are computed as LagrangeBench's generator does.
+    Exit 0 on success, 2 on bad input (nothing is written then).
+
+    \b
+    Example:
+      sphcli sweep scenarios/datasets/ddr_pool.toml --seeds 40 -o out/pool
+      sphcli export out/pool --format lagrangebench -o out/datasets
+      sphcli export out/pool --format gns -o out/datasets_gns --split 8:1:1
+    """
+    from sphcli.export import export_sweep
+
+    result = export_sweep(sweep_dir, fmt, output, split=split, force=force, case=case)
+    for e in result.excluded:
+        click.echo(f"excluded {e.run_id} (seed {e.seed}, {e.status}): {e.reason}", err=True)
+    if not quiet:
+        counts = ", ".join(f"{name} {len(ms)}" for name, ms in result.splits.items())
+        members = [m for ms in result.splits.values() for m in ms]
+        n = sorted({m.n_particles for m in members})
+        particles = f"{n[0]}" if len(n) == 1 else f"{n[0]}-{n[-1]}"
+        frames = sorted({m.n_frames for m in members})
+        tail = f"; {len(result.excluded)} excluded" if result.excluded else ""
+        click.echo(f"wrote {fmt} dataset {result.path}: {counts} trajectories of "
+                   f"{'/'.join(map(str, frames))} frames, {particles} particles, "
+                   f"{result.bytes / 1e6:.1f} MB{tail}")

@@ -1,0 +1,288 @@
+"""`export_sweep`: a sweep folder -> a LagrangeBench or GNS dataset with a dataset card.
+
+Steps: scan the members (usable / excluded), check frame spacing and model facts agree,
+split by seed, check equal lengths per split, then write every trajectory (each checked for
+non-finite and out-of-bounds positions) into a temporary folder beside the target, add
+metadata.json (statistics), force.py and README.md, and only then move it into place. A
+refusal at any point leaves the target as it was.
+
+Units (metadata `dt`, `write_every`, `dx`): `write_every` is the number of solver steps
+between frames (from the files' step counters), `dt` the time of one step (frame time
+spacing / write_every). For the thesis model time is counted in steps, so dt = 1 and frames
+are `simulation.output_every` apart (sub-steps are internal to a step); `dx` is the lattice
+spacing the fluid blocks start with.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sphcli import __version__
+from sphcli.errors import InputError
+from sphcli.export import card
+from sphcli.export.source import (
+    Excluded,
+    Member,
+    check_spacing,
+    read_positions,
+    scan_sweep,
+)
+from sphcli.export.splits import SPLITS, parse_split, split_by_seed
+from sphcli.export.stats import Statistics
+from sphcli.export.writers import GNSSplit, LagrangeBenchSplit, force_py
+
+FORMATS = ("lagrangebench", "gns")
+CONNECTIVITY_PER_DX = 1.45  # default_connectivity_radius = 1.45 dx, as the published sets
+CARD_MARKER = "<!-- sphcli dataset card -->"
+
+
+@dataclass
+class ExportResult:
+    path: Path                          # the dataset folder
+    format: str
+    splits: dict[str, list[Member]]
+    excluded: list[Excluded]
+    metadata: dict
+    bytes: int
+
+
+def _case(case: str | None, model: str) -> str:
+    case = case if case is not None else model[:3].upper()
+    if not (len(case) == 3 and case.isascii() and case.isalpha() and case.isupper()):
+        raise InputError(f"--case {case}: expected three capital letters (LagrangeBench infers "
+                         f"the case from the folder name 2D_<CASE>_...)")
+    return case
+
+
+def _same_run_setup(usable: list[Member]) -> None:
+    ref = usable[0]
+    for m in usable[1:]:
+        if m.facts.model != ref.facts.model:
+            raise InputError(f"{m.path}: {m.run_id} is model {m.facts.model}, {ref.run_id} is "
+                             f"{ref.facts.model}; a dataset holds one model")
+        if m.write_every != ref.write_every or not math.isclose(m.dt, ref.dt, rel_tol=1e-9):
+            raise InputError(f"{m.path}: {m.run_id} writes a frame every {m.write_every} steps "
+                             f"of {m.dt:g}, {ref.run_id} every {ref.write_every} of {ref.dt:g}; "
+                             f"a dataset needs one frame spacing")
+        if not np.allclose(m.facts.gravity, ref.facts.gravity, rtol=1e-12, atol=0.0):
+            raise InputError(f"{m.path}: {m.run_id} has gravity {list(m.facts.gravity)}, "
+                             f"{ref.run_id} {list(ref.facts.gravity)}; a dataset has one body "
+                             f"force (force.py)")
+
+
+def _equal_lengths(splits: dict[str, list[Member]]) -> None:
+    for name, members in splits.items():
+        lengths = {m.n_frames for m in members}
+        if len(lengths) > 1:
+            shown = ", ".join(f"{m.run_id}: {m.n_frames}" for m in members[:4])
+            raise InputError(f"{name}: trajectories of one split need equal lengths, got "
+                             f"{sorted(lengths)} frames ({shown}{', ...' if len(members) > 4 else ''})")
+
+
+def _bounds(usable: list[Member]) -> list[list[float]]:
+    """The box of every member widened by its model's wall margin and by its wall
+    particles: every legal position lies inside."""
+    lo = np.full(2, np.inf)
+    hi = np.full(2, -np.inf)
+    for m in usable:
+        margin = m.facts.wall_margin
+        lo = np.minimum(lo, [-margin, -margin])
+        hi = np.maximum(hi, np.asarray(m.domain_size, float) + margin)
+        if m.walls_lo is not None:
+            lo = np.minimum(lo, m.walls_lo)
+            hi = np.maximum(hi, m.walls_hi)
+    return [[float(lo[d]), float(hi[d])] for d in range(2)]
+
+
+def _check_positions(m: Member, pos: np.ndarray, bounds: list[list[float]]) -> None:
+    finite = np.isfinite(pos).all(axis=2)
+    if not finite.all():
+        t, i = map(int, np.argwhere(~finite)[0])
+        raise InputError(f"{m.path}: {m.run_id}: non-finite position of particle {i} in frame "
+                         f"{t}; refusing to export it")
+    lo = np.array([b[0] for b in bounds], np.float32)
+    hi = np.array([b[1] for b in bounds], np.float32)
+    inside = ((pos >= lo) & (pos <= hi)).all(axis=2)
+    if not inside.all():
+        t, i = map(int, np.argwhere(~inside)[0])
+        x, y = pos[t, i]
+        raise InputError(f"{m.path}: {m.run_id}: particle {i} at ({x:.6g}, {y:.6g}) in frame {t} "
+                         f"is outside the bounds {_fmt_bounds(bounds)} (box plus wall margin); "
+                         f"refusing to export it")
+
+
+def _fmt_bounds(b) -> str:
+    return "[" + ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in b) + "]"
+
+
+def _round_sig(x: float, digits: int = 3) -> float:
+    return float(f"{x:.{digits}g}") if x else 0.0
+
+
+def _is_ours(path: Path) -> bool:
+    readme = path / "README.md"
+    try:
+        return (path / "metadata.json").exists() and readme.read_text(
+            encoding="utf-8").startswith(CARD_MARKER)
+    except OSError:
+        return False
+
+
+def _check_target(target: Path, force: bool) -> None:
+    if target.exists() and not target.is_dir():
+        raise InputError(f"{target}: exists and is not a folder")
+    if target.is_dir() and any(target.iterdir()):
+        if not force:
+            raise InputError(f"{target}: output exists; pass --force to replace it")
+        if not _is_ours(target):
+            raise InputError(f"{target}: exists and is not an sphcli dataset (no dataset card); "
+                             f"--force replaces only sphcli exports, choose another -o")
+
+
+def _swap_in(tmp: Path, target: Path) -> None:
+    old = None
+    if target.exists():
+        old = target.with_name(f".{target.name}.old-{os.getpid()}")
+        os.replace(target, old)
+    os.replace(tmp, target)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
+                 split: str | tuple[int, int, int] = "2:1:1", force: bool = False,
+                 case: str | None = None) -> ExportResult:
+    """Export the completed members of a sweep folder as a `fmt` dataset under `out`.
+
+    lagrangebench: the dataset folder is `out/2D_{CASE}_{num_particles_max}_{T}every{write_every}`
+    (T = frames per training trajectory); gns: `out` itself. Existing output is refused
+    unless `force` (and then replaced only if it is an sphcli dataset)."""
+    if fmt not in FORMATS:
+        raise InputError(f"--format {fmt}: expected lagrangebench or gns")
+    ratio = parse_split(split) if isinstance(split, str) else tuple(split)
+    found = scan_sweep(sweep_dir)
+    usable = found.usable
+    if not usable:
+        raise InputError(f"{found.folder}: no completed members to export "
+                         f"({len(found.excluded)} excluded)")
+    for m in usable:
+        check_spacing(m)
+    _same_run_setup(usable)
+    case = _case(case, usable[0].facts.model)
+    splits = split_by_seed(usable, ratio)
+    _equal_lengths(splits)
+    ref = usable[0]
+    bounds = _bounds(usable)
+    n_max = max(m.n_particles for m in usable)
+    frames = {name: ms[0].n_frames for name, ms in splits.items()}
+    out = Path(out)
+    if fmt == "lagrangebench":
+        target = out / f"2D_{case}_{n_max}_{frames['train']}every{ref.write_every}"
+    else:
+        target = out
+    _check_target(target, force)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    try:
+        stats = Statistics(dim=2)
+        keys: dict[str, list[tuple[str, Member]]] = {}
+        for name in SPLITS:
+            if fmt == "lagrangebench":
+                writer = LagrangeBenchSplit(tmp / f"{name}.h5")
+            else:
+                writer = GNSSplit(tmp / f"{name}.npz")
+            keys[name] = []
+            try:
+                for m in splits[name]:
+                    pos = read_positions(m)
+                    _check_positions(m, pos, bounds)
+                    stats.add(pos[:, : m.n_fluid])
+                    keys[name].append((writer.add(pos, m.n_fluid, m.n_walls), m))
+            finally:
+                writer.close()
+        moments = stats.result()
+        dxs = [m.facts.dx for m in usable]
+        dx = float(np.mean(dxs))
+        meta = _metadata(fmt, case, ref, splits, frames, bounds, n_max, dx, moments, found)
+        (tmp / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        gravity = ref.facts.gravity
+        if fmt == "lagrangebench" and any(g != 0.0 for g in gravity):
+            (tmp / "force.py").write_text(force_py(gravity, _gravity_note(ref)), encoding="utf-8")
+        text = card.dataset_card(CARD_MARKER, fmt, target.name, found, splits, keys, meta,
+                                 dx_range=(min(dxs), max(dxs)))
+        (tmp / "README.md").write_text(text, encoding="utf-8")
+        size = sum(p.stat().st_size for p in tmp.iterdir() if p.is_file())
+        _swap_in(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return ExportResult(target, fmt, splits, found.excluded, meta, size)
+
+
+def _gravity_note(m: Member) -> str:
+    if m.facts.model == "ddr":
+        return (f"ddr.gravity = {-m.facts.gravity[1]!r} along -y, in screen length per step^2 "
+                f"(a displacement per step squared)")
+    return f"[{m.facts.model}] gravity, in the model's length per time^2"
+
+
+def _metadata(fmt, case, ref: Member, splits, frames, bounds, n_max, dx, moments, found) -> dict:
+    radius = _round_sig(CONNECTIVITY_PER_DX * dx)
+    gravity = ref.facts.gravity
+    common = {
+        "dim": 2,
+        "bounds": bounds,
+        "periodic_boundary_conditions": [False, False],
+        "default_connectivity_radius": radius,
+        **moments,
+    }
+    counts = {f"num_trajs_{name}": len(ms) for name, ms in splits.items()}
+    lengths = {f"sequence_length_{name}": frames[name] - 1 for name in SPLITS}
+    t_end = float(ref.times[frames["train"] - 1] - ref.times[0])
+    info = {
+        "sphcli_version": __version__,
+        "sphcli_model": ref.facts.model,
+        "source_sweep": str(found.folder),
+        "units": ("thesis model: screen units (length), time in steps; dt = 1 step"
+                  if ref.facts.model == "ddr" else "the model's units (see its scenario)"),
+        "excluded_members": [e.run_id for e in found.excluded],
+    }
+    if fmt == "lagrangebench":
+        meta = {
+            "case": case,
+            "solver": ref.facts.solver,
+            "dx": dx,
+            "dt": ref.dt,
+            "write_every": ref.write_every,
+            "t_end": t_end,
+            "viscosity": ref.facts.viscosity,
+            "g_ext_magnitude": float(math.hypot(*gravity)),
+            **lengths,
+            **counts,
+            "num_particles_max": n_max,
+            **common,
+            **info,
+        }
+    else:
+        meta = {
+            "dt": ref.dt * ref.write_every,
+            "sequence_length": frames["train"] - 1,
+            **lengths,
+            **counts,
+            "dx": dx,
+            "num_particles_max": n_max,
+            "particle_type_ids": {"fluid": 5, "wall": 3},
+            **common,
+            **info,
+        }
+    return meta

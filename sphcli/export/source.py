@@ -1,0 +1,222 @@
+"""The members of a sweep folder, as an export sees them: which are usable, their seeds,
+frame spacing, particle counts and model facts (lattice spacing, body force, wall margin).
+
+A member is usable when the manifest and its file both say "completed"; every other member
+(diverged, failed, interrupted, pending, missing or unreadable file) is excluded with its
+reason. Nothing here reads the particle positions but `read_positions`.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from sphcli.errors import InputError, SphcliError
+from sphcli.io.reader import Trajectory
+
+WALL_GROUP = "walls"  # boundary particles: particles/walls/position [Nw, 3], time-independent
+FLUID_GROUP = "fluid"
+
+
+@dataclass(frozen=True)
+class ModelFacts:
+    """What a dataset's metadata needs from the model of a member."""
+
+    model: str
+    dx: float                        # fluid lattice spacing (length)
+    gravity: tuple[float, float]     # body force per unit mass (length / time^2)
+    wall_margin: float               # how far outside the box a position may legally be
+    viscosity: float
+    solver: str
+
+
+@dataclass
+class Member:
+    run_id: str
+    seed: int
+    path: Path
+    n_frames: int = 0
+    n_fluid: int = 0
+    n_walls: int = 0
+    steps: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    domain_size: tuple[float, float] = (0.0, 0.0)
+    walls_lo: np.ndarray | None = None  # [2] min of the wall particles (None: no walls)
+    walls_hi: np.ndarray | None = None
+    facts: ModelFacts | None = None
+    scenario_toml: str = ""
+    written_by: str = ""                # sphcli version that wrote the file
+
+    @property
+    def n_particles(self) -> int:
+        return self.n_fluid + self.n_walls
+
+    @property
+    def write_every(self) -> int:
+        return int(self.steps[1] - self.steps[0])
+
+    @property
+    def dt(self) -> float:
+        """Time of one solver step (frames are dt * write_every apart)."""
+        return float(self.times[1] - self.times[0]) / self.write_every
+
+
+@dataclass(frozen=True)
+class Excluded:
+    run_id: str
+    seed: int | None
+    status: str
+    reason: str
+
+
+@dataclass
+class SweepMembers:
+    folder: Path
+    source: str                      # what the sweep was made from (manifest "source")
+    description: str
+    usable: list[Member]
+    excluded: list[Excluded]
+
+
+def scan_sweep(folder: str | Path) -> SweepMembers:
+    """Read the manifest and the metadata of every member file (no positions)."""
+    from sphcli.sweep.manifest import MANIFEST_JSON, read_manifest
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: no such sweep folder")
+    if not (folder / MANIFEST_JSON).exists():
+        raise InputError(f"{folder}: not a sweep folder (no {MANIFEST_JSON}); export reads "
+                         f"the folder written by sphcli sweep -o")
+    man = read_manifest(folder)
+    usable, excluded = [], []
+    for row in man.get("members", []):
+        run_id, seed = str(row.get("run_id")), row.get("seed")
+        status = str(row.get("status", "unknown"))
+        if status != "completed":
+            reason = row.get("error") or status
+            excluded.append(Excluded(run_id, seed, status, reason.splitlines()[0] if reason else status))
+            continue
+        path = folder / row.get("path", f"runs/{run_id}.h5")
+        try:
+            member = _read_member(run_id, int(seed), path)
+        except SphcliError as exc:
+            excluded.append(Excluded(run_id, seed, "unreadable", str(exc).splitlines()[0]))
+            continue
+        if isinstance(member, Excluded):
+            excluded.append(member)
+        else:
+            usable.append(member)
+    return SweepMembers(folder, str(man.get("source", "")), str(man.get("description", "")),
+                        usable, excluded)
+
+
+def _read_member(run_id: str, seed: int, path: Path) -> Member | Excluded:
+    if not path.exists():
+        return Excluded(run_id, seed, "missing", f"{path}: no such file")
+    with Trajectory(path) as tr:
+        if tr.status != "completed":
+            div = tr.divergence
+            reason = div["message"] if div else f"file status {tr.status}"
+            return Excluded(run_id, seed, tr.status, reason)
+        m = Member(run_id, seed, path)
+        m.n_frames = tr.n_frames
+        m.steps = np.asarray(tr.steps(), np.int64)
+        m.times = np.asarray(tr.times(), np.float64)
+        m.n_fluid = tr.n_particles(FLUID_GROUP)
+        m.domain_size = tr.domain_size
+        m.scenario_toml = tr.scenario_toml
+        m.written_by = str(tr.attrs.get("sphcli_version", ""))
+        walls = _walls(tr.file, path)
+        if walls is not None:
+            m.n_walls = walls.shape[0]
+            if m.n_walls:
+                m.walls_lo, m.walls_hi = walls.min(0), walls.max(0)
+        m.facts = model_facts(tr.model, m.scenario_toml, tr.attrs, path)
+    return m
+
+
+def _walls(f: h5py.File, path: Path) -> np.ndarray | None:
+    """Wall particle positions [Nw, 2] of a solver with boundary particles, or None."""
+    grp = f["particles"].get(WALL_GROUP)
+    if grp is None:
+        return None
+    ds = grp.get("position")
+    if not isinstance(ds, h5py.Dataset) or ds.ndim != 2 or ds.shape[1] < 2:
+        raise InputError(f"{path}: particles/{WALL_GROUP}/position: expected a "
+                         f"time-independent dataset [Nw, 3] of wall positions")
+    walls = np.asarray(ds[:, :2], np.float64)
+    if not np.all(np.isfinite(walls)):
+        raise InputError(f"{path}: particles/{WALL_GROUP}/position: non-finite wall position")
+    return walls
+
+
+def read_positions(m: Member) -> np.ndarray:
+    """float32 [T, N, 2]: the fluid positions of every frame, then the wall particles
+    (time-independent, repeated in every frame)."""
+    with h5py.File(m.path, "r", locking=False) as f:
+        fluid = f[f"particles/{FLUID_GROUP}/position/value"][: m.n_frames, :, :2]
+        pos = np.empty((m.n_frames, m.n_particles, 2), np.float32)
+        pos[:, : m.n_fluid] = fluid
+        if m.n_walls:
+            walls = f[f"particles/{WALL_GROUP}/position"][:, :2].astype(np.float32)
+            pos[:, m.n_fluid:] = walls[None]
+    return pos
+
+
+def model_facts(model: str, scenario_toml: str, attrs: dict, path: Path) -> ModelFacts:
+    """dx, body force and wall margin of a member, from its resolved scenario.
+
+    ddr (the thesis model, screen units, time in steps): dx is the lattice spacing sphcli
+    starts the blocks with (`nominal_spacing`: the "rest" spacing, a numeric spacing, or the
+    spacing that fills the region with count particles); gravity G along -y in length per
+    step^2; positions may be up to one interaction radius outside the box (the divergence
+    criterion of the penalty walls). Other models: dx = twice the file's particle radius,
+    gravity from `[<model>] gravity` (a number along -y or an [x, y] vector), no margin
+    beyond their wall particles."""
+    try:
+        doc = tomllib.loads(scenario_toml)
+    except tomllib.TOMLDecodeError:
+        raise InputError(f"{path}: parameters/scenario: not a readable TOML scenario") from None
+    if model == "ddr":
+        from sphcli.physics.ddr import nominal_spacing
+        from sphcli.scenario.loader import validate_document
+
+        sc = validate_document(doc, f"{path} parameters/scenario").scenario
+        p = sc.ddr
+        return ModelFacts("ddr", nominal_spacing(sc), (0.0, -float(p.gravity)), float(p.radius),
+                          float(p.viscosity_linear),
+                          "sphcli ddr: Clavet double density relaxation (thesis model)")
+    section = doc.get(model, {}) if isinstance(doc.get(model), dict) else {}
+    g = section.get("gravity", 0.0)
+    if isinstance(g, (int, float)):
+        gravity = (0.0, -float(g))
+    elif isinstance(g, list) and len(g) >= 2:
+        gravity = (float(g[0]), float(g[1]))
+    else:
+        gravity = (0.0, 0.0)
+    radius = float(attrs.get("particle_radius", 0.0) or 0.0)
+    viscosity = section.get("viscosity", 0.0)
+    return ModelFacts(model, 2.0 * radius, gravity, 0.0,
+                      float(viscosity) if isinstance(viscosity, (int, float)) else 0.0,
+                      f"sphcli {model}")
+
+
+def check_spacing(m: Member) -> None:
+    """Frames must be evenly spaced in steps and time (at least 3 of them)."""
+    if m.n_frames < 3:
+        raise InputError(f"{m.path}: {m.run_id} has {m.n_frames} frames; a trajectory needs "
+                         f"at least 3 (one acceleration)")
+    d = np.diff(m.steps)
+    if np.any(d != d[0]) or d[0] <= 0:
+        raise InputError(f"{m.path}: {m.run_id}: frames are not evenly spaced (steps "
+                         f"{m.steps[0]}, {m.steps[1]}, ..., {m.steps[-2]}, {m.steps[-1]}); use "
+                         f"a simulation.steps that is a multiple of simulation.output_every")
+    t = np.diff(m.times)
+    if not np.allclose(t, t[0], rtol=1e-9, atol=0.0) or not t[0] > 0 or not math.isfinite(t[0]):
+        raise InputError(f"{m.path}: {m.run_id}: frame times are not evenly spaced")
