@@ -19,6 +19,7 @@ from sphcli.sweep import expand, load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SNAPSHOTS = ROOT / "tests" / "snapshots"
+POOL = ROOT / "scenarios" / "datasets" / "ddr_pool.toml"
 
 SCENE = """\
 [simulation]
@@ -196,3 +197,15 @@ def test_sweep_seeds_give_distinct_scenes(scene):
     again = expand(load_spec(scene, seeds=6))
     assert [m.toml for m in again] == [m.toml for m in members]
 
+
+def test_shipped_dataset_pool_is_valid_for_every_seed_and_runs(tmp_path):
+    regions = set()
+    for seed in range(1, 41):
+        sc = load_scenario(POOL, [("simulation.seed", seed)]).scenario
+        x0, y0, x1, y1 = sc.fluid[0].region
+        assert 0 <= x0 < x1 <= 120 and 0 <= y0 < y1 <= 80 and sc.fluid[0].count == 256
+        regions.add((x0, y0, x1, y1))
+    assert len(regions) == 40
+    out = tmp_path / "pool.h5"
+    loaded = load_scenario(POOL, [("simulation.steps", 3)])
+    assert run_to_file(loaded, out, threads=1, xdmf=False).status == "completed"
