@@ -347,6 +347,10 @@ def test_bad_arguments_exit_2_one_line(pool, tmp_path):
     r = invoke("export", pool, "--format", "npz", "-o", tmp_path / "x")
     assert r.exit_code == 2 and "Invalid value for '--format'" in r.stderr
     assert not (tmp_path / "x").exists()
+    (tmp_path / "file").write_text("x")
+    r = invoke("export", pool, "--format", "gns", "-o", tmp_path / "file" / "x")
+    assert r.exit_code == 2 and r.stderr.splitlines()[-1] == (
+        f"error: {tmp_path / 'file' / 'x'}: cannot write output (File exists)")
 
 
 def test_splits_by_sorted_seed_in_ratio():

@@ -188,11 +188,14 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
     else:
         target = out
     _check_target(target, force)
-    target.parent.mkdir(parents=True, exist_ok=True)
     tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir()
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir()
+    except OSError as exc:
+        raise InputError(f"{target}: cannot write output ({exc.strerror or exc})") from None
     try:
         stats = Statistics(dim=2)
         keys: dict[str, list[tuple[str, Member]]] = {}
@@ -223,6 +226,9 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
         (tmp / "README.md").write_text(text, encoding="utf-8")
         size = sum(p.stat().st_size for p in tmp.iterdir() if p.is_file())
         _swap_in(tmp, target)
+    except OSError as exc:  # reading member files is checked in read_positions: a write failed
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise InputError(f"{target}: cannot write output ({exc.strerror or exc})") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -159,13 +159,16 @@ def _walls(f: h5py.File, path: Path) -> np.ndarray | None:
 def read_positions(m: Member) -> np.ndarray:
     """float32 [T, N, 2]: the fluid positions of every frame, then the wall particles
     (time-independent, repeated in every frame)."""
-    with h5py.File(m.path, "r", locking=False) as f:
-        fluid = f[f"particles/{FLUID_GROUP}/position/value"][: m.n_frames, :, :2]
-        pos = np.empty((m.n_frames, m.n_particles, 2), np.float32)
-        pos[:, : m.n_fluid] = fluid
-        if m.n_walls:
-            walls = f[f"particles/{WALL_GROUP}/position"][:, :2].astype(np.float32)
-            pos[:, m.n_fluid:] = walls[None]
+    try:
+        with h5py.File(m.path, "r", locking=False) as f:
+            fluid = f[f"particles/{FLUID_GROUP}/position/value"][: m.n_frames, :, :2]
+            pos = np.empty((m.n_frames, m.n_particles, 2), np.float32)
+            pos[:, : m.n_fluid] = fluid
+            if m.n_walls:
+                walls = f[f"particles/{WALL_GROUP}/position"][:, :2].astype(np.float32)
+                pos[:, m.n_fluid:] = walls[None]
+    except (OSError, KeyError) as exc:
+        raise InputError(f"{m.path}: {m.run_id}: cannot read its positions ({exc})") from None
     return pos
 
 
