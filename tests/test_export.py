@@ -389,3 +389,38 @@ def test_member_scenarios_in_the_sweep_hold_the_drawn_scenes(pool):
     regions = {tuple(tomllib.loads((pool / m["scenario"]).read_text())["fluid"][0]["region"])
                for m in members(pool) if m["series"] == "pool"}
     assert len(regions) == 8
+
+
+def test_wcsph_sweep_exports_with_its_wall_particles(tmp_path):
+    """A real WCSPH sweep (the shipped dataset scenario, coarsened): wall particles from the
+    file's particles/walls group are type 1 after the fluid, static in every frame; the
+    adaptive step gives dt = the frame interval with write_every = 1; force.py has SI g."""
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "datasets" / "wcsph_dam_break.toml"
+    spec = load_spec(scenario, sets=[("simulation.spacing", 0.1), ("simulation.t_end", 0.06)],
+                     seeds=3)
+    out = tmp_path / "sweep"
+    outcome = run_sweep(expand(spec), out, source=spec.source, threads=1, contact_sheet=False)
+    assert not outcome.failed
+    r = invoke("export", out, "--format", "lagrangebench", "-o", tmp_path / "lb", "--split", "1:1:1")
+    assert r.exit_code == 0, r.output
+    (ds,) = (tmp_path / "lb").iterdir()
+    meta = json.loads((ds / "metadata.json").read_text())
+    assert ds.name.startswith("2D_WCS_") and ds.name.endswith("_4every1")
+    assert meta["dt"] == pytest.approx(0.02) and meta["write_every"] == 1
+    assert meta["dx"] == pytest.approx(0.1, rel=1e-12)
+    rows = sorted(usable(out), key=lambda m: m["seed"])
+    with Trajectory(out / rows[0]["path"]) as tr:
+        n_fluid, n_walls = tr.n_particles("fluid"), tr.n_particles("walls")
+        walls = tr.positions(0, "walls")
+    _, length, trajs, _ = read_lagrangebench_split(ds / "train.h5")
+    pos, ptype = trajs[0]
+    assert length == 4 and pos.shape == (4, n_fluid + n_walls, 2)
+    assert ptype.tolist() == [0] * n_fluid + [1] * n_walls
+    for t in range(4):
+        np.testing.assert_array_equal(pos[t, n_fluid:], walls.astype(np.float32))
+    lo, hi = np.array(meta["bounds"]).T
+    assert np.all(pos >= lo) and np.all(pos <= hi)
+    spec_force = importlib.util.spec_from_file_location("force", ds / "force.py")
+    force = importlib.util.module_from_spec(spec_force)
+    spec_force.loader.exec_module(force)
+    np.testing.assert_allclose(np.asarray(force.force_fn(np.zeros(2))), [0.0, -9.81])

@@ -259,8 +259,10 @@ def _metadata(fmt, case, ref: Member, splits, frames, bounds, n_max, dx, moments
         "sphcli_version": __version__,
         "sphcli_model": ref.facts.model,
         "source_sweep": str(found.folder),
-        "units": ("thesis model: screen units (length), time in steps; dt = 1 step"
-                  if ref.facts.model == "ddr" else "the model's units (see its scenario)"),
+        "units": {"ddr": "thesis model: screen units (length), time in steps; dt = 1 step",
+                  "wcsph": "SI: m, s; the solver step is adaptive, so dt = the frame interval "
+                           "and write_every = 1"}.get(ref.facts.model,
+                                                      "the model's units (see its scenario)"),
         "excluded_members": [e.run_id for e in found.excluded],
     }
     if fmt == "lagrangebench":

@@ -57,12 +57,18 @@ class Member:
         return self.n_fluid + self.n_walls
 
     @property
+    def adaptive(self) -> bool:
+        """wcsph adapts its step and lands frames on a fixed interval: steps per frame vary."""
+        return self.facts is not None and self.facts.model == "wcsph"
+
+    @property
     def write_every(self) -> int:
-        return int(self.steps[1] - self.steps[0])
+        return 1 if self.adaptive else int(self.steps[1] - self.steps[0])
 
     @property
     def dt(self) -> float:
-        """Time of one solver step (frames are dt * write_every apart)."""
+        """Time of one solver step (frames are dt * write_every apart); for an adaptive
+        step, the frame interval (write_every = 1)."""
         return float(self.times[1] - self.times[0]) / self.write_every
 
 
@@ -179,7 +185,9 @@ def model_facts(model: str, scenario_toml: str, attrs: dict, path: Path) -> Mode
     starts the blocks with (`nominal_spacing`: the "rest" spacing, a numeric spacing, or the
     spacing that fills the region with count particles); gravity G along -y in length per
     step^2; positions may be up to one interaction radius outside the box (the divergence
-    criterion of the penalty walls). Other models: dx = twice the file's particle radius,
+    criterion of the penalty walls). wcsph: dx = simulation.spacing, gravity = sph.gravity,
+    no margin beyond its wall particles (a particle past a wall is a leak). Other models:
+    dx = twice the file's particle radius,
     gravity from `[<model>] gravity` (a number along -y or an [x, y] vector), no margin
     beyond their wall particles."""
     try:
@@ -195,6 +203,13 @@ def model_facts(model: str, scenario_toml: str, attrs: dict, path: Path) -> Mode
         return ModelFacts("ddr", nominal_spacing(sc), (0.0, -float(p.gravity)), float(p.radius),
                           float(p.viscosity_linear),
                           "sphcli ddr: Clavet double density relaxation (thesis model)")
+    if model == "wcsph":
+        from sphcli.scenario.loader import validate_document
+
+        sc = validate_document(doc, f"{path} parameters/scenario").scenario
+        return ModelFacts("wcsph", float(sc.simulation.spacing), tuple(sc.sph.gravity), 0.0,
+                          0.0, f"sphcli wcsph: weakly compressible SPH ({sc.sph.kernel} kernel, "
+                          f"artificial viscosity alpha = {sc.sph.alpha:g}), SI units")
     section = doc.get(model, {}) if isinstance(doc.get(model), dict) else {}
     g = section.get("gravity", 0.0)
     if isinstance(g, (int, float)):
@@ -216,7 +231,7 @@ def check_spacing(m: Member) -> None:
         raise InputError(f"{m.path}: {m.run_id} has {m.n_frames} frames; a trajectory needs "
                          f"at least 3 (one acceleration)")
     d = np.diff(m.steps)
-    if np.any(d != d[0]) or d[0] <= 0:
+    if not m.adaptive and (np.any(d != d[0]) or d[0] <= 0):
         raise InputError(f"{m.path}: {m.run_id}: frames are not evenly spaced (steps "
                          f"{m.steps[0]}, {m.steps[1]}, ..., {m.steps[-2]}, {m.steps[-1]}); use "
                          f"a simulation.steps that is a multiple of simulation.output_every")

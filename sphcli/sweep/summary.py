@@ -6,7 +6,8 @@ frame before the stop):
 - kinetic_energy, mean_density, max_density, outside_box: the file's observables
   (kinetic energy per particle; outside_box counts particles outside the domain);
 - mean_nn_distance: mean distance to the nearest other particle (search radius r);
-- occupied_area: the area of the cells of a square grid of spacing r/2 (r = ddr.radius)
+- occupied_area: the area of the cells of a square grid of spacing r/2 (r = ddr.radius,
+  or the wcsph kernel support)
   that hold at least one particle, the liquid's footprint;
 - height_p98: the 98th percentile of particle heights y;
 - ke_cv: std/mean of the kinetic energy over the second half of the frames (a settled
@@ -41,6 +42,16 @@ def occupied_area(x: np.ndarray, cell: float) -> float:
     return float(np.unique(ij, axis=0).shape[0] * cell * cell)
 
 
+def search_radius(scenario_toml: str) -> float:
+    """The model's interaction radius: ddr.radius, or the wcsph kernel support."""
+    doc = tomllib.loads(scenario_toml)
+    if doc.get("simulation", {}).get("model") == "wcsph":
+        sph = doc.get("sph", {})
+        factor = 3.0 if sph.get("kernel") == "gaussian" else 2.0
+        return factor * float(sph.get("h_factor", 1.3)) * float(doc["simulation"]["spacing"])
+    return float(doc["ddr"]["radius"])
+
+
 def member_metrics(path: str | Path, radius: float | None = None) -> dict:
     """End-state metrics of one trajectory file (see the module docstring)."""
     from sphcli.io.reader import Trajectory
@@ -51,7 +62,7 @@ def member_metrics(path: str | Path, radius: float | None = None) -> dict:
         if n == 0:
             return out
         if radius is None:
-            radius = float(tomllib.loads(tr.scenario_toml)["ddr"]["radius"])
+            radius = search_radius(tr.scenario_toml)
         x = tr.positions(-1)
         obs = tr.observables()
         for name in ("kinetic_energy", "mean_density", "max_density", "outside_box"):
@@ -85,7 +96,7 @@ def summary_rows(manifest, toml_by_id: dict[str, str]) -> list[dict]:
         row.update({k: math.nan for k in METRICS})
         path = manifest.out_dir / r["path"]
         if path.exists():
-            radius = float(tomllib.loads(toml_by_id[r["run_id"]])["ddr"]["radius"])
+            radius = search_radius(toml_by_id[r["run_id"]])
             try:
                 with Trajectory(path) as tr:
                     s = tr.summary
