@@ -89,6 +89,8 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
     model = model if model is not None else build_model(sc)
     fields = list(sc.output.fields)
     frames = 0
+    last: dict[str, float] = {}
+    peak: dict[str, float] = {}
 
     def emit():
         nonlocal frames
@@ -96,6 +98,9 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
         for ob in observers:
             ob.on_frame(fr)
         frames += 1
+        last.update(fr.observables)
+        for k, v in fr.observables.items():
+            peak[k] = max(peak.get(k, v), v)
 
     emit()
     chunk_cap = max(1, CHUNK_WORK // max(1, model.n * model.substeps))
@@ -118,4 +123,5 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
         if model.frame_due():
             emit()
     return RunResult(status, model.step, frames, time.perf_counter() - t0, model.n,
-                     model.substeps, divergence, {"step_time": step_time})
+                     model.substeps, divergence,
+                     {"step_time": step_time, "observables_last": last, "observables_max": peak})

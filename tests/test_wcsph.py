@@ -190,11 +190,30 @@ def test_cli_run_writes_fluid_and_walls(tmp_path):
         assert list(f["particles"]) == ["fluid", "walls"]
         walls = f["particles/walls/position"]
         assert walls.ndim == 2 and walls.shape[1] == 3
-        assert f["particles/fluid/position/value"].attrs["unit"] == "m"
+        assert "position: m" in f["parameters"].attrs["units"]
         times = f["particles/fluid/position/time"][()]
         assert np.allclose(times, np.arange(6) * 0.02, atol=1e-12)
         assert f["parameters"].attrs["model"] == "wcsph"
         assert "front_excess" in f["observables"]
+
+
+def test_mdanalysis_reads_a_wcsph_file(tmp_path):
+    import MDAnalysis as mda
+
+    out = tmp_path / "db.h5"
+    r = CliRunner().invoke(main, ["run", str(DAM), "-o", str(out), "--threads", "1", "-q",
+                                  "--set", "simulation.spacing=0.1",
+                                  "--set", "simulation.t_end=0.1"])
+    assert r.exit_code == 0, r.output
+    with h5py.File(out, "r") as f:
+        n = f["particles/fluid/position/value"].shape[1]
+        last = f["particles/fluid/position/value"][-1]
+    u = mda.Universe.empty(n, trajectory=True)
+    u.load_new(str(out), format="H5MD", convert_units=False)
+    assert len(u.trajectory) == 6
+    u.trajectory[-1]
+    np.testing.assert_array_equal(u.trajectory.ts.positions, last)
+    assert u.trajectory.ts.time == pytest.approx(0.1)
 
 
 def test_cli_divergence_stop(tmp_path):

@@ -34,6 +34,24 @@ def load(scenario: str, sets, steps: int | None = None):
     return load_scenario(scenario, overrides)
 
 
+def reference_lines(sc, result) -> list[str]:
+    """The validation measures of a scene with a [reference] (printed after a run)."""
+    if getattr(sc, "reference", None) is None:
+        return []
+    last = result.extra.get("observables_last", {})
+    peak = result.extra.get("observables_max", {})
+    lines = []
+    if "hydrostatic_error" in last:
+        lines.append(f"hydrostatic_error (pressure profile vs rho0 g (H - y), / rho0 g H) at "
+                     f"the last frame: {last['hydrostatic_error']:.4g}")
+    if "front_excess" in peak:
+        lines.append(f"front_excess (surge front - a - 2 sqrt(g H) t, <= 0 under the "
+                     f"shallow-water bound), max over frames: {peak['front_excess']:.4g} m")
+    if "leaks" in peak:
+        lines.append(f"leaks, max over frames: {int(peak['leaks'])}")
+    return lines
+
+
 class _Progress:
     """tqdm bar on stderr: steps (or simulated seconds), particle-steps/s, ETA."""
 
@@ -145,6 +163,8 @@ def run(scenario, output, steps, sets, threads, force, quiet, render_path, value
         click.echo(f"wrote {result.frames} frames of {result.n_particles} particles "
                    f"({result.steps_done} steps) to {out} in {result.wall_time:.2f} s "
                    f"({result.particle_steps_per_s:.3g} particle-steps/s)")
+        for line in reference_lines(loaded.scenario, result):
+            click.echo(line)
 
 
 @main.command()

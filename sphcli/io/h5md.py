@@ -37,9 +37,10 @@ H5MD_VERSION = (1, 1)
 FLUID_GROUP = "fluid"
 VECTOR_FIELDS = ("position", "velocity", "displacement")
 
-# `unit` attributes per model. The thesis model is in screen units and steps, which the
-# H5MD units module cannot express (and MDAnalysis rejects unknown time units even with
-# convert_units=False), so its datasets carry no unit attribute; /parameters says "screen".
+# Units per model, recorded as text in /parameters/units. Datasets carry no H5MD `unit`
+# attribute: MDAnalysis's H5MD reader rejects units it does not know even with
+# convert_units=False - the thesis model's time in steps, and "m" for the SI model (it knows
+# only Angstrom/nm/pm/fm lengths) - and the files must stay readable by it.
 DDR_UNITS: dict[str, str] = {}
 
 
@@ -118,9 +119,7 @@ class H5MDWriter:
         for name, pos in (static_groups or {}).items():
             g = f.create_group(f"particles/{name}")
             _make_box(g)
-            ds = g.create_dataset("position", data=_vec3(pos, self.dtype))
-            if "position" in self.units:
-                ds.attrs["unit"] = self.units["position"]
+            g.create_dataset("position", data=_vec3(pos, self.dtype))
         self._step = None
         self._time = None
         self._elements: dict[str, h5py.Dataset] = {}
@@ -144,8 +143,6 @@ class H5MDWriter:
                                           chunks=(256,))
             self._time = g.create_dataset("time", shape=(0,), maxshape=(None,),
                                           dtype=np.float64, chunks=(256,))
-            if "time" in self.units:
-                self._time.attrs["unit"] = self.units["time"]
         else:
             g["step"] = self._step
             g["time"] = self._time
@@ -153,8 +150,6 @@ class H5MDWriter:
         ds = g.create_dataset("value", shape=shape, maxshape=(None,) + shape[1:],
                               dtype=self.dtype, chunks=(1,) + shape[1:], shuffle=bool(self._comp),
                               **self._comp)
-        if name in self.units:
-            ds.attrs["unit"] = self.units[name]
         self._elements[name] = ds
 
     def _write_parameters(self, info: RunInfo) -> None:
