@@ -249,3 +249,25 @@ def test_cli_rejects_bad_wcsph_input(tmp_path, sets, message):
     r = CliRunner().invoke(main, args)
     assert r.exit_code == 2, r.output
     assert r.output == f"error: {DAM}: {message}\n"
+
+
+def test_checkpoint_state_continues_bit_for_bit():
+    """checkpoint_state() mid-run, restored into a fresh model, continues identically."""
+    sc = load_scenario(DAM, [("simulation.spacing", 0.1), ("simulation.t_end", 0.3),
+                             ("output.interval", 0.05)]).scenario
+    a = WCSPHModel(sc)
+    a.advance(10**9)
+    a.advance(10**9)
+    state = a.checkpoint_state()
+    b = WCSPHModel(sc)
+    b.restore_state(state)
+    for m in (a, b):
+        while not m.done():
+            m.advance(37)
+    fa, fb = a.frame(["velocity", "pressure"]), b.frame(["velocity", "pressure"])
+    assert fa.time == fb.time and a.step == b.step
+    assert np.array_equal(fa.position, fb.position)
+    assert np.array_equal(fa.fields["pressure"], fb.fields["pressure"])
+    bad = dict(state, ids=np.zeros_like(state["ids"]))
+    with pytest.raises(ValueError, match="not a permutation"):
+        b.restore_state(bad)

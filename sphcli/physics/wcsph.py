@@ -331,6 +331,46 @@ class WCSPHModel:
         msg = f"diverged at step {step} (t = {t:.6g} s): {what} - {knob}"
         return Divergence(step, criterion, value, self.h, ids[:1000], msg)
 
+    # --- checkpoints ---------------------------------------------------------------------------
+    _STATE = ("x", "v", "a", "ids", "rho", "press", "p_over_rho2", "wall_rho",
+              "wall_p_over_rho2", "clock")
+
+    def checkpoint_state(self) -> dict[str, np.ndarray]:
+        """Everything that evolves, as copies; `restore_state` of it continues the run bit
+        for bit: x, v, a (the leapfrog's last acceleration) and ids in internal cell order,
+        the fluid and wall densities/pressures (frames write them), the clock (t, the next
+        adaptive dt, its limiter, the last dt) and step. Wall positions are fixed; the grid
+        and scratch arrays are rewritten before they are read each step."""
+        out = {name: getattr(self, name).copy() for name in self._STATE}
+        out["step"] = np.array(self.step, dtype=np.int64)
+        return out
+
+    def restore_state(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from a `checkpoint_state()` dict of a model of the same scenario."""
+        from sphcli.physics.state import check_state
+
+        check_state(self.checkpoint_state(), state, self.n)
+        for name in self._STATE:
+            getattr(self, name)[...] = state[name]
+        self.step = int(state["step"])
+        self._frame_due = False
+
+    def start_from_frame(self, position: np.ndarray, velocity: np.ndarray, step: int,
+                         time: float) -> None:
+        """Start from a stored frame (fluid in id order, SI velocity) at (step, time) when no
+        checkpoint exists for it: accelerations and densities recomputed for that state, the
+        next dt chosen afresh. Not bitwise the run that wrote the frame (its internal order
+        and the file's float32 positions differ)."""
+        if position.shape != (self.n, 2) or velocity.shape != (self.n, 2):
+            raise ValueError(f"expected {self.n} particles, the frame has {position.shape[0]}")
+        self.x[...] = np.asarray(position, np.float64) + self.offset
+        self.v[...] = velocity
+        self.ids[...] = np.arange(self.n)
+        self.step = int(step)
+        self._accelerations(float(time))
+        dt, limiter = K.next_dt(self.v, self.a, self.prm, self.chunk_out)
+        self.clock[:] = (float(time), dt, limiter, 0.0)
+
     # --- output ------------------------------------------------------------------------------
     def wall_positions(self) -> np.ndarray:
         return self.xw - self.offset
