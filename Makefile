@@ -29,6 +29,7 @@ bench: $(BIN)/.installed  ## benchmarks: figures printed and recorded in benchma
 	mkdir -p benchmarks/results
 	$(BIN)/sphcli bench --json benchmarks/results/bench_ddr.json
 	$(BIN)/python -m benchmarks.bench_terms --json benchmarks/results/bench_terms.json
+	$(BIN)/python -m benchmarks.bench_wcsph --json benchmarks/results/bench_wcsph.json
 	$(BIN)/python benchmarks/bench_render.py
 
 regen: $(BIN)/.installed  ## rewrite the regression snapshots ON PURPOSE (say why in the commit)
