@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from sphcli.cli.core_cmds import _StopFlag, set_option
+from sphcli.cli.options import jobs_option, member_threads_option, vary_option
 from sphcli.errors import EXIT_FAILED, EXIT_INTERRUPTED
 
 
@@ -53,20 +54,14 @@ class _SweepProgress:
               help="Sweep folder (default: out/<source name>). Re-running with the same "
                    "folder resumes: completed members are skipped.")
 @set_option
-@click.option("--vary", "varies", multiple=True, metavar="KEY=V1,V2,...",
-              help="One axis: the values of one key, e.g. --vary ddr.rest_density=5,10,25 or "
-                   "--vary domain.size=[100.0,100.0],[200.0,100.0]. Repeatable; axes form a "
-                   "grid (product) unless --zip.")
+@vary_option
 @click.option("--zip", "zip_", is_flag=True,
               help="Pair the --vary axes value by value instead of taking their product.")
 @click.option("--seeds", type=click.IntRange(min=1), default=None,
               help="Replicate every point N times with simulation.seed = base seed + k, "
                    "k = 0..N-1.")
-@click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Members run at once (local worker processes, or --dask local workers).")
-@click.option("--threads", type=click.IntRange(min=1), default=None,
-              help="Numba threads per member (default: cores // jobs). Results do not "
-                   "depend on it.")
+@jobs_option
+@member_threads_option
 @click.option("--dask", "dask", default=None, metavar="ADDRESS",
               help="Run on Dask: 'local' starts a LocalCluster of --jobs worker processes; "
                    "tcp://host:8786 uses an existing cluster (shared file system).")
