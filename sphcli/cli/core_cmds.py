@@ -10,6 +10,7 @@ from pathlib import Path
 import click
 
 from sphcli.cli import main
+from sphcli.cli.options import no_guard_option
 from sphcli.errors import EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED, InputError
 
 
@@ -32,6 +33,23 @@ def load(scenario: str, sets, steps: int | None = None):
     if steps is not None:
         overrides.append(("simulation.steps", steps))
     return load_scenario(scenario, overrides)
+
+
+def guard_or_report(loaded, threads, dry_run: bool, no_guard: bool) -> bool:
+    """The cost guard before a run, or the --dry-run report (True: nothing to run)."""
+    from sphcli.estimate import CostError, estimate, guard_problem
+
+    est = estimate(loaded.scenario, threads)
+    problem = guard_problem(est)
+    if dry_run:
+        click.echo(f"{loaded.source}: estimate (nothing run)")
+        for line in est.lines():
+            click.echo(f"  {line}")
+        click.echo(f"  guard: {'refused - ' + problem if problem else 'ok'}")
+        return True
+    if problem and not no_guard:
+        raise CostError(f"{loaded.source}: {problem}")
+    return False
 
 
 class _Progress:
@@ -104,18 +122,29 @@ class _StopFlag:
               help="Colour range for --render.")
 @click.option("--color-by", default=None, help="Field to colour --render by.")
 @click.option("--no-xdmf", is_flag=True, help="Do not write the ParaView .xdmf sidecar.")
+@click.option("--dry-run", is_flag=True,
+              help="Print the estimated particles, neighbours, memory, time and disk; run "
+                   "nothing.")
+@no_guard_option
 def run(scenario, output, steps, sets, threads, force, quiet, render_path, value_range,
-        color_by, no_xdmf):
+        color_by, no_xdmf, dry_run, no_guard):
     """Run a scenario and write its trajectory as H5MD.
+
+    A scenario whose estimated memory or time is absurd is refused before it runs
+    (exit 2; --no-guard runs it anyway); --dry-run prints the estimate.
 
     \b
     Example:
       sphcli run scenarios/thesis.toml -o out/thesis.h5
       sphcli run scenarios/thesis.toml -o out/t.h5 --steps 200 --set ddr.rest_density=25 --threads 1
+      sphcli run scenarios/pool_100k.toml --dry-run
     """
     from sphcli.runner import run_to_file
 
     loaded = load(scenario, sets, steps)
+    if dry_run or not no_guard:
+        if guard_or_report(loaded, threads, dry_run, no_guard):
+            return
     out = Path(output) if output else Path("out") / (Path(scenario).stem + ".h5")
     progress = None
 
