@@ -246,7 +246,7 @@ class DDRModel:
         ids = np.sort(self.ids[slots]).tolist()
         p = self.scenario.ddr
         if code == K.DISPLACEMENT:
-            disp = np.sqrt((self.v[slots].astype(np.float64) ** 2).sum(1))
+            disp = np.hypot(*self.v[slots].astype(np.float64).T)  # no overflow warning
             value, limit = float(disp.max()), 0.5 * p.radius
             what = f"displacement {value:.3g} > {limit:.3g} in one sub-step"
         elif code == K.OUTSIDE:

@@ -317,7 +317,7 @@ class WCSPHModel:
         slots = slots[self.flag[slots] == code]
         ids = np.sort(self.ids[slots]).tolist()
         if code == K.DISPLACEMENT:
-            speed = np.sqrt((self.v[slots] ** 2).sum(1))
+            speed = np.hypot(self.v[slots, 0], self.v[slots, 1])  # no overflow warning
             value = float(speed.max() * self.clock[1])
             what = (f"particle {ids[0]} moved {value:.3g} m > h = {self.h:.3g} m in one step")
             knob = "lower sph.cfl (or sph.dt), or raise sph.sound_speed"

@@ -14,7 +14,7 @@ import tomli_w
 from pydantic import ValidationError
 
 from sphcli.errors import InputError, ScenarioError
-from sphcli.scenario import randomize
+from sphcli.scenario import limits, randomize
 from sphcli.scenario.overrides import apply_override
 from sphcli.scenario.schema import MAX_PARTICLES, Scenario
 
@@ -224,6 +224,13 @@ def semantic_errors(sc: Scenario) -> list[tuple[str, str]]:
         if it.stop is not None and it.stop <= it.start:
             out.append((f"interactions.{i}.stop", f"expected a step after start ({it.start}), "
                         f"got {it.stop}"))
+    if not out:
+        out.extend(limits.obstacle_errors(sc))
+    if not out:
+        n = sum(block_count(b, sc) for b in sc.fluid) if sc.simulation.model == "ddr" else 0
+        out.extend(limits.magnitude_errors(sc, n))
+    if not out and sc.simulation.model == "wcsph":
+        out.extend(limits.wcsph_site_errors(sc))
     if not out:
         out.extend(randomize.range_errors(sc))
     return out
