@@ -1,0 +1,89 @@
+"""`sphcli tradeoff`: a study run through the sweep machinery."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from sphcli.cli.core_cmds import _StopFlag, parse_sets, set_option
+from sphcli.cli.options import jobs_option, member_threads_option, no_guard_option, vary_option
+from sphcli.errors import EXIT_INTERRUPTED
+
+
+def _note(quiet: bool):
+    def note(msg: str):
+        if not quiet:
+            click.echo(msg, err=True)
+    return note
+
+
+def _progress(quiet: bool):
+    from sphcli.cli.sweep_cmds import _SweepProgress
+
+    return _SweepProgress(enabled=not quiet and sys.stderr.isatty())
+
+
+def _interrupted(out: Path):
+    click.echo(f"interrupted; run the same command again to resume in {out}", err=True)
+    sys.exit(EXIT_INTERRUPTED)
+
+
+@click.command("tradeoff")
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@vary_option
+@set_option
+@click.option("--observable", default=None, metavar="NAME",
+              help="What the error is measured on: density_profile, centroid_path, "
+                   "surge_front, final_positions (one particle count only), "
+                   "hydrostatic_error (analytic, [reference] case = \"hydrostatic\") or any "
+                   "observable of the files. Default: hydrostatic_error where the case has it, "
+                   "else density_profile (ddr) / surge_front (wcsph).")
+@jobs_option
+@member_threads_option
+@no_guard_option
+@click.option("-o", "--output", type=click.Path(file_okay=False), default=None,
+              help="Folder (default: out/tradeoff_<scenario name>): a sweep folder plus "
+                   "tradeoff.csv, tradeoff.json, tradeoff.png. Re-running resumes.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar; only the report.")
+def tradeoff_command(scenario, varies, sets, observable, jobs, threads, no_guard, output,
+                     quiet):
+    """Measure speed against accuracy over a ladder of settings.
+
+    Every configuration of the --vary grid is run (a sweep); for each, wall time,
+    particle-steps/s, model memory and the error against the case's reference: analytic
+    where the case has one, else the most accurate configuration of the ladder (the finest
+    spacing, the most sub-steps, float64, the smallest CFL factor). Prints the
+    Pareto-optimal settings and the observed convergence order; writes tradeoff.csv,
+    tradeoff.json and tradeoff.png (error vs cost, log-log, Pareto front marked).
+
+    \b
+    Example:
+      sphcli tradeoff scenarios/thesis.toml --vary simulation.substeps=1,2,4,8 \\
+          --vary simulation.precision=float32,float64 -o out/trade_ddr
+      sphcli tradeoff scenarios/validation/dam_break.toml \\
+          --vary simulation.spacing=0.04,0.02,0.01 --jobs 2 -o out/trade_db
+      sphcli tradeoff scenarios/validation/hydrostatic.toml \\
+          --vary simulation.spacing=0.1,0.05 --set simulation.t_end=0.5 -o out/trade_hs
+    """
+    from sphcli import tradeoff
+    from sphcli.scenario.overrides import parse_vary
+
+    p = tradeoff.plan(scenario, parse_sets(sets), [parse_vary(v) for v in varies],
+                      observable)
+    if not no_guard:
+        tradeoff.check_costs(p, threads)
+    out = Path(output) if output else Path("out") / f"tradeoff_{Path(scenario).stem}"
+    progress = _progress(quiet)
+    try:
+        with _StopFlag() as stop:
+            res = tradeoff.run(p, out, jobs=jobs, threads=threads, should_stop=stop,
+                               on_start=progress.start, on_result=progress.result,
+                               note=_note(quiet))
+    finally:
+        progress.close()
+    if res.interrupted:
+        _interrupted(out)
+    for line in tradeoff.report_lines(res):
+        click.echo(line)

@@ -1,0 +1,549 @@
+"""Speed against accuracy, measured: a ladder of configurations run through the sweep
+machinery, each one's cost and its error against the case's reference (`sphcli tradeoff`).
+
+Cost, per configuration (from its trajectory file and scenario):
+- wall_time_s: the run's wall time (stepping, frames and writing; the file's summary);
+- particle_steps_per_s: particle-sub-steps per second of stepping;
+- model_bytes / bytes_per_particle: the model's arrays (numpy, besides output), measured as
+  `sphcli bench` measures them (sphcli/estimate.py). Not the process's peak RSS: sweep
+  workers are reused processes and their RSS high-water mark (ru_maxrss) also holds the
+  ~150 MB of Python, numba and LLVM, so it cannot be attributed to one configuration.
+
+Error, per configuration, on one observable (`--observable`):
+- an analytic reference where the case has one: `hydrostatic_error` (wcsph, [reference]
+  case = "hydrostatic"), the file's observable at the last frame (max relative deviation of
+  the layer-mean pressure from rho0 |g| (H - y));
+- otherwise self-convergence: the distance to the ladder's most accurate configuration,
+  which takes, for every varied knob, its most accurate value (`KNOBS`: the finest spacing,
+  the most sub-steps, the smallest CFL factor or dt, float64). Observables (`OBSERVABLES`):
+  density_profile, centroid_path, surge_front, final_positions (the same N only), or any
+  observable the files hold (kinetic_energy, mean_density, ...) as a time series.
+
+Positions cannot be compared across resolutions (different particles), so spacing ladders
+compare profiles and paths; final_positions needs one particle count.
+
+Convergence order, per resolution knob (the others held at each of their values): the
+least-squares slope p of log(error) against log(h), h the knob's step (dx, dt =
+1/substeps, cfl, dt). Against a self-convergence reference, the configurations at the
+reference's other settings are also fitted as error = C |h^p - h_ref^p| (`order_vs_reference`):
+when the errors are systematic (u_h = u + C h^p) the reference's own error makes the plain
+slope over-estimate p (h = 1, 1/2, 1/4, 1/8 against 1/16 at p = 2: 2.1) and this fit is
+exact; when they are not (chaotic or non-smooth dynamics) the plain slope is the better
+description. Both are reported.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from sphcli.errors import InputError
+
+
+@dataclass(frozen=True)
+class Knob:
+    """A resolution knob: which of its values is the most accurate, and its step h."""
+
+    best: str                                  # "min" | "max" | "order"
+    step: Callable[[Any], float] | None        # value -> h (None: not a resolution knob)
+    step_name: str = ""
+    order: tuple = ()                          # for best == "order": least to most accurate
+
+
+KNOBS: dict[str, Knob] = {
+    "simulation.spacing": Knob("min", float, "dx"),
+    "simulation.substeps": Knob("max", lambda v: 1.0 / float(v), "dt = 1/substeps"),
+    "simulation.precision": Knob("order", None, order=("float32", "float64")),
+    "output.precision": Knob("order", None, order=("float32", "float64")),
+    "sph.cfl": Knob("min", float, "cfl"),
+    "sph.dt": Knob("min", float, "dt"),
+}
+
+PROFILE_BINS = 40
+OBSERVABLES = {
+    "density_profile": "time-mean fraction of particles per height bin (40 bins over the box "
+                       "height); error = total-variation distance to the reference's (0..1)",
+    "centroid_path": "centre of mass per frame; error = RMS over the reference's frame times "
+                     "of the distance to its path, / the box's larger side",
+    "surge_front": "99th percentile of x per frame; error = RMS difference over the "
+                   "reference's frame times, / the box width",
+    "final_positions": "positions at the last frame (same particle count only); error = RMS "
+                       "distance per particle, / the box's larger side",
+}
+ANALYTIC = {"hydrostatic_error": "hydrostatic"}  # observable -> reference case
+
+
+def default_observable(sc) -> str:
+    if sc.simulation.model == "wcsph":
+        if sc.reference is not None and sc.reference.case == "hydrostatic":
+            return "hydrostatic_error"
+        return "surge_front"
+    return "density_profile"
+
+
+def most_accurate(key: str, values: list) -> Any:
+    knob = KNOBS[key]
+    if knob.best == "min":
+        return min(values)
+    if knob.best == "max":
+        return max(values)
+    ranked = [v for v in knob.order if v in values]
+    return ranked[-1] if ranked else values[-1]
+
+
+# --- the plan -------------------------------------------------------------------------------
+
+@dataclass
+class Plan:
+    source: str
+    members: list                      # sweep Members
+    keys: list[str]                    # varied keys, in --vary order
+    observable: str
+    analytic: bool
+    reference_id: str | None           # self-convergence reference member
+    reference_params: dict = field(default_factory=dict)
+    domain: tuple[float, float] = (1.0, 1.0)
+
+
+def plan(source: str | Path, sets=(), varies=(), observable: str | None = None) -> Plan:
+    """Expand and validate the ladder; pick the reference. Nothing runs, nothing written."""
+    from sphcli.scenario.loader import read_toml
+    from sphcli.sweep import expand, load_spec
+    from sphcli.sweep.expand import member_scenario
+
+    varies = list(varies)
+    if not varies:
+        raise InputError("tradeoff: expected at least one --vary KEY=V1,V2,... (the ladder)")
+    if "base" in read_toml(source):
+        raise InputError(f"{source}: tradeoff takes a scenario, not a sweep file")
+    keys = [k for k, _ in varies]
+    spec = load_spec(source, list(sets), varies)
+    members = expand(spec)
+    first = member_scenario(members[0]).scenario
+    obs = observable or default_observable(first)
+    analytic = obs in ANALYTIC
+    if analytic:
+        case = first.reference.case if first.reference is not None else None
+        if case != ANALYTIC[obs]:
+            raise InputError(f"--observable {obs}: an analytic reference of the "
+                             f"[reference] case = \"{ANALYTIC[obs]}\"; {source} has "
+                             f"{'no [reference]' if case is None else f'case = {case!r}'}")
+    elif obs not in OBSERVABLES:
+        available = set(_file_observables(first))
+        if obs not in available:
+            names = sorted(set(OBSERVABLES) | available)
+            raise InputError(f"--observable {obs}: expected one of {', '.join(names)}")
+    ref_id, ref_params = None, {}
+    if not analytic:
+        unknown = [k for k in keys if k not in KNOBS]
+        if unknown:
+            raise InputError(
+                f"--vary {unknown[0]}: tradeoff cannot tell which value is the most accurate "
+                f"(a self-convergence reference needs resolution knobs: {', '.join(KNOBS)}); "
+                f"vary those, or use a case with an analytic reference")
+        ref_params = {k: most_accurate(k, list(vals)) for k, vals in varies}
+        ref = [m for m in members if all(m.params[k] == v for k, v in ref_params.items())]
+        ref_id = ref[0].run_id
+    if obs == "final_positions":
+        from sphcli.estimate import block_lattices
+
+        counts = {sum(b[0] for b in block_lattices(member_scenario(m).scenario))
+                  for m in members}
+        if len(counts) > 1:
+            raise InputError(f"--observable final_positions: expected one particle count in "
+                             f"every configuration, got {', '.join(map(str, sorted(counts)))} "
+                             f"(particles cannot be compared across resolutions; use "
+                             f"density_profile, centroid_path or surge_front)")
+    return Plan(str(source), members, keys, obs, analytic, ref_id, ref_params,
+                tuple(first.domain.size))
+
+
+def _file_observables(sc) -> list[str]:
+    from sphcli.driver import observable_names
+
+    return observable_names(sc)
+
+
+def check_costs(p: Plan, threads: int | None = None) -> None:
+    """The cost guard for every configuration (raises estimate.CostError)."""
+    from sphcli.estimate import check_cost
+    from sphcli.sweep.expand import member_scenario
+
+    for m in p.members:
+        check_cost(member_scenario(m).scenario, f"{p.source} ({m.label})", threads)
+
+
+# --- measuring ------------------------------------------------------------------------------
+
+def signature(path: str | Path, observable: str, domain: tuple[float, float]) -> Any:
+    """What a configuration's file says about `observable` (compared by `distance`)."""
+    from sphcli.io.reader import Trajectory
+
+    with Trajectory(path) as tr:
+        n = tr.n_frames
+        t = np.asarray(tr.times(), dtype=np.float64)
+        if n == 0:
+            raise InputError(f"{tr.path}: the file holds no frames")
+        if observable in ANALYTIC:
+            return float(tr.observable(observable)[1][-1])
+        if observable == "final_positions":
+            return np.asarray(tr.positions(-1), dtype=np.float64)
+        if observable == "density_profile":
+            edges = np.linspace(0.0, domain[1], PROFILE_BINS + 1)
+            acc = np.zeros(PROFILE_BINS)
+            for k in range(n):
+                y = np.clip(tr.positions(k)[:, 1], 0.0, domain[1])
+                acc += np.histogram(y, bins=edges)[0] / max(1, len(y))
+            return acc / n
+        if observable == "centroid_path":
+            c = np.array([np.asarray(tr.positions(k), np.float64).mean(axis=0)
+                          for k in range(n)])
+            return t, c
+        if observable == "surge_front":
+            f = np.array([np.percentile(tr.positions(k)[:, 0], 99) for k in range(n)])
+            return t, f[:, None]
+        tt, v = tr.observable(observable)
+        return np.asarray(tt, np.float64), np.asarray(v, np.float64)[:, None]
+
+
+def _on_times(t_ref, t, v):
+    """v(t) at the reference's frame times inside both runs' time span."""
+    lo, hi = max(t_ref[0], t[0]), min(t_ref[-1], t[-1])
+    keep = (t_ref >= lo - 1e-12) & (t_ref <= hi + 1e-12)
+    tq = t_ref[keep]
+    return keep, np.stack([np.interp(tq, t, v[:, j]) for j in range(v.shape[1])], axis=1)
+
+
+def distance(sig, ref, observable: str, domain: tuple[float, float]) -> float:
+    """The error of a configuration's signature against the reference's (see OBSERVABLES)."""
+    size = max(domain)
+    if observable == "density_profile":
+        return float(0.5 * np.abs(sig - ref).sum())
+    if observable == "final_positions":
+        return float(np.sqrt(np.mean(np.sum((sig - ref) ** 2, axis=1))) / size)
+    (t_ref, v_ref), (t, v) = ref, sig
+    keep, vq = _on_times(t_ref, t, v)
+    if not np.any(keep):
+        return math.nan
+    diff = vq - v_ref[keep]
+    rms = float(np.sqrt(np.mean(np.sum(diff ** 2, axis=1))))
+    if observable == "centroid_path":
+        return rms / size
+    if observable == "surge_front":
+        return rms / domain[0]
+    scale = float(np.sqrt(np.mean(np.sum(v_ref[keep] ** 2, axis=1))))
+    return rms / scale if scale > 0 else rms
+
+
+# --- order of convergence and the Pareto front ---------------------------------------------
+
+def fit_order(h, e, h_ref: float | None = None) -> float:
+    """The order p of error ~ h^p: the log-log least-squares slope, or, against a
+    self-convergence reference at step h_ref, the p that best fits
+    log e = log C + log |h^p - h_ref^p| (C by least squares for each p)."""
+    h = np.asarray(h, dtype=np.float64)
+    e = np.asarray(e, dtype=np.float64)
+    ok = np.isfinite(h) & np.isfinite(e) & (h > 0) & (e > 0)
+    h, e = h[ok], e[ok]
+    if len(h) < 2 or np.ptp(np.log(h)) == 0:
+        return math.nan
+    if h_ref is None:
+        return float(np.polyfit(np.log(h), np.log(e), 1)[0])
+    if np.any(h <= h_ref):
+        return math.nan
+    le = np.log(e)
+
+    def residual(p):
+        g = np.log(np.abs(h ** p - h_ref ** p))
+        c = np.mean(le - g)
+        return float(np.sum((le - c - g) ** 2))
+
+    grid = np.linspace(0.05, 8.0, 800)
+    res = np.array([residual(p) for p in grid])
+    k = int(np.argmin(res))
+    lo, hi = grid[max(0, k - 1)], grid[min(len(grid) - 1, k + 1)]
+    for _ in range(60):  # golden-section refinement of the bracketing interval
+        a = hi - 0.618 * (hi - lo)
+        b = lo + 0.618 * (hi - lo)
+        if residual(a) < residual(b):
+            hi = b
+        else:
+            lo = a
+    return float(0.5 * (lo + hi))
+
+
+def pareto(points: list[tuple[float, float]]) -> list[int]:
+    """Indices of the points no other point beats in both cost and error (lower is better)."""
+    front = []
+    for i, (c, e) in enumerate(points):
+        if not (math.isfinite(c) and math.isfinite(e)):
+            continue
+        dominated = any(math.isfinite(c2) and math.isfinite(e2) and c2 <= c and e2 <= e
+                        and (c2 < c or e2 < e) for j, (c2, e2) in enumerate(points) if j != i)
+        if not dominated:
+            front.append(i)
+    return sorted(front, key=lambda i: points[i][0])
+
+
+def orders(rows: list[dict], keys: list[str], analytic: bool,
+           reference_params: dict) -> list[dict]:
+    """Observed convergence order per resolution knob and per setting of the other knobs."""
+    out = []
+    for key in keys:
+        knob = KNOBS.get(key)
+        if knob is None or knob.step is None:
+            continue
+        others = [k for k in keys if k != key]
+        groups: dict[tuple, list[dict]] = {}
+        for r in rows:
+            if r["status"] != "completed" or r["reference"]:
+                continue
+            groups.setdefault(tuple(_hashable(r["params"][k]) for k in others), []).append(r)
+        for gkey, members in groups.items():
+            at = dict(zip(others, gkey))
+            h = [knob.step(r["params"][key]) for r in members]
+            e = [r["error"] for r in members]
+            good = sum(1 for hv, ev in zip(h, e) if hv > 0 and ev > 0 and math.isfinite(ev))
+            row = {"knob": key, "step": knob.step_name, "at": at, "points": good,
+                   "order": fit_order(h, e) if good >= 2 else math.nan,
+                   "order_vs_reference": None}
+            if not analytic and all(_hashable(reference_params[k]) == at[k] for k in others):
+                h_ref = knob.step(reference_params[key])
+                row["order_vs_reference"] = fit_order(h, e, h_ref) if good >= 2 else math.nan
+            out.append(row)
+    return out
+
+
+def _hashable(v):
+    return json.dumps(v) if isinstance(v, (list, dict)) else v
+
+
+def label(params: dict) -> str:
+    from sphcli.sweep.expand import format_value, short_names
+
+    names = short_names(list(params))
+    return " ".join(f"{names[k]}={format_value(v)}" for k, v in params.items())
+
+
+# --- the whole command ---------------------------------------------------------------------
+
+@dataclass
+class Result:
+    plan: Plan
+    rows: list[dict]
+    front: list[int]                  # indices into rows
+    orders: list[dict]
+    written: list[Path]
+    interrupted: bool = False
+    notes: list[str] = field(default_factory=list)
+
+
+def measure(p: Plan, out_dir: Path, manifest) -> list[dict]:
+    """One row per configuration: settings, status, cost and error."""
+    from sphcli.estimate import block_lattices, model_memory, wall_count
+    from sphcli.io.reader import Trajectory
+    from sphcli.sweep.expand import member_scenario
+
+    rows = []
+    sigs: dict[str, Any] = {}
+    for m in p.members:
+        mrow = manifest.rows[m.run_id]
+        sc = member_scenario(m).scenario
+        n = sum(b[0] for b in block_lattices(sc))
+        nw = wall_count(sc)
+        mem = model_memory(sc, n, nw)
+        row = {"run_id": m.run_id, "label": label(m.params), "params": dict(m.params),
+               "status": mrow["status"], "error_message": mrow["error"],
+               "reference": m.run_id == p.reference_id, "n_particles": n,
+               "steps_done": 0, "wall_time_s": math.nan, "particle_steps_per_s": math.nan,
+               "model_bytes": mem, "bytes_per_particle": mem / max(1, n), "error": math.nan,
+               "pareto": False}
+        path = out_dir / mrow["path"]
+        if path.exists():
+            try:
+                with Trajectory(path) as tr:
+                    s = tr.summary
+                row["wall_time_s"] = float(s.get("wall_time_s", math.nan))
+                row["particle_steps_per_s"] = float(s.get("particle_steps_per_s", math.nan))
+                row["steps_done"] = int(s.get("steps_done", 0))
+                if row["status"] == "completed":
+                    sigs[m.run_id] = signature(path, p.observable, p.domain)
+            except InputError as exc:
+                row["status"] = "failed"
+                row["error_message"] = str(exc).splitlines()[0]
+        rows.append(row)
+    if p.analytic:
+        for r in rows:
+            if r["run_id"] in sigs:
+                r["error"] = float(sigs[r["run_id"]])
+    elif p.reference_id in sigs:
+        ref = sigs[p.reference_id]
+        for r in rows:
+            if r["run_id"] in sigs:
+                r["error"] = 0.0 if r["reference"] else distance(sigs[r["run_id"]], ref,
+                                                                  p.observable, p.domain)
+    return rows
+
+
+def analyse(p: Plan, rows: list[dict]) -> tuple[list[int], list[dict]]:
+    """The Pareto front (wall time vs error, the self-convergence reference left out: its
+    error is zero by definition) and the convergence orders."""
+    pts = [(r["wall_time_s"], r["error"]) if r["status"] == "completed" and not r["reference"]
+           and r["error"] > 0 else (math.nan, math.nan) for r in rows]
+    front = pareto(pts)
+    for i in front:
+        rows[i]["pareto"] = True
+    return front, orders(rows, p.keys, p.analytic, p.reference_params)
+
+
+def run(p: Plan, out_dir: str | Path, *, jobs: int = 1, threads: int | None = None,
+        should_stop: Callable[[], bool] = lambda: False,
+        on_start=None, on_result=None, note: Callable[[str], None] = lambda s: None) -> Result:
+    """Run the ladder into `out_dir` (a sweep folder; re-running resumes), measure, write
+    tradeoff.csv / tradeoff.json / tradeoff.png."""
+    from sphcli.sweep import run_sweep
+
+    out_dir = Path(out_dir)
+    outcome = run_sweep(p.members, out_dir, source=p.source, description="sphcli tradeoff",
+                        jobs=jobs, threads=threads, should_stop=should_stop,
+                        on_start=on_start, on_result=on_result, note=note,
+                        contact_sheet=False)
+    if outcome.interrupted:
+        return Result(p, [], [], [], [], interrupted=True)
+    rows = measure(p, out_dir, outcome.manifest)
+    notes = []
+    if not p.analytic:
+        ref = next(r for r in rows if r["reference"])
+        if ref["status"] != "completed":
+            raise InputError(f"tradeoff: the reference configuration {ref['label']} "
+                             f"{ref['status']} ({ref['error_message'] or 'no file'}); "
+                             f"nothing to measure the errors against")
+    front, ords = analyse(p, rows)
+    written = write_outputs(p, rows, front, ords, out_dir, notes)
+    return Result(p, rows, front, ords, written, notes=notes)
+
+
+# --- outputs -------------------------------------------------------------------------------
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "" if math.isnan(v) else f"{v:.6g}"
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return str(v)
+
+
+CSV_COLUMNS = ("run_id", "status", "reference", "pareto", "n_particles", "steps_done",
+               "wall_time_s", "particle_steps_per_s", "model_bytes", "bytes_per_particle",
+               "error", "error_message")
+
+
+def csv_text(p: Plan, rows: list[dict]) -> str:
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["run_id", *p.keys, *CSV_COLUMNS[1:10], f"error_{p.observable}", "message"])
+    for r in rows:
+        w.writerow([r["run_id"], *[_fmt(r["params"][k]) for k in p.keys],
+                    *[_fmt(r[c]) for c in CSV_COLUMNS[1:10]], _fmt(r["error"]),
+                    r["error_message"]])
+    return buf.getvalue()
+
+
+def _json_safe(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _json_safe(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_json_safe(x) for x in v]
+    return v
+
+
+def as_dict(p: Plan, rows: list[dict], front: list[int], ords: list[dict]) -> dict:
+    from sphcli import __version__
+
+    ref = next((r for r in rows if r["reference"]), None)
+    return _json_safe({
+        "sphcli_version": __version__, "source": p.source, "varied": p.keys,
+        "observable": p.observable,
+        "observable_meaning": OBSERVABLES.get(p.observable) or (
+            "analytic: the file's observable at the last frame" if p.analytic else
+            "the file's observable over time; error = RMS difference / RMS of the reference"),
+        "reference": ({"kind": "analytic", "case": ANALYTIC[p.observable]} if p.analytic else
+                      {"kind": "self-convergence", "run_id": ref["run_id"] if ref else None,
+                       "settings": p.reference_params}),
+        "cost": "wall_time_s (the run's wall time)",
+        "configurations": rows,
+        "pareto": [rows[i]["run_id"] for i in front],
+        "orders": ords,
+    })
+
+
+def write_outputs(p: Plan, rows, front, ords, out_dir: Path, notes: list[str]) -> list[Path]:
+    out_dir = Path(out_dir)
+    csv_path = out_dir / "tradeoff.csv"
+    json_path = out_dir / "tradeoff.json"
+    csv_path.write_text(csv_text(p, rows), encoding="utf-8")
+    json_path.write_text(json.dumps(as_dict(p, rows, front, ords), indent=2) + "\n",
+                         encoding="utf-8")
+    written = [csv_path, json_path]
+    from sphcli.render.charts import tradeoff_chart
+
+    png = out_dir / "tradeoff.png"
+    try:
+        tradeoff_chart(rows, front, png, title=f"{Path(p.source).name}: {p.observable}",
+                       analytic=p.analytic)
+        written.append(png)
+    except InputError as exc:
+        notes.append(f"tradeoff.png skipped: {exc}")
+    return written
+
+
+def report_lines(res: Result) -> list[str]:
+    """What the command prints: failures, the Pareto-optimal settings, the orders."""
+    p, rows = res.plan, res.rows
+    ref = next((r for r in rows if r["reference"]), None)
+    kind = ("analytic reference" if p.analytic else
+            f"self-convergence against {ref['label']}" if ref else "self-convergence")
+    lines = [f"{Path(p.source).name}: {len(rows)} configurations, error on {p.observable} "
+             f"({kind}), cost = wall time"]
+    for r in rows:
+        if r["status"] != "completed":
+            lines.append(f"  {r['label']}: {r['status']}"
+                         + (f" ({r['error_message']})" if r["error_message"] else ""))
+    lines.append("Pareto-optimal settings (cheapest first):")
+    for i in res.front:
+        r = rows[i]
+        lines.append(f"  {r['label']}: {r['wall_time_s']:.3g} s, error {r['error']:.3g}, "
+                     f"{r['particle_steps_per_s']:.3g} particle-steps/s, "
+                     f"{r['bytes_per_particle']:.0f} bytes/particle")
+    if not res.front:
+        lines.append("  none (no configuration with a finite, non-zero error)")
+    if ref is not None and ref["status"] == "completed":
+        lines.append(f"  reference {ref['label']}: {ref['wall_time_s']:.3g} s (error 0 by "
+                     f"definition)")
+    for o in res.orders:
+        at = " ".join(f"{k.split('.')[-1]}={v}" for k, v in o["at"].items())
+        head = f"observed order in {o['knob']} ({o['step']}){' at ' + at if at else ''}: "
+        if not math.isfinite(o["order"]):
+            lines.append(head + f"n/a ({o['points']} usable points; 2 needed)")
+            continue
+        tail = ""
+        ref_fit = o["order_vs_reference"]
+        if ref_fit is not None:
+            tail = ("; " + (f"{ref_fit:.2f}" if math.isfinite(ref_fit) else "n/a")
+                    + " fitting error = C |h^p - h_ref^p|")
+        lines.append(head + f"{o['order']:.2f} (log-log slope of {o['points']} points{tail})")
+    lines.extend(res.notes)
+    lines.append("wrote " + ", ".join(str(w) for w in res.written))
+    return lines
