@@ -44,13 +44,14 @@ from sphcli.cli import core_cmds  # noqa: E402,F401  (registers commands)
 from sphcli.cli.export_cmds import export_command  # noqa: E402
 from sphcli.cli.render_cmds import plot_command, render_command  # noqa: E402
 from sphcli.cli.sweep_cmds import sweep_command  # noqa: E402
-from sphcli.cli.trade_cmds import tradeoff_command  # noqa: E402
+from sphcli.cli.trade_cmds import stability_command, tradeoff_command  # noqa: E402
 
 main.add_command(render_command)
 main.add_command(plot_command)
 main.add_command(sweep_command)
 main.add_command(export_command)
 main.add_command(tradeoff_command)
+main.add_command(stability_command)
 
 
 if __name__ == "__main__":  # pragma: no cover

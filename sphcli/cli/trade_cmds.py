@@ -1,4 +1,4 @@
-"""`sphcli tradeoff`: a study run through the sweep machinery."""
+"""`sphcli tradeoff` and `sphcli stability`: studies run through the sweep machinery."""
 
 from __future__ import annotations
 
@@ -86,4 +86,58 @@ def tradeoff_command(scenario, varies, sets, observable, jobs, threads, no_guard
     if res.interrupted:
         _interrupted(out)
     for line in tradeoff.report_lines(res):
+        click.echo(line)
+
+
+@click.command("stability")
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--x", "x_axis", required=True, metavar="KEY=LO:HI:log|lin:N",
+              help="The horizontal axis: N values of KEY from LO to HI, evenly spaced on a "
+                   "log or linear scale (integer keys are rounded), e.g. "
+                   "ddr.stiffness=0.001:1:log:8.")
+@click.option("--y", "y_axis", required=True, metavar="KEY=LO:HI:log|lin:N",
+              help="The vertical axis, e.g. simulation.substeps=1:8:lin:8.")
+@click.option("--steps", type=click.IntRange(min=1), default=None,
+              help="Override simulation.steps of every cell.")
+@set_option
+@jobs_option
+@member_threads_option
+@no_guard_option
+@click.option("-o", "--output", type=click.Path(file_okay=False), default=None,
+              help="Folder (default: out/stability_<scenario name>): a sweep folder plus "
+                   "stability.csv and stability.png. Re-running resumes.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar; only the report.")
+def stability_command(scenario, x_axis, y_axis, steps, sets, jobs, threads, no_guard, output,
+                      quiet):
+    """Map where a model breaks over a plane of two parameters.
+
+    Every cell is run (a sweep) and classified from measured criteria: stable liquid,
+    oscillating / gas-like, leaked (through walls or obstacles), diverged (see the README,
+    "Stability maps", for the thresholds). Writes stability.csv (one row per cell, every
+    criterion) and stability.png (the coloured map).
+
+    \b
+    Example:
+      sphcli stability scenarios/thesis.toml --x ddr.stiffness=0.001:1:log:8 \\
+          --y ddr.gravity=0.001:1:log:8 --steps 400 --jobs 2 -o out/stab
+      sphcli stability scenarios/thesis.toml --x ddr.rest_density=2:40:log:8 \\
+          --y simulation.substeps=1:8:lin:8 --steps 400 -o out/stab_rho
+    """
+    from sphcli import stability
+
+    p = stability.plan(scenario, x_axis, y_axis, parse_sets(sets), steps)
+    if not no_guard:
+        stability.check_costs(p, threads)
+    out = Path(output) if output else Path("out") / f"stability_{Path(scenario).stem}"
+    progress = _progress(quiet)
+    try:
+        with _StopFlag() as stop:
+            res = stability.run(p, out, jobs=jobs, threads=threads, should_stop=stop,
+                                on_start=progress.start, on_result=progress.result,
+                                note=_note(quiet))
+    finally:
+        progress.close()
+    if res.interrupted:
+        _interrupted(out)
+    for line in stability.report_lines(res):
         click.echo(line)
