@@ -391,10 +391,11 @@ def measure(p: Plan, out_dir: Path, manifest) -> list[dict]:
 
 
 def analyse(p: Plan, rows: list[dict]) -> tuple[list[int], list[dict]]:
-    """The Pareto front (wall time vs error, the self-convergence reference left out: its
-    error is zero by definition) and the convergence orders."""
-    pts = [(r["wall_time_s"], r["error"]) if r["status"] == "completed" and not r["reference"]
-           and r["error"] > 0 else (math.nan, math.nan) for r in rows]
+    """The Pareto front (wall time vs error; the self-convergence reference takes part with
+    its error of zero by definition, so it is always on the front and hides every
+    configuration that cost more) and the convergence orders."""
+    pts = [(r["wall_time_s"], r["error"]) if r["status"] == "completed"
+           and (r["reference"] or r["error"] > 0) else (math.nan, math.nan) for r in rows]
     front = pareto(pts)
     for i in front:
         rows[i]["pareto"] = True
@@ -524,14 +525,12 @@ def report_lines(res: Result) -> list[str]:
     lines.append("Pareto-optimal settings (cheapest first):")
     for i in res.front:
         r = rows[i]
-        lines.append(f"  {r['label']}: {r['wall_time_s']:.3g} s, error {r['error']:.3g}, "
+        error = "error 0 (the reference)" if r["reference"] else f"error {r['error']:.3g}"
+        lines.append(f"  {r['label']}: {r['wall_time_s']:.3g} s, {error}, "
                      f"{r['particle_steps_per_s']:.3g} particle-steps/s, "
                      f"{r['bytes_per_particle']:.0f} bytes/particle")
     if not res.front:
-        lines.append("  none (no configuration with a finite, non-zero error)")
-    if ref is not None and ref["status"] == "completed":
-        lines.append(f"  reference {ref['label']}: {ref['wall_time_s']:.3g} s (error 0 by "
-                     f"definition)")
+        lines.append("  none (no configuration completed with a finite error)")
     for o in res.orders:
         at = " ".join(f"{k.split('.')[-1]}={v}" for k, v in o["at"].items())
         head = f"observed order in {o['knob']} ({o['step']}){' at ' + at if at else ''}: "

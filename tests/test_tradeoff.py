@@ -95,7 +95,7 @@ def test_order_against_a_self_convergence_reference_of_an_h2_ladder():
     p = Plan("s.toml", [], ["simulation.spacing"], "surge_front", False, "ref",
              {"simulation.spacing": hs[-1]})
     front, _ = analyse(p, rows)
-    assert [rows[i]["params"]["simulation.spacing"] for i in front] == [1.0, 0.5, 0.25, 0.125]
+    assert [rows[i]["params"]["simulation.spacing"] for i in front] == hs  # cost 1/h
 
 
 def test_order_needs_two_points():
@@ -177,7 +177,8 @@ def test_ddr_ladder_end_to_end_and_resume(tiny, tmp_path):
                         "(self-convergence against substeps=8 precision=float64), "
                         "cost = wall time")
     assert "Pareto-optimal settings (cheapest first):" in lines
-    assert any(s.startswith("  reference substeps=8 precision=float64: ") for s in lines)
+    ref_line = [s for s in lines if s.startswith("  substeps=8 precision=float64: ")]
+    assert len(ref_line) == 1 and "error 0 (the reference)" in ref_line[0]
     orders_ = [s for s in lines if s.startswith("observed order in simulation.substeps")]
     assert len(orders_) == 2  # at float32 and at float64
     assert lines[-1] == (f"wrote {out / 'tradeoff.csv'}, {out / 'tradeoff.json'}, "

@@ -61,8 +61,8 @@ def tradeoff_chart(rows: list[dict], front: list[int], out_png, *, title: str = 
         for i, xv, yv in zip(ok, x, y):
             ax.annotate(rows[i]["label"], (xv, yv), textcoords="offset points", xytext=(5, 4),
                         fontsize=7)
-        fx = [rows[i]["wall_time_s"] for i in front]
-        fy = [rows[i]["error"] for i in front]
+        fx = [rows[i]["wall_time_s"] for i in front if not rows[i]["reference"]]
+        fy = [rows[i]["error"] for i in front if not rows[i]["reference"]]
         if fx:
             ax.plot(fx, fy, "-", color="#d95f02", lw=1.4, zorder=2, label="Pareto front")
             ax.scatter(fx, fy, s=120, facecolors="none", edgecolors="#d95f02", lw=1.6,
@@ -77,6 +77,9 @@ def tradeoff_chart(rows: list[dict], front: list[int], out_png, *, title: str = 
                        label="reference (error 0 by definition, on the axis)")
             ax.annotate(rows[i]["label"], (rx, 0.0), xycoords=on_floor,
                         textcoords="offset points", xytext=(6, 6), fontsize=7)
+            if i in front:
+                ax.scatter([rx], [0.0], s=260, facecolors="none", edgecolors="#d95f02",
+                           lw=1.6, zorder=5, transform=on_floor, clip_on=False)
         if ref:
             ax.set_ylim(y.min() / 2.5, y.max() * 2.0)
             ax.set_xlim(min(x.min(), *(rows[i]["wall_time_s"] for i in ref)) / 1.3,
