@@ -258,12 +258,14 @@ def cell_lattice(base: dict, blocks: list, point: dict, sets) -> list[Any]:
     return out
 
 
-def check_costs(p: Plan, threads: int | None = None) -> None:
+def check_costs(p: Plan, threads: int | None = None, jobs: int = 1) -> None:
     from sphcli.estimate import check_cost
+    from sphcli.sweep import default_threads
     from sphcli.sweep.expand import member_scenario
 
     for m in p.members:
-        check_cost(member_scenario(m).scenario, f"{p.source} ({m.label})", threads)
+        check_cost(member_scenario(m).scenario, f"{p.source} ({m.label})",
+                   threads or default_threads(jobs))
 
 
 # --- measuring and classifying ------------------------------------------------------------

@@ -42,7 +42,14 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sphcli.errors import InputError
+from sphcli.errors import EXIT_FAILED, InputError, SphcliError
+
+
+class ReferenceFailed(SphcliError):
+    """The self-convergence reference did not complete: nothing to measure against (exit 1,
+    as a failed batch member)."""
+
+    exit_code = EXIT_FAILED
 
 
 @dataclass(frozen=True)
@@ -169,13 +176,15 @@ def _file_observables(sc) -> list[str]:
     return observable_names(sc)
 
 
-def check_costs(p: Plan, threads: int | None = None) -> None:
+def check_costs(p: Plan, threads: int | None = None, jobs: int = 1) -> None:
     """The cost guard for every configuration (raises estimate.CostError)."""
     from sphcli.estimate import check_cost
+    from sphcli.sweep import default_threads
     from sphcli.sweep.expand import member_scenario
 
     for m in p.members:
-        check_cost(member_scenario(m).scenario, f"{p.source} ({m.label})", threads)
+        check_cost(member_scenario(m).scenario, f"{p.source} ({m.label})",
+                   threads or default_threads(jobs))
 
 
 # --- measuring ------------------------------------------------------------------------------
@@ -421,7 +430,7 @@ def run(p: Plan, out_dir: str | Path, *, jobs: int = 1, threads: int | None = No
     if not p.analytic:
         ref = next(r for r in rows if r["reference"])
         if ref["status"] != "completed":
-            raise InputError(f"tradeoff: the reference configuration {ref['label']} "
+            raise ReferenceFailed(f"tradeoff: the reference configuration {ref['label']} "
                              f"{ref['status']} ({ref['error_message'] or 'no file'}); "
                              f"nothing to measure the errors against")
     front, ords = analyse(p, rows)

@@ -157,3 +157,12 @@ def test_human_seconds():
     assert human_seconds(TIME_LIMIT_S) == "24 h"
     assert human_seconds(30) == "30 s" and human_seconds(90) == "1.5 min"
     assert human_seconds(np.inf) == "forever"
+
+
+def test_sweep_members_pass_the_guard_before_anything_is_written(tmp_path):
+    src = tmp_path / "everyone.toml"
+    src.write_text(EVERYONE)
+    out = tmp_path / "sw"
+    r = invoke("sweep", src, "--vary", "ddr.stiffness=0.005,0.01", "-o", out, "--threads", 1)
+    assert r.exit_code == 2 and not out.exists()
+    assert r.output.startswith(f"error: {src} (stiffness=0.005): estimated cost too high (")

@@ -257,3 +257,18 @@ def test_the_issue_thesis_ladder(tmp_path):
     rows = read_csv(out / "tradeoff.csv")
     assert {x["status"] for x in rows if x["simulation.substeps"] == "1"} == {"diverged"}
     assert any(x["pareto"] == "true" for x in rows)
+
+
+def test_a_diverged_reference_is_exit_1(tiny, tmp_path):
+    r = invoke("tradeoff", tiny, "--vary", "simulation.substeps=1,2", "--set",
+               "ddr.stiffness=5.0", "-o", tmp_path / "t", "--threads", 1, "-q")
+    assert r.exit_code == 1
+    assert r.output.startswith("error: tradeoff: the reference configuration substeps=2 "
+                               "diverged (diverged at step ")
+    assert r.output.endswith("; nothing to measure the errors against\n")
+
+
+def test_every_command_is_in_the_readme():
+    readme = (ROOT / "README.md").read_text()
+    missing = [n for n in main.commands if f"sphcli {n} " not in readme]
+    assert not missing

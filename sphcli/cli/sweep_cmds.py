@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from sphcli.cli.core_cmds import _StopFlag, set_option
-from sphcli.cli.options import jobs_option, member_threads_option, vary_option
+from sphcli.cli.options import jobs_option, member_threads_option, no_guard_option, vary_option
 from sphcli.errors import EXIT_FAILED, EXIT_INTERRUPTED
 
 
@@ -70,9 +70,10 @@ class _SweepProgress:
               help="Write the folder (manifest, scenarios/<run id>.toml) and run nothing, e.g. "
                    "for a Slurm job array of `sphcli run`; a later sweep picks up their files.")
 @click.option("--no-contact-sheet", is_flag=True, help="Do not render contact_sheet.png.")
+@no_guard_option
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no summary line.")
 def sweep_command(source, output, sets, varies, zip_, seeds, jobs, threads, dask, dry_run,
-                  prepare, no_contact_sheet, quiet):
+                  prepare, no_contact_sheet, no_guard, quiet):
     """Run a parameter sweep: one scenario, N resolved members, one folder.
 
     SOURCE is a scenario (axes from --vary) or a sweep file (a TOML file with
@@ -91,12 +92,19 @@ def sweep_command(source, output, sets, varies, zip_, seeds, jobs, threads, dask
       sphcli sweep scenarios/thesis.toml --vary ddr.stiffness=0.05,0.5 --dask local --jobs 2
     """
     from sphcli.scenario.overrides import parse_set, parse_vary
-    from sphcli.sweep import expand, load_spec, run_sweep
+    from sphcli.sweep import default_threads, expand, load_spec, run_sweep
 
     parsed_sets = [parse_set(s) for s in sets]
     parsed_varies = [parse_vary(v) for v in varies]
     spec = load_spec(source, parsed_sets, parsed_varies, zip_=zip_, seeds=seeds)
     members = expand(spec)
+    if not no_guard:
+        from sphcli.estimate import check_cost
+        from sphcli.sweep.expand import member_scenario
+
+        for m in members:
+            check_cost(member_scenario(m).scenario, f"{m.source} ({m.label})",
+                       threads or default_threads(jobs))
     out = Path(output) if output else Path("out") / Path(source).stem
     if dry_run:
         for m in members:

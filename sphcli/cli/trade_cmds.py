@@ -73,7 +73,7 @@ def tradeoff_command(scenario, varies, sets, observable, jobs, threads, no_guard
     p = tradeoff.plan(scenario, parse_sets(sets), [parse_vary(v) for v in varies],
                       observable)
     if not no_guard:
-        tradeoff.check_costs(p, threads)
+        tradeoff.check_costs(p, threads, jobs)
     out = Path(output) if output else Path("out") / f"tradeoff_{Path(scenario).stem}"
     progress = _progress(quiet)
     try:
@@ -127,7 +127,7 @@ def stability_command(scenario, x_axis, y_axis, steps, sets, jobs, threads, no_g
 
     p = stability.plan(scenario, x_axis, y_axis, parse_sets(sets), steps)
     if not no_guard:
-        stability.check_costs(p, threads)
+        stability.check_costs(p, threads, jobs)
     out = Path(output) if output else Path("out") / f"stability_{Path(scenario).stem}"
     progress = _progress(quiet)
     try:
