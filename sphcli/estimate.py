@@ -45,11 +45,13 @@ TIME_LIMIT_S = 24 * 3600.0  # estimated wall time at the threads the run uses
 # radius 6, 9, 12 (41, 90, 159 neighbours: 5.9e-7, 1.4e-6, 1.7e-6 s) without viscosity,
 # whose cost viscosity multiplies by DDR_VISCOSITY_FACTOR (benchmarks/bench_terms.py);
 # wcsph tanks of 2e4 particles, Wendland (20 neighbours, 3.8e-7 s) and Gaussian (44, 1.8e-6 s:
-# exp() per pair, KERNEL_FACTOR). Good to a factor of ~1.5: enough to tell minutes from
+# exp() per pair, KERNEL_FACTOR), and the dam break at dx = 0.01 (2e4 fluid + 3018 wall
+# particles, 32661 steps: 6.9e-7 s per particle-step; wall neighbours cost too, so the
+# table follows the dam break). Good to a factor of ~1.5: enough to tell minutes from
 # days, which is what the guard needs.
 RATE_TABLE = {
     "ddr": {"t0": 1.5e-7, "t1": 1.1e-8},
-    "wcsph": {"t0": 1.0e-7, "t1": 1.5e-8},
+    "wcsph": {"t0": 2.0e-7, "t1": 2.5e-8},
 }
 KERNEL_FACTOR = {"gaussian": 2.0}
 DDR_VISCOSITY_FACTOR = 1.38
@@ -110,8 +112,9 @@ class Estimate:
             f"memory: {human_bytes(self.memory_bytes)} ({self.bytes_per_particle:.0f} bytes per "
             f"particle, model arrays besides output)",
             f"time: {human_seconds(self.seconds)} at {self.threads} thread"
-            f"{'s' if self.threads != 1 else ''} ({human_seconds(self.seconds_1)} at 1; "
-            f"{self.particle_steps:.3g} particle-steps, rate table in sphcli/estimate.py)",
+            f"{'s' if self.threads != 1 else ''} ("
+            + (f"{human_seconds(self.seconds_1)} at 1; " if self.threads != 1 else "")
+            + f"{self.particle_steps:.3g} particle-steps, rate table in sphcli/estimate.py)",
             f"disk: {self.frames} frames x {self.n} particles x {self.values_per_particle} values"
             f" = {human_bytes(self.disk_bytes)} uncompressed, about "
             f"{human_bytes(self.disk_bytes_compressed)} compressed",

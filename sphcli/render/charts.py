@@ -134,6 +134,14 @@ def stability_chart(xs: list[float], ys: list[float], classes: list[list[str]],
         ax.set_xscale("log")
     if y_log:
         ax.set_yscale("log")
+    # ticks at the cell centres, labelled with the cell values (no crowded minor labels)
+    from matplotlib.ticker import NullLocator
+
+    for axis, values in ((ax.xaxis, xs), (ax.yaxis, ys)):
+        axis.set_minor_locator(NullLocator())
+        axis.set_ticks(list(values), [f"{v:.3g}" for v in values])
+    ax.tick_params(axis="x", labelrotation=45 if len(xs) > 6 else 0, labelsize=8)
+    ax.tick_params(axis="y", labelsize=8)
     ax.set_xlabel(x_label + (" (log)" if x_log else ""))
     ax.set_ylabel(y_label + (" (log)" if y_log else ""))
     ax.set_title(title, fontsize=10)
