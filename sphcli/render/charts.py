@@ -88,9 +88,16 @@ def tradeoff_chart(rows: list[dict], front: list[int], out_png, *, title: str = 
         ax.text(0.5, 0.5, "no configuration with a finite, non-zero error",
                 ha="center", va="center", transform=ax.transAxes)
     bad = [r for r in rows if r["status"] != "completed"]
+    notes = []
     if bad:
+        import textwrap
+
         text = "not shown: " + "; ".join(f"{r['label']} ({r['status']})" for r in bad)
-        fig.text(0.01, 0.01, text[:220], fontsize=7, color="#a00")
+        notes = textwrap.wrap(text, 150)
+        if len(notes) > 3:
+            notes = notes[:3]
+            notes[-1] += " ..."
+        fig.text(0.01, 0.01, "\n".join(notes), fontsize=7, color="#a00")
     ax.set_xlabel("cost: wall time per run [s]")
     ax.set_ylabel("error" + (" (analytic reference)" if analytic else
                              " vs the most accurate configuration"))
@@ -98,7 +105,7 @@ def tradeoff_chart(rows: list[dict], front: list[int], out_png, *, title: str = 
     ax.grid(True, which="both", alpha=0.25)
     if ok:
         ax.legend(fontsize=8, loc="best")
-    fig.tight_layout(rect=(0, 0.04 if bad else 0, 1, 1))
+    fig.tight_layout(rect=(0, 0.03 * len(notes) + (0.01 if notes else 0), 1, 1))
     return _save(fig, out_png)
 
 
