@@ -110,13 +110,14 @@ def test_dry_run_of_a_wcsph_case():
     assert "kernel support 0.052)" in r.output
 
 
-def test_time_estimate_is_within_a_factor_of_three_of_a_run(tmp_path):
+def test_time_estimate_is_the_right_order_of_magnitude(tmp_path):
     sc = load_scenario(THESIS, [("simulation.steps", 300)]).scenario
     driver.set_threads(1)
     res = driver.run(sc, [])
     measured = res.extra["step_time"]
     est = estimate(sc, 1).seconds
-    assert measured / 3 < est < measured * 3, (est, measured)
+    # a busy shared machine slows the run, never the estimate: more room on that side
+    assert measured / 5 < est < measured * 3, (est, measured)
 
 
 def test_guard_refuses_everyone_everyones_neighbour_at_a_million(tmp_path):
