@@ -35,23 +35,6 @@ def load(scenario: str, sets, steps: int | None = None):
     return load_scenario(scenario, overrides)
 
 
-def guard_or_report(loaded, threads, dry_run: bool, no_guard: bool) -> bool:
-    """The cost guard before a run, or the --dry-run report (True: nothing to run)."""
-    from sphcli.estimate import CostError, estimate, guard_problem
-
-    est = estimate(loaded.scenario, threads)
-    problem = guard_problem(est)
-    if dry_run:
-        click.echo(f"{loaded.source}: estimate (nothing run)")
-        for line in est.lines():
-            click.echo(f"  {line}")
-        click.echo(f"  guard: {'refused - ' + problem if problem else 'ok'}")
-        return True
-    if problem and not no_guard:
-        raise CostError(f"{loaded.source}: {problem}")
-    return False
-
-
 class _Progress:
     """tqdm bar on stderr: steps (or simulated seconds), particle-steps/s, ETA."""
 
@@ -103,6 +86,23 @@ class _StopFlag:
 
     def __call__(self) -> bool:
         return self.stop
+
+
+def guard_or_report(loaded, threads, dry_run: bool, no_guard: bool) -> bool:
+    """The cost guard before a run, or the --dry-run report (True: nothing to run)."""
+    from sphcli.estimate import CostError, estimate, guard_problem
+
+    est = estimate(loaded.scenario, threads)
+    problem = guard_problem(est)
+    if dry_run:
+        click.echo(f"{loaded.source}: estimate (nothing run)")
+        for line in est.lines():
+            click.echo(f"  {line}")
+        click.echo(f"  guard: {'refused - ' + problem if problem else 'ok'}")
+        return True
+    if problem and not no_guard:
+        raise CostError(f"{loaded.source}: {problem}")
+    return False
 
 
 @main.command()
