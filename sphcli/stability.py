@@ -62,10 +62,6 @@ class Axis:
     log: bool
     text: str  # as given, for messages
 
-    @property
-    def short(self) -> str:
-        return self.key
-
 
 def parse_axis(text: str, option: str) -> tuple[str, float, float, bool, int]:
     """`KEY=LO:HI:log|lin:N` -> (key, lo, hi, log, n)."""
