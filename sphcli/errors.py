@@ -24,6 +24,12 @@ class InputError(SphcliError):
     exit_code = EXIT_BAD_INPUT
 
 
+class OutputError(InputError):
+    """Output cannot be written: an unwritable path, a full disk, a file size limit."""
+
+    exit_code = EXIT_BAD_INPUT
+
+
 class ScenarioError(InputError):
     """A scenario failed validation. `problems` holds one line per error (all at once)."""
 

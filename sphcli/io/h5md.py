@@ -14,22 +14,33 @@ Layout written by sphcli (2D data stored with z = 0 so MDAnalysis can read it)::
     /parameters/geometry        attrs rectangles [M, 4], circles [K, 3]
     /parameters/divergence      attrs step, criterion, message; dataset particle_ids
 
-Every frame is appended to all time-dependent datasets, then `frames_committed` is
-updated and the file flushed, so readers trust at most `frames_committed` frames.
+Crash consistency (README, "What survives a crash"): the file is built under a temporary
+name and renamed into place once its skeleton is on disk; every frame is appended to all
+time-dependent datasets and flushed, and only then is `frames_committed` raised and flushed
+again, so readers trust at most `frames_committed` frames and those are on disk. The chunk
+index B-tree nodes are sized for the whole run (`chunk_btree_k`): a node split is the one
+flush during which a SIGKILL can make frames already committed unreadable.
 Particles are written in id order.
 """
 
 from __future__ import annotations
 
+import ctypes
+import errno
+import fcntl
+import functools
+import io
 import json
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from sphcli.errors import InputError
+from sphcli.errors import InputError, OutputError
+from sphcli.io import checkpoint
 
 H5MD_VERSION = (1, 1)
 FLUID_GROUP = "fluid"
@@ -39,6 +50,17 @@ VECTOR_FIELDS = ("position", "velocity", "displacement")
 # H5MD units module cannot express (and MDAnalysis rejects unknown time units even with
 # convert_units=False), so its datasets carry no unit attribute; /parameters says "screen".
 DDR_UNITS: dict[str, str] = {}
+
+# Chunk-index B-tree fan-out: a v1 B-tree node holds 2K chunks. HDF5's default K = 32 splits
+# a node every 32-64 frames; the metadata cache flushes by address, so the old node is
+# rewritten before its new sibling exists on disk, and a SIGKILL between the two writes
+# makes every frame of that dataset unreadable (measured: 8 of 2,336 kill points of a
+# 100-frame run). Nodes of 2K >= the run's frames never split. Each node costs about
+# 48 bytes x 2K in every chunked dataset of the file (README, "What survives a crash").
+DEFAULT_BTREE_K = 32
+MAX_BTREE_K = 32767  # HDF5's limit (H5Pset_istore_k)
+# What h5py raises when HDF5 cannot write (a full disk, a file size limit, a damaged file).
+_WRITE_ERRORS = (OSError, RuntimeError)
 
 
 @dataclass
@@ -73,28 +95,166 @@ def _vec3(a: np.ndarray, dtype) -> np.ndarray:
     return out
 
 
+def chunk_btree_k(expected_frames: int) -> int:
+    """B-tree K for a file of `expected_frames` frames (one chunk per frame)."""
+    return min(MAX_BTREE_K, max(DEFAULT_BTREE_K, expected_frames // 2 + 1))
+
+
+@functools.cache
+def _hdf5_function(name: str):
+    """A C function of the libhdf5 that h5py itself loaded, or None (h5py does not wrap
+    H5Pset_istore_k). Linux: the library is found in /proc/self/maps; elsewhere None, and
+    files keep HDF5's default K."""
+    try:
+        maps = Path("/proc/self/maps").read_text()
+    except OSError:
+        return None
+    for lib in sorted(set(re.findall(r"(/\S+/libhdf5(?:-[0-9a-f]+)?\.so[.\d]*)$", maps, re.M))):
+        try:
+            return getattr(ctypes.CDLL(lib), name)
+        except (OSError, AttributeError):
+            continue
+    return None
+
+
+def _file_create_plist(expected_frames: int):
+    fcpl = h5py.h5p.create(h5py.h5p.FILE_CREATE)
+    k = chunk_btree_k(expected_frames)
+    set_k = _hdf5_function("H5Pset_istore_k") if k != DEFAULT_BTREE_K else None
+    if set_k is not None:
+        set_k.argtypes = [ctypes.c_int64, ctypes.c_uint]
+        set_k.restype = ctypes.c_int
+        set_k(fcpl.id, k)  # on failure the default K stays
+    return fcpl
+
+
+def create_empty(path: Path, expected_frames: int) -> None:
+    """An empty HDF5 file (truncating `path`) whose chunk B-trees fit `expected_frames`;
+    open it with `open_rw`."""
+    fid = h5py.h5f.create(os.fsencode(path), h5py.h5f.ACC_TRUNC,
+                          fcpl=_file_create_plist(expected_frames))
+    fid.close()
+
+
+class _DiskFile(io.FileIO):
+    """The bytes under a file the writer appends to (h5py's file-object driver).
+
+    A write that fails (a full disk, a size limit) is remembered in `error` and reported to
+    HDF5 as done, and so is every write after it: the file on disk stays as it was when
+    the write failed (the state a kill at that moment leaves, which resume and repair
+    handle), while HDF5 stays consistent in memory and can close the file. The writer
+    checks `error` after every operation. (Reporting the failure to HDF5 instead leaves a
+    metadata cache that cannot flush again: the file never closes and HDF5 2.0 crashes at
+    exit.) Holds an exclusive lock: HDF5's own locking does not apply to this driver."""
+
+    def __init__(self, path: Path):
+        super().__init__(path, "r+b")
+        self.error: OSError | None = None
+        try:
+            fcntl.flock(self.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self.close()
+            raise OutputError(f"{path}: in use (another sphcli process is writing it)") \
+                from None
+        except OSError:  # a file system without locks
+            pass
+
+    def write(self, data) -> int:
+        view = memoryview(data).cast("B")
+        if self.error is not None:
+            return len(view)
+        done = 0
+        try:
+            while done < len(view):
+                n = super().write(view[done:])
+                if not n:
+                    raise OSError(errno.EIO, "short write")
+                done += n
+        except OSError as exc:
+            self.error = exc
+        return len(view)
+
+    def truncate(self, size=None):
+        size = self.tell() if size is None else size
+        if self.error is None:
+            try:
+                super().truncate(size)
+            except OSError as exc:
+                self.error = exc
+        return size
+
+
+def open_rw(path: Path) -> tuple[h5py.File, _DiskFile]:
+    """Open an existing file for writing: the one place the writer does (the crash tests
+    record every write made through `_DiskFile`)."""
+    raw = _DiskFile(path)
+    try:
+        return h5py.File(raw, "r+"), raw
+    except BaseException:
+        raw.close()
+        raise
+
+
+def os_reason(exc: BaseException) -> str:
+    """The operating-system reason inside an HDF5 error ("No space left on device")."""
+    text = str(exc)
+    m = re.search(r"error message = '([^']+)'", text)
+    if m:
+        return m.group(1)
+    m = re.search(r"errno = (\d+)", text)
+    if m:
+        return os.strerror(int(m.group(1)))
+    if getattr(exc, "strerror", None):
+        return exc.strerror
+    return text.splitlines()[0][:120] if text else type(exc).__name__
+
+
+def creating_name(path: Path) -> Path:
+    """Where a file is built before it appears under `path` (same directory: atomic rename)."""
+    return path.with_name(f".{path.name}.creating-{os.getpid()}")
+
+
 class H5MDWriter:
-    """Appends frames to an H5MD file, flushing after each frame."""
+    """Appends frames to an H5MD file, committing each one (see the module docstring)."""
 
     def __init__(self, path: str | os.PathLike, info: RunInfo, n_particles: int,
                  fields: list[str], observables: list[str], precision: str = "float32",
                  compression: str = "gzip", compression_level: int = 4,
-                 units: dict[str, str] | None = None, force: bool = False):
+                 units: dict[str, str] | None = None, force: bool = False,
+                 expected_frames: int = 0,
+                 checkpoint_template: dict[str, np.ndarray] | None = None,
+                 checkpoint_every: int = 0):
         self.path = Path(path)
         if self.path.exists() and not force:
             raise InputError(f"{self.path}: output exists; pass --force to overwrite it")
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.file = h5py.File(self.path, "w")
-        except OSError as exc:
-            raise InputError(f"{self.path}: cannot write output ({exc.strerror or exc})") from None
+        tmp = creating_name(self.path)
         self.n = n_particles
         self.dtype = np.dtype(precision)
         self.units = dict(DDR_UNITS if units is None else units)
         self._comp = {} if compression == "none" else (
             {"compression": "gzip", "compression_opts": compression_level}
             if compression == "gzip" else {"compression": compression})
-        self.frames = 0
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            create_empty(tmp, expected_frames)
+            self.file, self._raw = open_rw(tmp)
+            self._write_skeleton(info, fields, observables, expected_frames)
+            if checkpoint_template is not None:
+                checkpoint.create(self.file, checkpoint_template, checkpoint_every)
+            self.file.flush()
+            error = self._raw.error
+            self.close()
+            if error is not None:
+                raise error
+            os.replace(tmp, self.path)
+        except _WRITE_ERRORS as exc:
+            self._drop(tmp)
+            raise OutputError(f"{self.path}: cannot write output ({os_reason(exc)})") from None
+        self._open_existing()
+
+    def _write_skeleton(self, info: RunInfo, fields: list[str], observables: list[str],
+                        expected_frames: int) -> None:
+        """Every group, attribute and (empty) dataset of the layout."""
         f = self.file
         h5 = f.create_group("h5md")
         h5.attrs["version"] = np.array(H5MD_VERSION, dtype=np.int32)
@@ -110,19 +270,71 @@ class H5MDWriter:
         box.attrs["boundary"] = np.array([b"none"] * 3, dtype="S4")
         self._step = None
         self._time = None
-        self._elements: dict[str, h5py.Dataset] = {}
         for name in ["position"] + [x for x in fields if x != "position"]:
             self._make_element(grp, name, vector=name in VECTOR_FIELDS)
         obs = f.create_group("observables")
-        self._observables: dict[str, h5py.Dataset] = {}
         for name in observables:
             g = obs.create_group(name)
             g["step"] = self._step
             g["time"] = self._time
-            self._observables[name] = g.create_dataset(
-                "value", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
+            g.create_dataset("value", shape=(0,), maxshape=(None,), dtype=np.float64,
+                             chunks=(256,))
         self._write_parameters(info)
-        f.flush()
+        f["parameters"].attrs["expected_frames"] = np.int64(expected_frames)
+
+    @classmethod
+    def append(cls, path: str | os.PathLike) -> "H5MDWriter":
+        """Open an existing sphcli file to append frames after its committed ones."""
+        self = cls.__new__(cls)
+        self.path = Path(path)
+        self._open_existing()
+        return self
+
+    def _open_existing(self) -> None:
+        try:
+            self.file, self._raw = open_rw(self.path)
+        except _WRITE_ERRORS as exc:
+            raise OutputError(f"{self.path}: cannot open for writing ({os_reason(exc)})") from None
+        f = self.file
+        grp = f["particles"][FLUID_GROUP]
+        self._elements = {name: grp[name]["value"] for name in grp
+                          if isinstance(grp[name], h5py.Group) and "value" in grp[name]}
+        self._step = grp["position"]["step"]
+        self._time = grp["position"]["time"]
+        self._observables = {name: f["observables"][name]["value"] for name in f["observables"]}
+        self.n = self._elements["position"].shape[1]
+        self.dtype = self._elements["position"].dtype
+        self.frames = int(f["parameters"].attrs["frames_committed"])
+
+    def _drop(self, tmp: Path) -> None:
+        if getattr(self, "file", None) is not None:
+            self.close()
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:  # e.g. the directory is a file: nothing was created
+            pass
+
+    def truncate(self, frames: int) -> None:
+        """Forget every frame after the first `frames` (resume recomputes them)."""
+        for ds in _time_dependent(self.file):
+            if ds.shape[0] > frames:
+                ds.resize((frames,) + ds.shape[1:])
+        self.frames = frames
+        self.file["parameters"].attrs.modify("frames_committed", np.int64(frames))
+        self.flush()
+
+    def flush(self) -> None:
+        """Flush; raise OutputError if any write so far did not reach the disk."""
+        try:
+            self.file.flush()
+        except _WRITE_ERRORS as exc:
+            raise self._write_failed(exc) from None
+        if self._raw.error is not None:
+            raise self._write_failed(self._raw.error)
+
+    def _write_failed(self, exc: BaseException) -> OutputError:
+        return OutputError(f"{self.path}: cannot write ({os_reason(exc)}); the "
+                           f"{self.frames} frames committed before are safe in the file")
 
     def _make_element(self, grp, name: str, vector: bool) -> None:
         g = grp.create_group(name)
@@ -142,7 +354,6 @@ class H5MDWriter:
                               **self._comp)
         if name in self.units:
             ds.attrs["unit"] = self.units[name]
-        self._elements[name] = ds
 
     def _write_parameters(self, info: RunInfo) -> None:
         import platform
@@ -169,9 +380,15 @@ class H5MDWriter:
         a["cpu"] = _cpu_name() or platform.processor() or platform.machine()
         a["git_commit"] = _git_commit()
         a["units"] = "screen units: length as in the scenario, time in steps" if not self.units else "SI"
+        # Attributes changed while the file is written exist from the start and are only
+        # modified in place: a new attribute can move /parameters' header to a new block,
+        # and a kill in the middle of that flush makes the whole group unreadable.
         a["status"] = "running"
         a["completed"] = False
         a["frames_committed"] = np.int64(0)
+        a["summary"] = ""
+        a["resumes"] = np.int64(0)
+        a["started_from"] = ""
         for k, v in info.extra.items():
             a[k] = v
         geo = p.create_group("geometry")
@@ -179,6 +396,29 @@ class H5MDWriter:
         geo.attrs["circles"] = np.asarray(info.circles, dtype=np.float64).reshape(-1, 3)
 
     def write(self, frame: Frame) -> None:
+        """Append one frame, flush it, then commit it (raise frames_committed, flush)."""
+        try:
+            self._append(frame)
+            self.flush()
+            self.file["parameters"].attrs.modify("frames_committed", np.int64(self.frames + 1))
+            self.flush()
+        except _WRITE_ERRORS as exc:
+            raise self._write_failed(exc) from None
+        self.frames += 1
+
+    def checkpoint(self, state: dict[str, np.ndarray], step: int, time: float) -> str:
+        """Save a model state with the frames written so far (see io/checkpoint.py)."""
+        try:
+            slot = checkpoint.save(self.file, state, step, time, self.frames)
+            if self._raw.error is not None:
+                raise self._raw.error
+            return slot
+        except _WRITE_ERRORS as exc:
+            raise OutputError(f"{self.path}: cannot write a checkpoint at step {step} "
+                              f"({os_reason(exc)}); the {self.frames} frames committed "
+                              "before are safe in the file") from None
+
+    def _append(self, frame: Frame) -> None:
         k = self.frames
         self._step.resize((k + 1,))
         self._time.resize((k + 1,))
@@ -196,29 +436,64 @@ class H5MDWriter:
         for name, ds in self._observables.items():
             ds.resize((k + 1,))
             ds[k] = frame.observables[name]
-        self.frames = k + 1
-        self.file["parameters"].attrs["frames_committed"] = np.int64(self.frames)
-        self.file.flush()
+
+    def set_attrs(self, **attrs) -> None:
+        """Modify /parameters attributes in place (provenance: resumes, start frame), flush."""
+        try:
+            for key, value in attrs.items():
+                self.file["parameters"].attrs.modify(key, value)
+        except _WRITE_ERRORS as exc:
+            raise self._write_failed(exc) from None
+        self.flush()
 
     def finish(self, status: str, divergence: dict | None = None, summary: dict | None = None):
         """Record the outcome ("completed", "diverged", "interrupted") and close."""
-        p = self.file["parameters"]
-        p.attrs["status"] = status
-        p.attrs["completed"] = status == "completed"
-        if summary:
-            p.attrs["summary"] = json.dumps(summary)
-        if divergence is not None:
-            g = p.create_group("divergence")
-            for key in ("step", "criterion", "message", "value", "limit"):
-                g.attrs[key] = divergence[key]
-            g.create_dataset("particle_ids", data=np.asarray(divergence["particle_ids"],
-                                                             dtype=np.int64))
-        self.file.flush()
-        self.file.close()
+        try:
+            p = self.file["parameters"]
+            if summary:
+                p.attrs.modify("summary", json.dumps(summary))
+            p.attrs.modify("status", status)
+            p.attrs.modify("completed", status == "completed")
+            self.flush()
+            if divergence is not None:  # last: a new group (the outcome is already on disk)
+                g = p.create_group("divergence")
+                for key in ("step", "criterion", "message", "value", "limit"):
+                    g.attrs[key] = divergence[key]
+                g.create_dataset("particle_ids", data=np.asarray(divergence["particle_ids"],
+                                                                 dtype=np.int64))
+            self.flush()
+        except OutputError:
+            self.close()
+            raise
+        except _WRITE_ERRORS as exc:
+            self.close()
+            raise self._write_failed(exc) from None
+        self.close()
 
     def close(self) -> None:
-        if self.file.id.valid:
-            self.file.close()
+        """Close without recording an outcome (after a write error); never raises."""
+        try:
+            if self.file.id.valid:
+                self.file.close()
+        except _WRITE_ERRORS:
+            pass
+        raw = getattr(self, "_raw", None)
+        if raw is not None and not raw.closed:
+            raw.close()
+
+
+def _time_dependent(f: h5py.File) -> list[h5py.Dataset]:
+    """Every per-frame dataset (first axis unlimited) under /particles and /observables."""
+    out: list[h5py.Dataset] = []
+
+    def visit(name, obj):
+        if isinstance(obj, h5py.Dataset) and obj.maxshape and obj.maxshape[0] is None:
+            out.append(obj)
+
+    for top in ("particles", "observables"):
+        if top in f:
+            f[top].visititems(visit)
+    return out
 
 
 def _cpu_name() -> str:
