@@ -31,14 +31,13 @@ def compare_files(a: str, b: str, rtol: float = 1e-7, atol: float = 0.0,
     out: list[FieldDiff] = []
     with Trajectory(a) as ta, Trajectory(b) as tb:
         da, db = ta.datasets(), tb.datasets()
-        na, nb = ta.n_frames, tb.n_frames
         for name in sorted(set(da) | set(db)):
             if name not in da or name not in db:
                 where = b if name not in db else a
                 out.append(FieldDiff(name, False, np.inf, np.inf, f"missing in {where}"))
                 continue
-            xa = np.asarray(da[name][:na])
-            xb = np.asarray(db[name][:nb])
+            xa = ta.values(name)
+            xb = tb.values(name)
             if xa.shape != xb.shape:
                 out.append(FieldDiff(name, False, np.inf, np.inf,
                                      f"shape {xa.shape} vs {xb.shape}"))

@@ -1,18 +1,35 @@
 """Reading sphcli trajectory files (see h5md.py for the layout).
 
-Every failure to read a file that is not ours, is truncated or misses datasets is an
-`InputError` with a one-line message naming the file.
+Every failure to read a file that is not ours, is truncated, misses datasets or is damaged
+is an `InputError` with a one-line message naming the file, raised when the file is opened
+(`Trajectory` checks the layout and reads the last committed frame of every dataset) or, for
+damage the first reads cannot see, by the reading methods themselves. Every command that
+takes a trajectory opens it here.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import re
 from pathlib import Path
 
 import h5py
 import numpy as np
 
 from sphcli.errors import InputError
+from sphcli.io import checkpoint
+
+# What h5py raises for a damaged file or a wrong layout (plus KeyError for a missing
+# object, TypeError / ValueError for a dataset of an unexpected kind).
+_READ_ERRORS = (OSError, KeyError, ValueError, TypeError, RuntimeError, AttributeError)
+
+
+def _reason(exc: BaseException) -> str:
+    text = str(exc).strip().strip("'\"")
+    m = re.search(r"\(([^()]*)\)\s*$", text)  # HDF5: "Unable to ... (addr overflow, ...)"
+    text = m.group(1) if m else text
+    return (text.splitlines()[0][:120] if text else type(exc).__name__)
 
 
 class Trajectory:
@@ -22,29 +39,96 @@ class Trajectory:
         self.path = Path(path)
         if not self.path.exists():
             raise InputError(f"{self.path}: no such file")
+        if self.path.is_dir():
+            raise InputError(f"{self.path}: is a directory, expected a trajectory file")
         try:
             # no HDF5 file lock: reading a file that a run is still appending to is allowed
             # (readers trust only `frames_committed` frames, flushed before the counter)
             self.file = h5py.File(self.path, "r", locking=False)
-        except OSError:
-            raise InputError(f"{self.path}: not an HDF5 file (or truncated/corrupt)") from None
+        except OSError as exc:
+            raise InputError(f"{self.path}: {_open_failure(exc)}") from None
         try:
             self._check()
+        except _READ_ERRORS as exc:
+            self.file.close()
+            raise InputError(f"{self.path}: damaged file ({_reason(exc)}); "
+                             f"`sphcli repair {self.path}` may recover its frames") from None
         except InputError:
             self.file.close()
             raise
 
     def _check(self) -> None:
+        """The layout every reader relies on, then the committed frames' first reads."""
         f = self.file
         if "h5md" not in f:
             raise InputError(f"{self.path}: not an H5MD file (no /h5md group)")
-        if "particles" not in f or len(f["particles"]) == 0:
+        if "particles" not in f or not isinstance(f["particles"], h5py.Group) \
+                or len(f["particles"]) == 0:
             raise InputError(f"{self.path}: no particle groups (missing /particles)")
-        for name in self.groups:
-            if "position/value" not in f["particles"][name]:
-                raise InputError(f"{self.path}: missing dataset particles/{name}/position/value")
-        if "parameters" not in f:
+        if "parameters" not in f or not isinstance(f["parameters"], h5py.Group):
             raise InputError(f"{self.path}: not an sphcli file (missing /parameters)")
+        self._attrs, self.unreadable_attrs = {}, []
+        for key in f["parameters"].attrs.keys():
+            try:
+                self._attrs[key] = _plain(f["parameters"].attrs[key])
+            except _READ_ERRORS:  # a kill while an attribute was rewritten: that one only
+                self.unreadable_attrs.append(key)
+        if "frames_committed" in self.unreadable_attrs:
+            raise InputError(f"{self.path}: damaged file (parameters frames_committed "
+                             f"unreadable); `sphcli repair {self.path}` may recover its frames")
+        committed = self._attrs.get("frames_committed")
+        if committed is not None and not (np.ndim(committed) == 0
+                                          and np.issubdtype(np.asarray(committed).dtype,
+                                                            np.integer) and committed >= 0):
+            raise InputError(f"{self.path}: parameters frames_committed: expected a "
+                             f"non-negative integer, got {committed!r}")
+        rows = []
+        for group in self.groups:
+            g = f["particles"][group]
+            if not isinstance(g, h5py.Group):
+                raise InputError(f"{self.path}: particles/{group} is not a group")
+            el = g.get("position")
+            if isinstance(el, h5py.Dataset):  # time-independent positions (a static group)
+                continue
+            for part in ("value", "step", "time"):
+                if not isinstance(g.get(f"position/{part}"), h5py.Dataset):
+                    raise InputError(f"{self.path}: missing dataset particles/{group}/"
+                                     f"position/{part}")
+            pos = g["position/value"]
+            if pos.ndim != 3 or pos.shape[2] not in (2, 3):
+                raise InputError(f"{self.path}: particles/{group}/position/value: expected "
+                                 f"[frames, N, 3], got shape {list(pos.shape)}")
+            n = pos.shape[1]
+            rows += [pos.shape[0], g["position/step"].shape[0], g["position/time"].shape[0]]
+            for name in self.fields(group):
+                ds = g[name]["value"]
+                if ds.ndim not in (2, 3) or ds.shape[1] != n:
+                    raise InputError(f"{self.path}: particles/{group}/{name}/value: expected "
+                                     f"[frames, {n}] or [frames, {n}, 3], got shape "
+                                     f"{list(ds.shape)}")
+                rows.append(ds.shape[0])
+        for name in self.observables():
+            ds = f["observables"][name].get("value")
+            if not isinstance(ds, h5py.Dataset) or ds.ndim != 1:
+                raise InputError(f"{self.path}: observables/{name}/value: expected a "
+                                 "dataset [frames]")
+            rows.append(ds.shape[0])
+        n = min(rows) if rows else 0
+        self._n_frames = min(n, int(committed)) if committed is not None else n
+        self._probe()
+
+    def _probe(self) -> None:
+        """Read what a torn file breaks first: every step and time, and the last committed
+        frame of every dataset."""
+        n = self._n_frames
+        steps = self.steps()
+        times = self.times()
+        if n and not (np.all(np.diff(steps) > 0) and np.all(np.isfinite(times))):
+            raise InputError(f"{self.path}: damaged file (steps not increasing or times not "
+                             f"finite); `sphcli repair {self.path}` may recover its frames")
+        if n:
+            for ds in self.datasets().values():
+                ds[n - 1]
 
     def __enter__(self) -> "Trajectory":
         return self
@@ -59,7 +143,8 @@ class Trajectory:
     # --- metadata -----------------------------------------------------------------------
     @property
     def attrs(self) -> dict:
-        return {k: _plain(v) for k, v in self.file["parameters"].attrs.items()}
+        """/parameters attributes as plain Python values (read when the file is opened)."""
+        return dict(self._attrs)
 
     @property
     def groups(self) -> list[str]:
@@ -121,11 +206,31 @@ class Trajectory:
 
     @property
     def n_frames(self) -> int:
-        """Frames safe to read: the committed count (a killed run may have more allocated)."""
-        ds = self._element(self.groups[0], "position")
-        n = ds["value"].shape[0]
-        committed = self.attrs.get("frames_committed")
-        return min(n, int(committed)) if committed is not None else n
+        """Frames safe to read: the committed count (a killed run may have more allocated),
+        and no more than every dataset holds; fixed when the file is opened."""
+        return self._n_frames
+
+    @contextlib.contextmanager
+    def _reading(self, what: str):
+        """A read that fails on a damaged file becomes a one-line InputError."""
+        try:
+            yield
+        except _READ_ERRORS as exc:
+            raise InputError(f"{self.path}: cannot read {what} ({_reason(exc)}); "
+                             f"`sphcli repair {self.path}` may recover the file") from None
+
+    def checkpoints(self) -> list[checkpoint.Checkpoint]:
+        """Valid checkpoints (states loaded), newest first (see io/checkpoint.py)."""
+        return checkpoint.valid(self.file, self.n_frames)
+
+    @property
+    def checkpoint_every(self) -> int:
+        return checkpoint.every(self.file)
+
+    def values(self, name: str) -> np.ndarray:
+        """The committed rows of a dataset of `datasets()` (for compare)."""
+        with self._reading(name):
+            return np.asarray(self.file[name][: self.n_frames])
 
     def _element(self, group: str, name: str):
         try:
@@ -138,10 +243,12 @@ class Trajectory:
         return sorted(k for k in g.keys() if isinstance(g[k], h5py.Group) and "value" in g[k])
 
     def steps(self) -> np.ndarray:
-        return self._element(self.groups[0], "position")["step"][: self.n_frames]
+        with self._reading("the steps"):
+            return self._element(self.groups[0], "position")["step"][: self.n_frames]
 
     def times(self) -> np.ndarray:
-        return self._element(self.groups[0], "position")["time"][: self.n_frames]
+        with self._reading("the times"):
+            return self._element(self.groups[0], "position")["time"][: self.n_frames]
 
     def frame_index(self, frame: int) -> int:
         n = self.n_frames
@@ -159,7 +266,8 @@ class Trajectory:
             raise InputError(f"{self.path}: no field '{name}' in particles/{group} "
                              f"(has: {', '.join(self.fields(group))})")
         ds = self.file["particles"][group][name]["value"]
-        data = ds[k]
+        with self._reading(f"frame {k} of particles/{group}/{name}"):
+            data = ds[k]
         return np.asarray(data[:, :2] if ds.ndim == 3 else data)
 
     def positions(self, frame: int, group: str = "fluid") -> np.ndarray:
@@ -174,7 +282,8 @@ class Trajectory:
             raise InputError(f"{self.path}: no observable '{name}'")
         g = self.file["observables"][name]
         n = min(self.n_frames, g["value"].shape[0])
-        return g["time"][:n], g["value"][:n]
+        with self._reading(f"observables/{name}"):
+            return g["time"][:n], g["value"][:n]
 
     def datasets(self) -> dict[str, h5py.Dataset]:
         """Every time-dependent value dataset by path (for compare)."""
@@ -188,6 +297,19 @@ class Trajectory:
         for name in self.observables():
             out[f"observables/{name}/value"] = self.file["observables"][name]["value"]
         return out
+
+
+def _open_failure(exc: OSError) -> str:
+    text = str(exc)
+    m = re.search(r"truncated file: eof = (\d+).*stored_eof = (\d+)", text)
+    if m:
+        return (f"truncated HDF5 file ({m.group(1)} of {m.group(2)} bytes); `sphcli repair` "
+                "may recover the frames before the cut")
+    if "file signature not found" in text or "not an HDF5" in text:
+        return "not an HDF5 file (or truncated/corrupt)"
+    if "ermission denied" in text:
+        return "cannot read (permission denied)"
+    return "not an HDF5 file (or truncated/corrupt)"
 
 
 def _plain(v):
