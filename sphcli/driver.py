@@ -41,7 +41,8 @@ class RunResult:
     def particle_steps_per_s(self) -> float:
         """Particle-sub-steps per second of stepping wall time."""
         t = self.extra.get("step_time", self.wall_time)
-        return self.n_particles * self.steps_done * self.substeps / t if t > 0 else 0.0
+        steps = self.steps_done - self.extra.get("start_step", 0)
+        return self.n_particles * steps * self.substeps / t if t > 0 else 0.0
 
     def summary(self) -> dict:
         d = {"status": self.status, "steps_done": self.steps_done, "frames": self.frames,
@@ -72,11 +73,17 @@ def observable_names(sc: Scenario) -> list[str]:
 
 
 def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = lambda: False,
-        model=None) -> RunResult:
+        model=None, frames_done: int | None = None,
+        on_step: Callable[[object, int], None] | None = None) -> RunResult:
     """Run a scenario to its end (or divergence, or until `should_stop()` is true).
 
     Frame 0 is the initial state; then a frame every `output_every` steps, and the last
     step is always written.
+
+    Continuing a restored model (resume): `frames_done` = frames already written up to
+    and including `model.step`; no initial frame is emitted. `on_step(model, frames)` is
+    called after every chunk of steps (after its frame, if one was due) while the run goes
+    on: where checkpoints are taken (never after a divergence).
     """
     t0 = time.perf_counter()
     model = model if model is not None else build_model(sc)
@@ -84,6 +91,7 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
     total = sc.simulation.steps
     every = sc.simulation.output_every
     frames = 0
+    start_step = model.step
 
     def emit():
         nonlocal frames
@@ -92,7 +100,10 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
             ob.on_frame(fr)
         frames += 1
 
-    emit()
+    if frames_done is None:
+        emit()
+    else:
+        frames = frames_done
     chunk_cap = max(1, CHUNK_WORK // max(1, model.n * sc.simulation.substeps))
     step_time = 0.0
     status, divergence = "completed", None
@@ -112,5 +123,8 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
             break
         if model.step == next_frame:
             emit()
+        if on_step is not None:
+            on_step(model, frames)
     return RunResult(status, model.step, frames, time.perf_counter() - t0, model.n,
-                     sc.simulation.substeps, divergence, {"step_time": step_time})
+                     sc.simulation.substeps, divergence,
+                     {"step_time": step_time, "start_step": start_step})

@@ -3,15 +3,23 @@ member). Composes the driver with the H5MD writer, the XDMF sidecar and an optio
 
 from __future__ import annotations
 
+import contextlib
+import os
+import time
+import tomllib
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from sphcli import driver
-from sphcli.errors import InputError
+from sphcli.errors import InputError, OutputError
+from sphcli.io import superblock
 from sphcli.io.h5md import H5MDWriter, RunInfo
+from sphcli.io.reader import Trajectory
 from sphcli.io.xdmf import write_xdmf
 from sphcli.physics.ddr import nominal_spacing
-from sphcli.scenario.loader import LoadedScenario
+from sphcli.scenario.loader import LoadedScenario, validate_document
 
 
 class _WriterObserver:
@@ -52,8 +60,6 @@ def run_info(loaded: LoadedScenario, threads: int) -> RunInfo:
     sc = loaded.scenario
     rects = [o.region for o in sc.obstacles if o.shape == "rectangle"]
     circles = [[*o.center, o.radius] for o in sc.obstacles if o.shape == "circle"]
-    import numpy as np
-
     return RunInfo(model=sc.simulation.model, scenario_toml=loaded.toml, seed=sc.simulation.seed,
                    threads=threads, domain_size=tuple(sc.domain.size),
                    particle_radius=0.5 * nominal_spacing(sc),
@@ -64,21 +70,42 @@ def run_info(loaded: LoadedScenario, threads: int) -> RunInfo:
                           "source": loaded.source})
 
 
+def partial_name(out: Path) -> Path:
+    """Where a --force run over an existing file writes until it has finished."""
+    return out.with_name(out.name + ".partial")
+
+
+def final_name(path: Path) -> Path:
+    """The file a run's file becomes when it finishes (a .partial file replaces its target)."""
+    return path.with_name(path.name[: -len(".partial")]) if path.name.endswith(".partial") else path
+
+
 def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None = None,
                 force: bool = False, should_stop: Callable[[], bool] = lambda: False,
                 progress_factory=None, xdmf: bool = True, render: str | None = None,
-                render_range: str | None = None, render_color_by: str | None = None):
-    """Run `loaded` and write `out`; returns driver.RunResult. Existing output is refused
-    unless `force` (checked before any computation)."""
+                render_range: str | None = None, render_color_by: str | None = None,
+                checkpoint_every: int = 0, start_from: str | Path | None = None,
+                start_frame: int = -1):
+    """Run `loaded` and write `out`; returns driver.RunResult (extra["path"]: the file).
+
+    Existing output is refused unless `force` (checked before any computation); with
+    `force` the run writes `<out>.partial` and replaces `out` only once it has finished
+    (completed or diverged), so an interrupted, killed or failed run leaves `out` as it was.
+    checkpoint_every: save the model state every this many steps and at the end (0: only
+    when interrupted). start_from/start_frame: begin at a frame of an existing file
+    (`start_state`)."""
     sc = loaded.scenario
     out = Path(out)
     if out.exists() and not force:
         raise InputError(f"{out}: output exists; pass --force to overwrite it")
     if out.suffix.lower() not in (".h5", ".hdf5", ".h5md"):
         raise InputError(f"{out}: expected an output file ending in .h5 (or .hdf5, .h5md)")
+    if out.is_dir():
+        raise InputError(f"{out}: is a directory, expected an output file")
     rng = parse_range(render_range)
     used_threads = driver.set_threads(threads)
     model = driver.build_model(sc)
+    origin = start_state(model, sc, start_from, start_frame) if start_from is not None else ""
     info = run_info(loaded, used_threads)
     renderer = None
     if render is not None:
@@ -91,31 +118,208 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
                                  circles=info.circles, particle_radius=info.particle_radius,
                                  color_by=color, value_range=rng, force=force,
                                  fields=list(sc.output.fields),
-                                 expected_frames=sc.simulation.steps // sc.simulation.output_every + 2)
-    writer = H5MDWriter(out, info, model.n, list(sc.output.fields),
+                                 expected_frames=expected_frames(sc, model.step))
+    path = partial_name(out) if out.exists() else out
+    writer = H5MDWriter(path, info, model.n, list(sc.output.fields),
                         driver.observable_names(sc), precision=sc.output.precision,
                         compression=sc.output.compression,
-                        compression_level=sc.output.compression_level, force=force)
+                        compression_level=sc.output.compression_level, force=True,
+                        expected_frames=expected_frames(sc, model.step),
+                        checkpoint_template=model.checkpoint_state(),
+                        checkpoint_every=checkpoint_every)
+    if origin:
+        writer.set_attrs(started_from=origin)
     observers = [_WriterObserver(writer)]
     if renderer is not None:
         observers.append(_RenderObserver(renderer))
-    progress = None
     if progress_factory is not None:
-        progress = progress_factory(sc.simulation.steps, model.n, sc.simulation.substeps)
-        observers.append(progress)
-    result = None
+        observers.append(progress_factory(sc.simulation.steps, model.n, sc.simulation.substeps))
     try:
-        result = driver.run(sc, observers, should_stop=should_stop, model=model)
+        result = _drive(sc, model, writer, observers, should_stop, checkpoint_every, None)
+    except OutputError as exc:
+        if path != out:
+            path.unlink(missing_ok=True)
+            raise OutputError(f"{str(exc).splitlines()[0]}; {out} is unchanged (the new "
+                              f"run's {path.name} was removed)") from None
+        raise OutputError(f"{str(exc).splitlines()[0]}; `sphcli resume {path}` continues "
+                          "the run once there is space") from None
     finally:
-        status = result.status if result is not None else "interrupted"
-        writer.finish(status, divergence=result.divergence.as_dict()
-                      if result is not None and result.divergence else None,
-                      summary=result.summary() if result is not None else None)
         if renderer is not None:
             renderer.close()
-        if xdmf:
-            write_xdmf(out)
+    return _settle(result, path, xdmf)
+
+
+def expected_frames(sc, start_step: int = 0) -> int:
+    """Frames a complete run from `start_step` writes (at most)."""
+    return max(0, sc.simulation.steps - start_step) // sc.simulation.output_every + 2
+
+
+class _Checkpointer:
+    """Saves the model state every `every` steps (on_step) and when the run stops."""
+
+    def __init__(self, writer: H5MDWriter, every: int, step: int):
+        self.writer = writer
+        self.every = every
+        self.last = step
+        self.count = 0
+        self.seconds = 0.0
+
+    def on_step(self, model, frames: int) -> None:
+        if self.every and model.step // self.every > self.last // self.every:
+            self.save(model)
+
+    def save(self, model) -> None:
+        if model.step == self.last and self.count:
+            return
+        t0 = time.perf_counter()
+        try:
+            self.writer.checkpoint(model.checkpoint_state(), model.step, model.time)
+        except ValueError as exc:  # the model broke its own protocol (fixed shapes)
+            raise RuntimeError(f"model {model.name}: {exc}") from None
+        self.seconds += time.perf_counter() - t0
+        self.count += 1
+        self.last = model.step
+
+
+def _drive(sc, model, writer: H5MDWriter, observers, should_stop, every: int,
+           frames_done: int | None):
+    """driver.run with checkpoints, then record the outcome in the file. A final checkpoint
+    is saved when the run stops on request (always) or completes (with --checkpoint-every):
+    never for a diverged state."""
+    ckpt = _Checkpointer(writer, every, model.step)
+    result = None
+    try:
+        result = driver.run(sc, observers, should_stop=should_stop, model=model,
+                            frames_done=frames_done, on_step=ckpt.on_step)
+        if result.status == "interrupted" or (result.status == "completed" and every):
+            ckpt.save(model)
+    except OutputError:
+        writer.close()
+        raise
+    except BaseException:
+        with contextlib.suppress(OutputError):
+            writer.finish("interrupted")
+        raise
+    result.extra.update(checkpoints=ckpt.count, checkpoint_time=ckpt.seconds)
+    writer.finish(result.status, divergence=result.divergence.as_dict()
+                  if result.divergence else None, summary=result.summary())
     return result
+
+
+def _settle(result, path: Path, xdmf: bool):
+    """A finished .partial file replaces its target; the XDMF sidecar names the final file."""
+    final = final_name(path)
+    if final != path and result.status in ("completed", "diverged"):
+        try:
+            os.replace(path, final)
+        except OSError as exc:
+            raise OutputError(f"{final}: cannot replace it with {path} "
+                              f"({exc.strerror or exc})") from None
+        path = final
+    result.extra["path"] = str(path)
+    if xdmf and path == final:
+        write_xdmf(path)
+    return result
+
+
+def start_state(model, sc, source: str | Path, frame: int) -> str:
+    """Put `model` in the state of frame `frame` of the file `source`; returns a one-line
+    description for /parameters started_from.
+
+    A frame whose step has a checkpoint in the file (the last frame of a run with
+    --checkpoint-every, or of an interrupted one) continues exactly: the whole model state
+    is restored. Any other frame gives positions and velocities only (in the file's stored
+    precision; the model recomputes the rest: `model.start_from_frame`)."""
+    with Trajectory(source) as tr:
+        if tr.model != sc.simulation.model:
+            raise InputError(f"{source}: holds a {tr.model} run, the scenario is "
+                             f"{sc.simulation.model}")
+        k = tr.frame_index(frame)
+        step = int(tr.steps()[k])
+        time_k = float(tr.times()[k])
+        if step >= sc.simulation.steps:
+            raise InputError(f"{source}: frame {k} is at step {step}; simulation.steps "
+                             f"({sc.simulation.steps}) is the last step and must be after it")
+        exact = [c for c in tr.checkpoints() if c.step == step]
+        where = f"{source} frame {k} (step {step})"
+        if exact:
+            try:
+                model.restore_state(exact[0].state)
+            except ValueError as exc:
+                raise InputError(f"{source}: the checkpoint at step {step} does not fit "
+                                 f"this scenario ({exc})") from None
+            return f"{where}: full checkpoint state (exact continuation)"
+        if not hasattr(model, "start_from_frame"):
+            raise InputError(f"{source}: frame {k} has no checkpoint and the {model.name} "
+                             "model cannot start from positions alone")
+        if "velocity" not in tr.fields():
+            raise InputError(f"{source}: frame {k} has no checkpoint and the file has no "
+                             "velocity field to start from")
+        try:
+            model.start_from_frame(tr.positions(k), tr.read("velocity", k), step, time_k)
+        except ValueError as exc:
+            raise InputError(f"{source}: frame {k} does not fit this scenario ({exc})") from None
+    return f"{where}: positions and velocities only (not bitwise)"
+
+
+def resume_file(path: str | Path, *, threads: int | None = None,
+                should_stop: Callable[[], bool] = lambda: False, progress_factory=None,
+                xdmf: bool = True):
+    """Continue a killed or stopped run in its file from its newest valid checkpoint (or
+    from the start when there is none), dropping the frames written after it; the
+    result is identical to an uninterrupted run (any thread count). Returns RunResult, or
+    None when the run is already complete."""
+    path = Path(path)
+    with Trajectory(path) as tr:
+        status = tr.status
+        toml_text = tr.scenario_toml
+        steps = tr.steps()
+        resumes = int(tr.attrs.get("resumes", 0))
+        every = tr.checkpoint_every
+        candidates = [c for c in tr.checkpoints()
+                      if c.frames == 0 or int(steps[c.frames - 1]) <= c.step]
+        divergence = tr.divergence
+    if status == "completed":
+        return None
+    if status == "diverged":
+        msg = divergence["message"] if divergence else "diverged"
+        raise InputError(f"{path}: the run diverged ({msg}); resuming would diverge again")
+    try:
+        loaded = validate_document(tomllib.loads(toml_text), str(path))
+    except tomllib.TOMLDecodeError:
+        raise InputError(f"{path}: the stored scenario is not valid TOML") from None
+    sc = loaded.scenario
+    driver.set_threads(threads)
+    model = driver.build_model(sc)
+    frames_done, start = None, 0
+    if candidates:
+        cp = candidates[0]
+        start = cp.step
+        try:
+            model.restore_state(cp.state)
+        except ValueError as exc:
+            raise InputError(f"{path}: the checkpoint at step {cp.step} does not fit the "
+                             f"stored scenario ({exc})") from None
+        frames_done = cp.frames
+    # a kill during a flush leaves the end-of-allocation address behind the objects that
+    # flush wrote: appending from there would overwrite them (io/superblock.py)
+    try:
+        superblock.raise_eoa_to_file_size(path)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot open for writing ({exc.strerror or exc})") from None
+    writer = H5MDWriter.append(path)
+    writer.truncate(frames_done or 0)
+    writer.set_attrs(status="running", completed=False, resumes=np.int64(resumes + 1))
+    observers = [_WriterObserver(writer)]
+    if progress_factory is not None:
+        observers.append(progress_factory(sc.simulation.steps, model.n, sc.simulation.substeps))
+    try:
+        result = _drive(sc, model, writer, observers, should_stop, every, frames_done)
+    except OutputError as exc:
+        raise OutputError(f"{str(exc).splitlines()[0]}; `sphcli resume {path}` continues "
+                          "once there is space") from None
+    result.extra["resumed_from_step"] = start
+    return _settle(result, path, xdmf)
 
 
 def natural_range(sc, color_by: str) -> tuple[float, float]:

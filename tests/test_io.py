@@ -1,6 +1,5 @@
 """Output files: H5MD structure, MDAnalysis, XDMF sidecar, kill safety."""
 
-import os
 import signal
 import subprocess
 import sys
@@ -12,6 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
+from sphcli.errors import InputError
 from sphcli.io.reader import Trajectory
 from sphcli.runner import run_to_file
 from sphcli.scenario import load_scenario
@@ -98,39 +98,68 @@ def test_xdmf_sidecar_parses_and_references_exist(small_run):
 def test_existing_output_is_not_overwritten(small_run):
     before = small_run.read_bytes()
     loaded = load_scenario(THESIS, [("simulation.steps", 5)])
-    from sphcli.errors import InputError
-
     with pytest.raises(InputError, match="output exists; pass --force"):
         run_to_file(loaded, small_run)
     assert small_run.read_bytes() == before
 
 
-def test_killed_run_leaves_a_readable_file(tmp_path):
-    """SIGKILL at several moments: h5py opens the file, every committed frame is intact."""
-    env = dict(os.environ)
+KILL_SCENE = ["--steps", "3000", "--set", "fluid.0.count=100", "--set",
+              "simulation.output_every=10", "--threads", "1"]
+
+
+def test_killed_runs_open_and_resume_to_the_uninterrupted_file(tmp_path):
+    """SIGKILL at 6 seeded random moments of a checkpointing run: the file opens with h5py
+    (or `sphcli repair` makes it open), its frames are a prefix of the uninterrupted run's
+    (steps increasing, values finite), and `sphcli resume` ends with a file identical to the
+    uninterrupted one. (tests/test_crash.py replays every write instead: kills at random
+    times almost never land inside a flush.)"""
+    from click.testing import CliRunner
+
+    from sphcli.cli import main
+
+    ref = tmp_path / "ref.h5"
+    r = CliRunner().invoke(main, ["run", str(THESIS), "-o", str(ref), "-q", "--no-xdmf",
+                                  *KILL_SCENE])
+    assert r.exit_code == 0, r.output
+    with Trajectory(ref) as tr:
+        ref_steps = tr.steps()
+        ref_last = {k: tr.positions(k) for k in range(tr.n_frames)}
     rng = np.random.default_rng(0)
-    survived = 0
-    for trial in range(4):
+    mid_run = repaired = 0
+    for trial in range(6):
         out = tmp_path / f"k{trial}.h5"
         cmd = [sys.executable, "-m", "sphcli", "run", str(THESIS), "-o", str(out), "-q",
-               "--steps", "100000", "--set", "simulation.output_every=5", "--no-xdmf"]
-        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+               "--no-xdmf", "--checkpoint-every", "250", *KILL_SCENE]
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         deadline = time.time() + 60
         while not out.exists() and time.time() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.5 + rng.uniform(0, 1.5))
+            time.sleep(0.01)
+        time.sleep(rng.uniform(0.0, 1.0))
         proc.send_signal(signal.SIGKILL)
         proc.wait()
-        with Trajectory(out) as tr:
+        with h5py.File(out, "r", locking=False):
+            pass
+        try:
+            tr = Trajectory(out)
+        except InputError:
+            r = CliRunner().invoke(main, ["repair", str(out)])
+            assert r.exit_code == 0, r.output
+            repaired += 1
+            tr = Trajectory(out)
+        with tr:
             n = tr.n_frames
-            assert n >= 1
-            steps = tr.steps()
-            assert np.all(np.diff(steps) > 0)
+            assert n >= 1 and tr.status in ("running", "completed")
+            mid_run += tr.status == "running"
+            assert np.array_equal(tr.steps(), ref_steps[:n])
             for k in range(n):
-                assert np.all(np.isfinite(tr.positions(k)))
-            assert not tr.completed and tr.status == "running"
-        survived += 1
-    assert survived == 4
+                p = tr.positions(k)
+                assert np.all(np.isfinite(p)) and np.array_equal(p, ref_last[k])
+        r = CliRunner().invoke(main, ["resume", str(out), "-q", "--no-xdmf", "--threads", "1"])
+        assert r.exit_code == 0, r.output
+        r = CliRunner().invoke(main, ["compare", str(out), str(ref), "--exact"])
+        assert r.exit_code == 0, r.output
+    assert mid_run >= 3, f"only {mid_run} of 6 kills landed while the run was going on"
+    assert repaired == 0  # measured: no kill time needed repair (README)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -142,16 +171,20 @@ def test_interrupt_flushes_and_exits_130(tmp_path, sig):
     deadline = time.time() + 60
     while time.time() < deadline:
         time.sleep(0.2)
-        if out.exists():
+        try:
             with Trajectory(out) as tr:
                 if tr.n_frames >= 3:
                     break
+        except InputError:  # not there yet, or read in the middle of a flush
+            pass
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    line = err.strip().splitlines()[-1]
+    line, hint = err.strip().splitlines()[-2:]
     assert line.startswith("interrupted at step ") and line.endswith(f"frames flushed to {out}")
+    assert hint == f"continue with: sphcli resume {out}"
     with Trajectory(out) as tr:
         assert tr.status == "interrupted" and not tr.completed
         assert tr.n_frames >= 3
+        assert tr.checkpoints()[0].step == int(line.split()[3].rstrip(";"))  # saved on stop
     assert out.with_suffix(".xdmf").exists()

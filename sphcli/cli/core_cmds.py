@@ -101,14 +101,25 @@ class _StopFlag:
               help="Colour range for --render.")
 @click.option("--color-by", default=None, help="Field to colour --render by.")
 @click.option("--no-xdmf", is_flag=True, help="Do not write the ParaView .xdmf sidecar.")
+@click.option("--checkpoint-every", type=click.IntRange(min=1), default=None, metavar="K",
+              help="Save the full model state in the file every K steps and at the end, so "
+                   "`sphcli resume` continues a killed run exactly (a stop with Ctrl-C "
+                   "always saves one).")
+@click.option("--from", "from_file", type=click.Path(dir_okay=False), default=None,
+              help="Start from a frame of an existing trajectory (see --frame): exact when "
+                   "that frame has a checkpoint, else its positions and velocities.")
+@click.option("--frame", "from_frame", type=int, default=-1, show_default=True,
+              help="Frame of --from to start from (negative counts from the end).")
 def run(scenario, output, steps, sets, threads, force, quiet, render_path, value_range,
-        color_by, no_xdmf):
+        color_by, no_xdmf, checkpoint_every, from_file, from_frame):
     """Run a scenario and write its trajectory as H5MD.
 
     \b
     Example:
       sphcli run scenarios/thesis.toml -o out/thesis.h5
       sphcli run scenarios/thesis.toml -o out/t.h5 --steps 200 --set ddr.rest_density=25 --threads 1
+      sphcli run scenarios/thesis.toml -o out/t.h5 --checkpoint-every 500
+      sphcli run scenarios/thesis.toml --from out/t.h5 --steps 6000 -o out/longer.h5
     """
     from sphcli.runner import run_to_file
 
@@ -126,22 +137,72 @@ def run(scenario, output, steps, sets, threads, force, quiet, render_path, value
             result = run_to_file(loaded, out, threads=threads, force=force, should_stop=stop,
                                  progress_factory=make_progress, xdmf=not no_xdmf,
                                  render=render_path, render_range=value_range,
-                                 render_color_by=color_by)
+                                 render_color_by=color_by,
+                                 checkpoint_every=checkpoint_every or 0,
+                                 start_from=from_file, start_frame=from_frame)
     finally:
         if progress is not None:
             progress.close()
+    report(result, quiet)
+
+
+def report(result, quiet: bool) -> None:
+    """The last lines of run and resume, and their exit code."""
+    path = result.extra["path"]
     if result.status == "diverged":
         click.echo(result.divergence.message, err=True)
-        click.echo(f"kept {result.frames} frames in {out}", err=True)
+        click.echo(f"kept {result.frames} frames in {path}", err=True)
         sys.exit(EXIT_DIVERGED)
     if result.status == "interrupted":
         click.echo(f"interrupted at step {result.steps_done}; {result.frames} frames flushed "
-                   f"to {out}", err=True)
+                   f"to {path}", err=True)
+        click.echo(f"continue with: sphcli resume {path}", err=True)
         sys.exit(EXIT_INTERRUPTED)
     if not quiet:
         click.echo(f"wrote {result.frames} frames of {result.n_particles} particles "
-                   f"({result.steps_done} steps) to {out} in {result.wall_time:.2f} s "
+                   f"({result.steps_done} steps) to {path} in {result.wall_time:.2f} s "
                    f"({result.particle_steps_per_s:.3g} particle-steps/s)")
+
+
+@main.command()
+@click.argument("path", type=click.Path(dir_okay=False))
+@click.option("--threads", type=click.IntRange(min=1), default=None,
+              help="Numba threads (default: all cores). Results do not depend on it.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar and no summary line.")
+@click.option("--no-xdmf", is_flag=True, help="Do not write the ParaView .xdmf sidecar.")
+def resume(path, threads, quiet, no_xdmf):
+    """Continue a killed or stopped run to its end, in its file.
+
+    Starts from the newest valid checkpoint in the file (from the start when there is
+    none) and drops the frames written after it: the finished file is identical to an
+    uninterrupted run, whatever --threads. A NAME.h5.partial file (a --force run that
+    did not finish) replaces NAME.h5 when it completes.
+
+    \b
+    Example:
+      sphcli resume out/thesis.h5
+      sphcli resume out/thesis.h5 --threads 1
+    """
+    from sphcli.runner import resume_file
+
+    progress = None
+
+    def make_progress(total, n, substeps):
+        nonlocal progress
+        progress = _Progress(total, n, substeps, enabled=not quiet and sys.stderr.isatty())
+        return progress
+
+    try:
+        with _StopFlag() as stop:
+            result = resume_file(path, threads=threads, should_stop=stop,
+                                 progress_factory=make_progress, xdmf=not no_xdmf)
+    finally:
+        if progress is not None:
+            progress.close()
+    if result is None:
+        click.echo(f"{path}: the run is already complete; nothing to resume")
+        return
+    report(result, quiet)
 
 
 @main.command()

@@ -219,6 +219,52 @@ class DDRModel:
             return None
         return self._divergence(self.step + 1)
 
+    # --- checkpoints (the runner stores the dict as is: sphcli/io/checkpoint.py) ------------
+    def checkpoint_state(self) -> dict[str, np.ndarray]:
+        """Everything that evolves, as copies; `restore_state` of it continues the run bit
+        for bit. x, v (position change per sub-step), D and fields (rho, rho_near, P,
+        P_near: frames write them) in internal cell order, ids (slot -> particle id: the
+        order fixes every summation order), pointer_rows (the last resolved pointer
+        centres) and step. No random numbers are drawn after the start: no RNG state.
+        The grid and sort scratch arrays are rewritten before they are read in every
+        sub-step, so they are not state. Shapes are fixed for a run."""
+        return {"x": self.x.copy(), "v": self.v.copy(), "D": self.D.copy(),
+                "ids": self.ids.copy(), "fields": self.fields.copy(),
+                "pointer_rows": self.pointer_rows.copy(),
+                "step": np.array(self.step, dtype=np.int64)}
+
+    def restore_state(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from a `checkpoint_state()` dict of a model of the same scenario
+        shape (particle count, precision, pointer count); ValueError if it does not fit."""
+        mine = self.checkpoint_state()
+        if set(state) != set(mine):
+            raise ValueError(f"expected state entries {sorted(mine)}, got {sorted(state)}")
+        for name, ref in mine.items():
+            a = np.asarray(state[name])
+            if a.shape != ref.shape or a.dtype != ref.dtype:
+                raise ValueError(f"state entry {name}: expected {ref.dtype}{list(ref.shape)}, "
+                                 f"got {a.dtype}{list(a.shape)}")
+        if sorted(np.asarray(state["ids"]).tolist()) != list(range(self.n)):
+            raise ValueError("state entry ids: not a permutation of the particle ids")
+        for name in ("x", "v", "D", "ids", "fields", "pointer_rows"):
+            getattr(self, name)[...] = state[name]
+        self.step = int(state["step"])
+
+    def start_from_frame(self, position: np.ndarray, velocity: np.ndarray, step: int,
+                         time: float) -> None:
+        """Start from a stored frame (particles in id order; velocity per step) at `step`
+        (time = step in this model),
+        when no checkpoint state exists for it: positions and velocities as stored (the
+        file's precision), particles in id order, D and densities recomputed for them.
+        Not bitwise the run that wrote the frame (its internal order and last bits differ)."""
+        if position.shape != (self.n, 2) or velocity.shape != (self.n, 2):
+            raise ValueError(f"expected {self.n} particles, the frame has {position.shape[0]}")
+        self.ids[:] = np.arange(self.n)
+        self.x[...] = position
+        self.v[...] = velocity * self.dt
+        self.step = int(step)
+        self.update_displacements()
+
     def _divergence(self, step: int) -> Divergence:
         flagged = np.nonzero(self.flag)[0]
         code = int(self.flag[flagged].min())
