@@ -297,6 +297,31 @@ def compare(a, b, rtol, atol, exact):
 
 
 @main.command()
+@click.argument("path", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="Write the repaired file here and leave PATH untouched.")
+@click.option("--force", is_flag=True, help="Overwrite an existing --output.")
+def repair(path, output, force):
+    """Make a file damaged by a kill or a full disk readable again.
+
+    Keeps every frame that reads back (committed, increasing steps, finite values) and
+    every valid checkpoint, in a fresh file that replaces PATH; the original is kept as
+    PATH.bak. A healthy file is left alone. `sphcli resume` continues the repaired file.
+
+    \b
+    Example:
+      sphcli repair out/thesis.h5
+      sphcli repair out/thesis.h5 -o out/thesis_fixed.h5
+    """
+    from sphcli.io.repair import repair_file
+
+    result = repair_file(path, output, force=force)
+    click.echo(result.line())
+    for note in result.notes:
+        click.echo(f"note: {note}", err=True)
+
+
+@main.command()
 def keys():
     """Print the scenario key reference (markdown) generated from the schema.
 
