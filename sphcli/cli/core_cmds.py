@@ -85,7 +85,7 @@ class _StopFlag:
 
 
 @main.command()
-@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.argument("scenario", type=click.Path())
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
               help="Output HDF5 file (default: out/<scenario name>.h5).")
 @click.option("--steps", type=click.IntRange(min=0), default=None,
@@ -165,7 +165,7 @@ def report(result, quiet: bool) -> None:
 
 
 @main.command()
-@click.argument("path", type=click.Path(dir_okay=False))
+@click.argument("path", type=click.Path())
 @click.option("--threads", type=click.IntRange(min=1), default=None,
               help="Numba threads (default: all cores). Results do not depend on it.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no summary line.")
@@ -206,7 +206,7 @@ def resume(path, threads, quiet, no_xdmf):
 
 
 @main.command()
-@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.argument("scenario", type=click.Path())
 @set_option
 def validate(scenario, sets):
     """Check a scenario: print every error at once, or the fully resolved scenario.
@@ -221,7 +221,7 @@ def validate(scenario, sets):
 
 
 @main.command()
-@click.argument("path", type=click.Path(dir_okay=False))
+@click.argument("path", type=click.Path())
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 def inspect(path, as_json):
     """Describe a trajectory file: model, particles, frames, time span, observables, status.
@@ -270,8 +270,8 @@ def inspect(path, as_json):
 
 
 @main.command()
-@click.argument("a", type=click.Path(dir_okay=False))
-@click.argument("b", type=click.Path(dir_okay=False))
+@click.argument("a", type=click.Path())
+@click.argument("b", type=click.Path())
 @click.option("--rtol", type=float, default=1e-7, show_default=True,
               help="Relative tolerance: |a - b| <= atol + rtol |b|.")
 @click.option("--atol", type=float, default=0.0, show_default=True, help="Absolute tolerance.")
@@ -297,7 +297,7 @@ def compare(a, b, rtol, atol, exact):
 
 
 @main.command()
-@click.argument("path", type=click.Path(dir_okay=False))
+@click.argument("path", type=click.Path())
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
               help="Write the repaired file here and leave PATH untouched.")
 @click.option("--force", is_flag=True, help="Overwrite an existing --output.")

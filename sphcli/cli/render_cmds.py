@@ -32,7 +32,7 @@ _range = _parsed_by("parse_range")
 
 
 @click.command("render")
-@click.argument("trajectory", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("trajectory", type=click.Path(path_type=Path))
 @click.option("-o", "--output", required=True, type=click.Path(),
               help="Output: NAME.gif (animated, loops), NAME.mp4 (needs imageio-ffmpeg), "
                    "NAME.png (one frame), or a directory with --format png (one PNG per "
@@ -79,7 +79,7 @@ def render_command(trajectory, output, fmt, frame, every, color_by, size, fps, v
 
 
 @click.command("plot")
-@click.argument("trajectory", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("trajectory", type=click.Path(path_type=Path))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Output PNG.")
 @click.option("--observable", "names", multiple=True,

@@ -63,17 +63,19 @@ def rest_spacing(radius: float, rest_density: float, stiffness: float,
                 + near_stiffness * rho_near * np.sum(q * q * d))
 
     lo, hi = radius / 64, radius * 0.999
-    # repulsive at small spacing (virial > 0), attractive at large spacing (< 0)
-    if virial(hi) >= 0:  # repulsive at any spacing (e.g. rho0 = 0): start at r/2
-        return radius / 2
-    if virial(lo) <= 0:  # attractive at any spacing (e.g. no near pressure, huge rho0)
-        return lo
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if virial(mid) > 0:
-            lo = mid
-        else:
-            hi = mid
+    # repulsive at small spacing (virial > 0), attractive at large spacing (< 0); extreme
+    # (validated but absurd) parameters may overflow: the bisection still ends, silently
+    with np.errstate(all="ignore"):
+        if virial(hi) >= 0:  # repulsive at any spacing (e.g. rho0 = 0): start at r/2
+            return radius / 2
+        if virial(lo) <= 0:  # attractive at any spacing (e.g. no near pressure, huge rho0)
+            return lo
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if virial(mid) > 0:
+                lo = mid
+            else:
+                hi = mid
     return float(0.5 * (lo + hi))
 
 

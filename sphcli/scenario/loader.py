@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 import math
 import re
 import tomllib
@@ -10,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
+import numpy as np
 import tomli_w
 from pydantic import ValidationError
 
@@ -103,12 +105,23 @@ def _mark(path: str, message: str, overridden: list[str]) -> str:
     return f"{path}: {message}" + (" (set by --set)" if by_set else "")
 
 
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def key_segment(item) -> str:
+    """A key as it appears in a message: bare, or quoted and escaped as TOML writes it
+    (a key may hold newlines, quotes, dots or invisible characters)."""
+    if isinstance(item, int) or _BARE_KEY.fullmatch(str(item)):
+        return str(item)
+    return json.dumps(str(item))
+
+
 def _loc_path(loc: tuple) -> str:
     parts: list[str] = []
     for i, item in enumerate(loc):
         if isinstance(item, str) and item in _UNION_TAGS and i > 0 and isinstance(loc[i - 1], int):
             continue
-        parts.append(str(item))
+        parts.append(key_segment(item))
     return ".".join(parts) or "(top level)"
 
 
@@ -122,8 +135,8 @@ def describe_value(value: Any) -> str:
         return f"an array of {len(value)}"
     if isinstance(value, bool):
         return str(value).lower()
-    if isinstance(value, str):
-        return f'"{value}"' if len(value) < 40 else "a string"
+    if isinstance(value, str):  # escaped: a message stays one line whatever the string holds
+        return json.dumps(value) if len(value) < 40 else "a string"
     return repr(value)
 
 
@@ -151,6 +164,7 @@ def _format_errors(exc: ValidationError, overridden: list[str]) -> list[str]:
             text = re.sub(r"^Input should be", "expected", text)
             text = re.sub(r"^Input should have", "expected", text)
             text = text.replace("Value error, ", "")
+            text = re.sub(r" or instance of \w+", "", text)
             if kind == "finite_number":
                 text = "expected a finite number"
             for a, b in _PHRASES:
@@ -160,12 +174,18 @@ def _format_errors(exc: ValidationError, overridden: list[str]) -> list[str]:
     return lines
 
 
+_LATTICE_CAP = 2**53  # columns or rows beyond this are only "too many" (and may be inf)
+_MANY = 10**12
+
+
 def lattice_shape(region: list[float], spacing: float) -> tuple[int, int]:
-    """Columns and rows of a square lattice of `spacing` that fits in `region`."""
+    """Columns and rows of a square lattice of `spacing` that fits in `region` (each
+    capped at 2^53: a huge region over a tiny spacing overflows to inf)."""
     x0, y0, x1, y1 = region
-    nx = int(math.floor((x1 - x0) / spacing + 1e-9))
-    ny = int(math.floor((y1 - y0) / spacing + 1e-9))
-    return max(nx, 0), max(ny, 0)
+    with np.errstate(over="ignore"):
+        fx = min(float(np.float64(x1 - x0) / spacing) + 1e-9, _LATTICE_CAP)
+        fy = min(float(np.float64(y1 - y0) / spacing) + 1e-9, _LATTICE_CAP)
+    return max(int(math.floor(fx)), 0), max(int(math.floor(fy)), 0)
 
 
 def block_spacing(block, scenario) -> float | None:
@@ -219,7 +239,8 @@ def semantic_errors(sc: Scenario) -> list[tuple[str, str]]:
                             f"region holds {nx} x {ny} at the rest spacing {s:.4g}, got {b.count}"))
         total += n
     if total > MAX_PARTICLES:
-        out.append(("fluid", f"expected at most {MAX_PARTICLES} particles in all, got {total}"))
+        got = str(total) if total <= _MANY else f"more than {_MANY:.0e}"
+        out.append(("fluid", f"expected at most {MAX_PARTICLES} particles in all, got {got}"))
     for i, o in enumerate(sc.obstacles):
         if o.shape == "rectangle":
             x0, y0, x1, y1 = o.region
