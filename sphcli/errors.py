@@ -25,9 +25,11 @@ class InputError(SphcliError):
 
 
 class OutputError(InputError):
-    """Output cannot be written: an unwritable path, a full disk, a file size limit."""
+    """Output cannot be written: an unwritable path, a full disk, a file size limit.
+    `disk_full`: the reason is a full disk, a size limit or a quota (more space helps)."""
 
     exit_code = EXIT_BAD_INPUT
+    disk_full = False
 
 
 class ScenarioError(InputError):

@@ -14,7 +14,6 @@ import numpy as np
 
 from sphcli import driver
 from sphcli.errors import InputError, OutputError
-from sphcli.io import superblock
 from sphcli.io.h5md import H5MDWriter, RunInfo
 from sphcli.io.reader import Trajectory
 from sphcli.io.xdmf import write_xdmf
@@ -141,12 +140,20 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
             path.unlink(missing_ok=True)
             raise OutputError(f"{str(exc).splitlines()[0]}; {out} is unchanged (the new "
                               f"run's {path.name} was removed)") from None
-        raise OutputError(f"{str(exc).splitlines()[0]}; `sphcli resume {path}` continues "
-                          "the run once there is space") from None
+        raise _with_hint(exc, path) from None
     finally:
         if renderer is not None:
             renderer.close()
     return _settle(result, path, xdmf)
+
+
+def _with_hint(exc: OutputError, path: Path) -> OutputError:
+    """The writer's message and what to do next."""
+    line = str(exc).splitlines()[0]
+    if exc.disk_full:
+        return OutputError(f"{line}; `sphcli resume {path}` continues the run once there "
+                           "is space")
+    return OutputError(f"{line}; `sphcli repair {path}`, then `sphcli resume {path}`")
 
 
 def expected_frames(sc, start_step: int = 0) -> int:
@@ -301,12 +308,6 @@ def resume_file(path: str | Path, *, threads: int | None = None,
             raise InputError(f"{path}: the checkpoint at step {cp.step} does not fit the "
                              f"stored scenario ({exc})") from None
         frames_done = cp.frames
-    # a kill during a flush leaves the end-of-allocation address behind the objects that
-    # flush wrote: appending from there would overwrite them (io/superblock.py)
-    try:
-        superblock.raise_eoa_to_file_size(path)
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot open for writing ({exc.strerror or exc})") from None
     writer = H5MDWriter.append(path)
     writer.truncate(frames_done or 0)
     writer.set_attrs(status="running", completed=False, resumes=np.int64(resumes + 1))
@@ -316,8 +317,7 @@ def resume_file(path: str | Path, *, threads: int | None = None,
     try:
         result = _drive(sc, model, writer, observers, should_stop, every, frames_done)
     except OutputError as exc:
-        raise OutputError(f"{str(exc).splitlines()[0]}; `sphcli resume {path}` continues "
-                          "once there is space") from None
+        raise _with_hint(exc, path) from None
     result.extra["resumed_from_step"] = start
     return _settle(result, path, xdmf)
 

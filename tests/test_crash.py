@@ -90,14 +90,19 @@ def test_every_write_of_a_checkpointing_run_is_a_recoverable_state(tmp_path, mon
     assert len(rec) > 500
     ref = reference_values(out)
     state = tmp_path / "state.h5"
-    repaired = 0
+    repaired, stale = 0, []
     for w in range(len(rec) + 1):
         before = max([f for at, f in marks if at <= w], default=0)
-        repaired += check_state(rec.state_after(w, state), ref, before)
+        rec.state_after(w, state)
+        if superblock.read_eoa(state)[1] < state.stat().st_size:
+            stale.append(w)  # killed inside a flush: objects beyond the end address
+        repaired += check_state(state, ref, before)
     # measured: no state needs repair (README, "What survives a crash")
     assert repaired == 0, f"{repaired} of {len(rec) + 1} states needed repair"
+    assert len(stale) > 10
     rng = np.random.default_rng(8)
-    for w in rng.choice(len(rec) + 1, 4, replace=False):
+    picks = list(rng.choice(stale, 2, replace=False)) + list(rng.choice(len(rec) + 1, 2))
+    for w in picks:  # resume raises the stale end address before appending
         rec.state_after(int(w), state)
         resume_file(state, threads=1, xdmf=False)
         identical(state, out)

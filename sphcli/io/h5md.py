@@ -40,7 +40,7 @@ import h5py
 import numpy as np
 
 from sphcli.errors import InputError, OutputError
-from sphcli.io import checkpoint
+from sphcli.io import checkpoint, superblock
 
 H5MD_VERSION = (1, 1)
 FLUID_GROUP = "fluid"
@@ -184,11 +184,15 @@ class _DiskFile(io.FileIO):
         return size
 
 
-def open_rw(path: Path) -> tuple[h5py.File, _DiskFile]:
+def open_rw(path: Path, fix_eoa: bool = False) -> tuple[h5py.File, _DiskFile]:
     """Open an existing file for writing: the one place the writer does (the crash tests
-    record every write made through `_DiskFile`)."""
+    record every write made through `_DiskFile`). fix_eoa: first raise an end-of-allocation
+    address a kill left behind the file's end (io/superblock.py), which HDF5 would
+    otherwise allocate from, over the objects beyond it."""
     raw = _DiskFile(path)
     try:
+        if fix_eoa:
+            superblock.raise_eoa_to_file_size(raw)
         return h5py.File(raw, "r+"), raw
     except BaseException:
         raw.close()
@@ -207,6 +211,15 @@ def os_reason(exc: BaseException) -> str:
     if getattr(exc, "strerror", None):
         return exc.strerror
     return text.splitlines()[0][:120] if text else type(exc).__name__
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    """A full disk, a size limit or a quota (as opposed to a damaged file)."""
+    full = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+    if getattr(exc, "errno", None) in full:
+        return True
+    m = re.search(r"errno = (\d+)", str(exc))
+    return bool(m) and int(m.group(1)) in full
 
 
 def creating_name(path: Path) -> Path:
@@ -281,18 +294,26 @@ class H5MDWriter:
                              chunks=(256,))
         self._write_parameters(info)
         f["parameters"].attrs["expected_frames"] = np.int64(expected_frames)
+        for ds in _time_dependent(f):
+            # Create each chunk index now: its root node would otherwise appear during the
+            # first frame's flush, and a kill after the dataset's header points at the root
+            # but before the root is written leaves a dataset that cannot be appended to.
+            ds.resize((1,) + ds.shape[1:])
+            ds[0] = np.zeros(ds.shape[1:], ds.dtype)
+            ds.resize((0,) + ds.shape[1:])
 
     @classmethod
     def append(cls, path: str | os.PathLike) -> "H5MDWriter":
-        """Open an existing sphcli file to append frames after its committed ones."""
+        """Open an existing sphcli file (perhaps left by a kill) to append frames after its
+        committed ones."""
         self = cls.__new__(cls)
         self.path = Path(path)
-        self._open_existing()
+        self._open_existing(fix_eoa=True)
         return self
 
-    def _open_existing(self) -> None:
+    def _open_existing(self, fix_eoa: bool = False) -> None:
         try:
-            self.file, self._raw = open_rw(self.path)
+            self.file, self._raw = open_rw(self.path, fix_eoa)
         except _WRITE_ERRORS as exc:
             raise OutputError(f"{self.path}: cannot open for writing ({os_reason(exc)})") from None
         f = self.file
@@ -333,8 +354,10 @@ class H5MDWriter:
             raise self._write_failed(self._raw.error)
 
     def _write_failed(self, exc: BaseException) -> OutputError:
-        return OutputError(f"{self.path}: cannot write ({os_reason(exc)}); the "
-                           f"{self.frames} frames committed before are safe in the file")
+        err = OutputError(f"{self.path}: cannot write ({os_reason(exc)}); the "
+                          f"{self.frames} frames committed before are safe in the file")
+        err.disk_full = is_disk_full(exc)
+        return err
 
     def _make_element(self, grp, name: str, vector: bool) -> None:
         g = grp.create_group(name)
@@ -414,9 +437,11 @@ class H5MDWriter:
                 raise self._raw.error
             return slot
         except _WRITE_ERRORS as exc:
-            raise OutputError(f"{self.path}: cannot write a checkpoint at step {step} "
+            err = OutputError(f"{self.path}: cannot write a checkpoint at step {step} "
                               f"({os_reason(exc)}); the {self.frames} frames committed "
-                              "before are safe in the file") from None
+                              "before are safe in the file")
+            err.disk_full = is_disk_full(exc)
+            raise err from None
 
     def _append(self, frame: Frame) -> None:
         k = self.frames
@@ -475,8 +500,8 @@ class H5MDWriter:
         try:
             if self.file.id.valid:
                 self.file.close()
-        except _WRITE_ERRORS:
-            pass
+        except _WRITE_ERRORS:  # HDF5 keeps the file; leave it the bytes it may still ask for
+            return
         raw = getattr(self, "_raw", None)
         if raw is not None and not raw.closed:
             raw.close()

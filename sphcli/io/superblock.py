@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 import struct
-from pathlib import Path
 
 SIGNATURE = b"\x89HDF\r\n\x1a\n"
 # version -> byte offset of the end-of-file address field (8-byte offsets)
@@ -81,7 +80,10 @@ def lookup3(data: bytes, initval: int = 0) -> int:
 def read_eoa(path: str | os.PathLike) -> tuple[int, int] | None:
     """(superblock version, EOA) of an HDF5 file sphcli can patch, else None."""
     with open(path, "rb") as fh:
-        head = fh.read(48)
+        return _read_eoa(fh.read(48))
+
+
+def _read_eoa(head: bytes) -> tuple[int, int] | None:
     if len(head) < 48 or head[:8] != SIGNATURE or head[8] not in _EOA_OFFSET:
         return None
     version = head[8]
@@ -93,34 +95,36 @@ def read_eoa(path: str | os.PathLike) -> tuple[int, int] | None:
     return version, struct.unpack("<Q", head[off:off + 8])[0]
 
 
-def raise_eoa_to_file_size(path: str | os.PathLike) -> bool:
+def raise_eoa_to_file_size(fh) -> bool:
     """If the superblock's EOA lies before the end of the file (a kill during a flush),
-    move it to the end. Returns True if the file was changed."""
-    return _set_eoa_to_file_size(path, lower=False)
+    move it to the end. `fh`: the file opened for reading and writing (binary). Returns
+    True if the file was changed."""
+    return _set_eoa_to_file_size(fh, lower=False)
 
 
 def match_eoa_to_file_size(path: str | os.PathLike) -> bool:
     """raise_eoa_to_file_size, and for a truncated copy (EOA beyond the end) lower the EOA
     to the end, so that HDF5 opens it and whatever lies before the cut can be read."""
-    return _set_eoa_to_file_size(path, lower=True)
+    with open(path, "r+b") as fh:
+        return _set_eoa_to_file_size(fh, lower=True)
 
 
-def _set_eoa_to_file_size(path, lower: bool) -> bool:
-    found = read_eoa(path)
+def _set_eoa_to_file_size(fh, lower: bool) -> bool:
+    fh.seek(0)
+    head = bytearray(fh.read(48))
+    found = _read_eoa(bytes(head))
     if found is None:
         return False
     version, eoa = found
-    size = Path(path).stat().st_size
+    size = os.fstat(fh.fileno()).st_size
     if eoa == size or (eoa > size and not lower):
         return False
-    with open(path, "r+b") as fh:
-        head = bytearray(fh.read(48))
-        off = _EOA_OFFSET[version]
-        head[off:off + 8] = struct.pack("<Q", size)
-        if version >= 2:
-            head[44:48] = struct.pack("<I", lookup3(bytes(head[:44])))
-        fh.seek(0)
-        fh.write(head)
-        fh.flush()
-        os.fsync(fh.fileno())
+    off = _EOA_OFFSET[version]
+    head[off:off + 8] = struct.pack("<Q", size)
+    if version >= 2:
+        head[44:48] = struct.pack("<I", lookup3(bytes(head[:44])))
+    fh.seek(0)
+    fh.write(head)
+    fh.flush()
+    os.fsync(fh.fileno())
     return True
