@@ -101,7 +101,9 @@ def test_every_write_of_a_checkpointing_run_is_a_recoverable_state(tmp_path, mon
     assert repaired == 0, f"{repaired} of {len(rec) + 1} states needed repair"
     assert len(stale) > 10
     rng = np.random.default_rng(8)
-    picks = list(rng.choice(stale, 2, replace=False)) + list(rng.choice(len(rec) + 1, 2))
+    # every state of the first frame's flush (where every chunk index used to get its
+    # root), then a sample of the rest
+    picks = list(range(0, marks[0][0] + 1)) + list(rng.choice(stale, 3, replace=False))
     for w in picks:  # resume raises the stale end address before appending
         rec.state_after(int(w), state)
         resume_file(state, threads=1, xdmf=False)
