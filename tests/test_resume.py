@@ -2,6 +2,7 @@
 killed run resumed gives every dataset identical to the uninterrupted run (any thread
 count), and a new run continues exactly from a checkpointed frame."""
 
+import json
 import signal
 import subprocess
 import sys
@@ -160,6 +161,9 @@ def test_checkpoint_every_keeps_the_two_newest(tmp_path, reference):
     with Trajectory(out) as tr:
         assert [c.step for c in tr.checkpoints()] == [300, 280]
         assert tr.checkpoint_every == 70
+    assert invoke("inspect", out).output.splitlines()[-1] == "checkpoint: step 300 (every 70 steps)"
+    assert json.loads(invoke("inspect", out, "--json").output)["checkpoint"] == {
+        "step": 300, "every": 70}
 
 
 def test_sigint_prints_how_to_resume_and_resume_finishes_identically(tmp_path):

@@ -247,7 +247,11 @@ def inspect(path, as_json):
                             for n in tr.observables()},
             "seed": tr.attrs.get("seed"), "threads": tr.attrs.get("threads"),
             "sphcli_version": tr.attrs.get("sphcli_version"),
+            "checkpoint": None,
         }
+        checkpoints = tr.checkpoints()
+        if checkpoints:
+            info["checkpoint"] = {"step": checkpoints[0].step, "every": tr.checkpoint_every}
         div = tr.divergence
         if div:
             info["divergence"] = div["message"]
@@ -265,6 +269,10 @@ def inspect(path, as_json):
     click.echo("fields: " + ", ".join(info["fields"]))
     click.echo("observables (last frame): " + ", ".join(
         f"{k} {v:.6g}" for k, v in info["observables"].items() if v is not None))
+    if info["checkpoint"]:
+        every = info["checkpoint"]["every"]
+        click.echo(f"checkpoint: step {info['checkpoint']['step']}"
+                   + (f" (every {every} steps)" if every else ""))
     if "divergence" in info:
         click.echo(info["divergence"])
 
