@@ -104,6 +104,9 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
     rng = parse_range(render_range)
     used_threads = driver.set_threads(threads)
     model = driver.build_model(sc)
+    if checkpoint_every and not has_checkpoints(model):
+        raise InputError(f"--checkpoint-every: the {sc.simulation.model} model cannot save "
+                         "its state (no checkpoint_state/restore_state)")
     origin = start_state(model, sc, start_from, start_frame) if start_from is not None else ""
     info = run_info(loaded, used_threads)
     renderer = None
@@ -124,7 +127,8 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
                         compression=sc.output.compression,
                         compression_level=sc.output.compression_level, force=True,
                         expected_frames=expected_frames(sc, model.step),
-                        checkpoint_template=model.checkpoint_state(),
+                        checkpoint_template=model.checkpoint_state()
+                        if has_checkpoints(model) else None,
                         checkpoint_every=checkpoint_every)
     if origin:
         writer.set_attrs(started_from=origin)
@@ -156,6 +160,11 @@ def _with_hint(exc: OutputError, path: Path) -> OutputError:
     return OutputError(f"{line}; `sphcli repair {path}`, then `sphcli resume {path}`")
 
 
+def has_checkpoints(model) -> bool:
+    """Whether a model implements the checkpoint protocol (README, "Checkpoints")."""
+    return hasattr(model, "checkpoint_state") and hasattr(model, "restore_state")
+
+
 def expected_frames(sc, start_step: int = 0) -> int:
     """Frames a complete run from `start_step` writes (at most)."""
     return max(0, sc.simulation.steps - start_step) // sc.simulation.output_every + 2
@@ -176,7 +185,7 @@ class _Checkpointer:
             self.save(model)
 
     def save(self, model) -> None:
-        if model.step == self.last and self.count:
+        if (model.step == self.last and self.count) or not self.writer.has_checkpoints:
             return
         t0 = time.perf_counter()
         try:
@@ -247,7 +256,7 @@ def start_state(model, sc, source: str | Path, frame: int) -> str:
         if step >= sc.simulation.steps:
             raise InputError(f"{source}: frame {k} is at step {step}; simulation.steps "
                              f"({sc.simulation.steps}) is the last step and must be after it")
-        exact = [c for c in tr.checkpoints() if c.step == step]
+        exact = [c for c in tr.checkpoints() if c.step == step] if has_checkpoints(model) else []
         where = f"{source} frame {k} (step {step})"
         if exact:
             try:
@@ -299,7 +308,7 @@ def resume_file(path: str | Path, *, threads: int | None = None,
     driver.set_threads(threads)
     model = driver.build_model(sc)
     frames_done, start = None, 0
-    if candidates:
+    if candidates and has_checkpoints(model):
         cp = candidates[0]
         start = cp.step
         try:

@@ -278,3 +278,27 @@ def test_force_replaces_only_with_a_finished_run(tmp_path, reference):
     identical(out, reference["thesis"])
     with Trajectory(out) as tr:
         assert tr.attrs["resumes"] == 1  # the resumed partial file replaced the old one
+
+
+def test_a_model_without_the_protocol_runs_and_resumes_from_the_start(tmp_path, reference,
+                                                                     monkeypatch):
+    """A model that does not implement checkpoint_state/restore_state (yet): its runs write
+    no checkpoint slots, --checkpoint-every is refused in one line, and resume re-runs it."""
+    monkeypatch.delattr(DDRModel, "checkpoint_state")
+    out = tmp_path / "n.h5"
+    with pytest.raises(InputError, match="--checkpoint-every: the ddr model cannot save its "
+                                         r"state \(no checkpoint_state/restore_state\)"):
+        run_to_file(small(300), out, threads=1, checkpoint_every=10)
+    assert not out.exists()
+    calls = {"n": 0}
+
+    def stop():
+        calls["n"] += 1
+        return calls["n"] > 10
+
+    assert run_to_file(small(300), out, threads=1, xdmf=False,
+                       should_stop=stop).status == "interrupted"
+    with h5py.File(out, "r") as f:
+        assert "checkpoint" not in f
+    assert resume_file(out, threads=1, xdmf=False).extra["resumed_from_step"] == 0
+    identical(out, reference["thesis"])

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import ctypes
 import errno
-import fcntl
 import functools
 import io
 import json
@@ -40,6 +39,11 @@ import h5py
 import numpy as np
 
 from sphcli.errors import InputError, OutputError
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock
+    fcntl = None
 from sphcli.io import checkpoint, superblock
 
 H5MD_VERSION = (1, 1)
@@ -151,7 +155,8 @@ class _DiskFile(io.FileIO):
         super().__init__(path, "r+b")
         self.error: OSError | None = None
         try:
-            fcntl.flock(self.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            if fcntl is not None:
+                fcntl.flock(self.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             self.close()
             raise OutputError(f"{path}: in use (another sphcli process is writing it)") \
@@ -325,6 +330,7 @@ class H5MDWriter:
         self._observables = {name: f["observables"][name]["value"] for name in f["observables"]}
         self.n = self._elements["position"].shape[1]
         self.dtype = self._elements["position"].dtype
+        self.has_checkpoints = checkpoint.has_slots(f)
         self.frames = int(f["parameters"].attrs["frames_committed"])
 
     def _drop(self, tmp: Path) -> None:
