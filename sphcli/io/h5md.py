@@ -10,16 +10,21 @@ Layout written by sphcli (2D data stored with z = 0 so MDAnalysis can read it)::
     /observables/<name>         step, time, value [F]
     /parameters                 attrs: scenario (resolved TOML), model, seed, threads,
                                 versions, cpu, git_commit, status, completed,
-                                frames_committed, domain_size, particle_radius, ...
+                                frames_committed, expected_frames, summary, resumes,
+                                started_from, domain_size, particle_radius, ...
     /parameters/geometry        attrs rectangles [M, 4], circles [K, 3]
     /parameters/divergence      attrs step, criterion, message; dataset particle_ids
+    /checkpoint                 the model's state in two slots (io/checkpoint.py)
 
 Crash consistency (README, "What survives a crash"): the file is built under a temporary
-name and renamed into place once its skeleton is on disk; every frame is appended to all
-time-dependent datasets and flushed, and only then is `frames_committed` raised and flushed
-again, so readers trust at most `frames_committed` frames and those are on disk. The chunk
-index B-tree nodes are sized for the whole run (`chunk_btree_k`): a node split is the one
-flush during which a SIGKILL can make frames already committed unreadable.
+name and renamed into place once its skeleton (every group, dataset, chunk index and
+attribute a run changes) is on disk; afterwards objects are only modified in place. Every
+frame is appended to all time-dependent datasets and flushed, and only then is
+`frames_committed` raised and flushed again, so readers trust at most `frames_committed`
+frames and those are on disk. The chunk-index B-tree nodes are sized for the whole run
+(`chunk_btree_k`): a node split is the one flush during which a SIGKILL can make frames
+already committed unreadable. Writes go through `_DiskFile` (h5py's file-object driver),
+which stops passing writes to the disk after the first failure (a full disk).
 Particles are written in id order.
 """
 
@@ -39,12 +44,12 @@ import h5py
 import numpy as np
 
 from sphcli.errors import InputError, OutputError
+from sphcli.io import checkpoint, superblock
 
 try:
     import fcntl
 except ImportError:  # not POSIX: no lock
     fcntl = None
-from sphcli.io import checkpoint, superblock
 
 H5MD_VERSION = (1, 1)
 FLUID_GROUP = "fluid"
