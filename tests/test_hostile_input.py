@@ -34,7 +34,7 @@ KEYS = ["model", "steps", "output_every", "seed", "substeps", "precision", "size
         "near_stiffness", "gravity", "wall_response", "obstacle_response", "shape", "center",
         "kind", "strength", "start", "stop", "fields", "compression", "compression_level"]
 
-FAST = settings(max_examples=150, deadline=None, derandomize=True, database=None,
+FAST = settings(max_examples=200, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 # --- strategies ---------------------------------------------------------------------------
@@ -127,7 +127,6 @@ def corrupted_bytes(draw):
 # --- the property -------------------------------------------------------------------------
 _SEGMENT = r'(?:[A-Za-z0-9_-]+|"(?:[^"\\]|\\.)*")'
 _LOCATION = re.compile(r"^(line \d+, column \d+: TOML syntax error: .+"
-                       r"|TOML syntax error: .+"
                        r"|not valid UTF-8 \(byte \d+\)"
                        r"|\(top level\): .+"
                        rf"|(?P<path>{_SEGMENT}(?:\.{_SEGMENT})*): .+)$")
@@ -196,6 +195,8 @@ def test_corrupted_bytes_of_shipped_scenarios(tmp_path_factory, case):
     (b"\xef\xbb\xbf[[fluid]]\n", ["line 1, column 1: TOML syntax error: Invalid statement"]),
     (b"\xff\xfe\x00", ["not valid UTF-8 (byte 0)"]),
     (b"a = 1\na = 2\n", ["line 2, column 6: TOML syntax error: Cannot overwrite a value"]),
+    (b"[[fluid]]\nregion = [0.0,", ["line 2, column 15: TOML syntax error: Invalid value (at "
+                                   "the end of the file)"]),
     (b'[simulation]\nmodel = "a\\nb"\n[[fluid]]\nregion = [0.0, 0.0, 1.0, 1.0]\ncount = 1\n',
      ["simulation.model: expected 'ddr', got \"a\\nb\""]),
     (b'[simulation]\n"we\\nird" = 1\n[[fluid]]\nregion = [0.0, 0.0, 1.0, 1.0]\ncount = 1\n',

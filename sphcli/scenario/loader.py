@@ -26,6 +26,7 @@ _PHRASES = [("a valid integer", "an integer"), ("a valid number", "a number"),
             ("greater than or equal to", ">="), ("less than or equal to", "<="),
             ("greater than", ">"), ("less than", "<")]
 _AT_LINE = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
+_AT_END = re.compile(r"\s*\(at end of document\)\s*$")
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,11 @@ def parse_toml_text(raw: bytes | str, source: str) -> dict:
             msg = _AT_LINE.sub("", msg)
             raise ScenarioError([f"{source}: line {m.group(1)}, column {m.group(2)}: "
                                  f"TOML syntax error: {msg}"]) from None
+        if _AT_END.search(msg):  # where the document ends, as a line and a column
+            lines = text.split("\n")
+            raise ScenarioError([f"{source}: line {len(lines)}, column {len(lines[-1]) + 1}: "
+                                 f"TOML syntax error: {_AT_END.sub('', msg)} (at the end of "
+                                 "the file)"]) from None
         raise ScenarioError([f"{source}: TOML syntax error: {msg}"]) from None
 
 
