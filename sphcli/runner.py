@@ -300,6 +300,8 @@ def resume_file(path: str | Path, *, threads: int | None = None,
     if status == "diverged":
         msg = divergence["message"] if divergence else "diverged"
         raise InputError(f"{path}: the run diverged ({msg}); resuming would diverge again")
+    if not toml_text:
+        raise InputError(f"{path}: no stored scenario (parameters/scenario): cannot resume")
     try:
         loaded = validate_document(tomllib.loads(toml_text), str(path))
     except tomllib.TOMLDecodeError:

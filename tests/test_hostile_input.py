@@ -319,6 +319,21 @@ def test_foreign_truncated_and_incomplete_files_are_one_line_errors(good, tmp_pa
         assert not (tmp_path / "r.png").exists() and not (tmp_path / "p.png").exists()
 
 
+def test_resume_needs_the_stored_scenario(good, tmp_path):
+    out = tmp_path / "s.h5"
+    out.write_bytes(good.read_bytes())
+    with h5py.File(out, "r+") as f:
+        f["parameters"].attrs["status"] = "running"
+        del f["parameters"].attrs["scenario"]
+    r = CliRunner().invoke(main, ["resume", str(out)])
+    assert r.exit_code == 2
+    assert r.output == f"error: {out}: no stored scenario (parameters/scenario): cannot resume\n"
+    with h5py.File(out, "r+") as f:
+        f["parameters"].attrs["scenario"] = "[simulation]\nsteps = -4\n"
+    r = CliRunner().invoke(main, ["resume", str(out)])
+    assert r.exit_code == 2 and r.output.startswith(f"error: {out}: simulation.steps: expected")
+
+
 def test_repair_refuses_foreign_files_and_leaves_them(good, tmp_path):
     for path, message in _bad_files(good, tmp_path)[2:6]:
         before = path.read_bytes()
