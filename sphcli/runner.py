@@ -88,8 +88,9 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
     """Run `loaded` and write `out`; returns driver.RunResult (extra["path"]: the file).
 
     Existing output is refused unless `force` (checked before any computation); with
-    `force` the run writes `<out>.partial` and replaces `out` only once it has finished
-    (completed or diverged), so an interrupted, killed or failed run leaves `out` as it was.
+    `force` the run writes `<out>.partial` and replaces `out` when it ends by itself or on
+    request (completed, diverged, interrupted), so a killed run or a failed write (a full
+    disk) leaves `out` as it was.
     checkpoint_every: save the model state every this many steps and at the end (0: only
     when interrupted). start_from/start_frame: begin at a frame of an existing file
     (`start_state`)."""
@@ -223,9 +224,10 @@ def _drive(sc, model, writer: H5MDWriter, observers, should_stop, every: int,
 
 
 def _settle(result, path: Path, xdmf: bool):
-    """A finished .partial file replaces its target; the XDMF sidecar names the final file."""
+    """A .partial file replaces its target at the end of a run (any outcome recorded in
+    it); the XDMF sidecar names the final file."""
     final = final_name(path)
-    if final != path and result.status in ("completed", "diverged"):
+    if final != path:
         try:
             os.replace(path, final)
         except OSError as exc:
@@ -233,7 +235,7 @@ def _settle(result, path: Path, xdmf: bool):
                               f"({exc.strerror or exc})") from None
         path = final
     result.extra["path"] = str(path)
-    if xdmf and path == final:
+    if xdmf:
         write_xdmf(path)
     return result
 

@@ -256,10 +256,12 @@ def test_from_errors_are_one_line(reference, tmp_path, args, message):
     assert not (tmp_path / "x.h5").exists()
 
 
-def test_force_replaces_only_with_a_finished_run(tmp_path, reference):
-    """--force writes NAME.partial; a stopped run leaves NAME untouched; resuming the
-    partial file replaces NAME when it completes."""
+def test_force_replaces_the_old_file_only_when_the_run_ends(tmp_path, reference):
+    """--force writes NAME.partial: a run that ends (here: stopped) replaces NAME; one that
+    dies (an exception, like a kill: no outcome settled) leaves NAME untouched and its
+    partial file, whose resumed run then replaces NAME."""
     out = tmp_path / "f.h5"
+    part = partial_name(out)
     out.write_bytes(reference["thesis"].read_bytes())
     before = out.read_bytes()
     calls = {"n": 0}
@@ -269,8 +271,21 @@ def test_force_replaces_only_with_a_finished_run(tmp_path, reference):
         return calls["n"] > 10
 
     res = run_to_file(small(300), out, force=True, threads=1, should_stop=stop)
-    part = partial_name(out)
-    assert res.status == "interrupted" and res.extra["path"] == str(part)
+    assert res.status == "interrupted" and res.extra["path"] == str(out)
+    assert not part.exists()
+    with Trajectory(out) as tr:
+        assert tr.status == "interrupted"
+    out.write_bytes(before)
+    calls["n"] = 0
+
+    def die():
+        calls["n"] += 1
+        if calls["n"] > 10:
+            raise KeyboardInterrupt
+        return False
+
+    with pytest.raises(KeyboardInterrupt):
+        run_to_file(small(300), out, force=True, threads=1, should_stop=die)
     assert out.read_bytes() == before and part.exists()
     r = invoke("resume", part, "--threads", 1, "-q")
     assert r.exit_code == 0, r.output

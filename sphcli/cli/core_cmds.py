@@ -175,8 +175,8 @@ def resume(path, threads, quiet, no_xdmf):
 
     Starts from the newest valid checkpoint in the file (from the start when there is
     none) and drops the frames written after it: the finished file is identical to an
-    uninterrupted run, whatever --threads. A NAME.h5.partial file (a --force run that
-    did not finish) replaces NAME.h5 when it completes.
+    uninterrupted run, whatever --threads. A NAME.h5.partial file (a killed --force
+    run) replaces NAME.h5 when its run ends.
 
     \b
     Example:
