@@ -341,3 +341,20 @@ def test_repair_refuses_foreign_files_and_leaves_them(good, tmp_path):
         assert r.exit_code == 2 and len(r.output.splitlines()) == 1, r.output
         assert r.output.startswith(f"error: {path}: cannot repair: ")
         assert path.read_bytes() == before
+
+
+def test_a_time_independent_particle_group_is_not_a_damaged_file(good, tmp_path):
+    """particles/<group>/position as a plain dataset (wall particles of a second model) is
+    checked as such: the file opens, frames and comparisons are unaffected."""
+    out = tmp_path / "walls.h5"
+    out.write_bytes(good.read_bytes())
+    with h5py.File(out, "r+") as f:
+        g = f.create_group("particles/walls")
+        g.create_group("box")
+        g.create_dataset("position", data=np.zeros((3, 3)))
+    from sphcli.io.reader import Trajectory
+
+    with Trajectory(out) as tr:
+        assert tr.groups == ["fluid", "walls"] and tr.n_frames == 5
+    r = CliRunner().invoke(main, ["compare", str(out), str(good), "--exact"])
+    assert r.exit_code == 0, r.output

@@ -128,7 +128,8 @@ class Trajectory:
                              f"finite); `sphcli repair {self.path}` may recover its frames")
         if n:
             for ds in self.datasets().values():
-                ds[n - 1]
+                if _per_frame(ds):
+                    ds[n - 1]
 
     def __enter__(self) -> "Trajectory":
         return self
@@ -228,9 +229,11 @@ class Trajectory:
         return checkpoint.every(self.file)
 
     def values(self, name: str) -> np.ndarray:
-        """The committed rows of a dataset of `datasets()` (for compare)."""
+        """A dataset of `datasets()` (for compare): its committed frames, or all of it for
+        a time-independent dataset."""
         with self._reading(name):
-            return np.asarray(self.file[name][: self.n_frames])
+            ds = self.file[name]
+            return np.asarray(ds[: self.n_frames] if _per_frame(ds) else ds[()])
 
     def _element(self, group: str, name: str):
         try:
@@ -297,6 +300,11 @@ class Trajectory:
         for name in self.observables():
             out[f"observables/{name}/value"] = self.file["observables"][name]["value"]
         return out
+
+
+def _per_frame(ds: h5py.Dataset) -> bool:
+    """Time-dependent: one row per frame (the writer makes the first axis unlimited)."""
+    return bool(ds.maxshape) and ds.maxshape[0] is None
 
 
 def _open_failure(exc: OSError) -> str:
