@@ -45,7 +45,8 @@ class RunResult:
     def particle_steps_per_s(self) -> float:
         """Particle-sub-steps per second of stepping wall time."""
         t = self.extra.get("step_time", self.wall_time)
-        return self.n_particles * self.steps_done * self.substeps / t if t > 0 else 0.0
+        steps = self.steps_done - self.extra.get("start_step", 0)
+        return self.n_particles * steps * self.substeps / t if t > 0 else 0.0
 
     def summary(self) -> dict:
         d = {"status": self.status, "steps_done": self.steps_done, "frames": self.frames,
@@ -78,12 +79,18 @@ def observable_names(sc: Scenario) -> list[str]:
 
 
 def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = lambda: False,
-        model=None) -> RunResult:
+        model=None, frames_done: int | None = None,
+        on_step: Callable[[object, int], None] | None = None) -> RunResult:
     """Run a scenario to its end (or divergence, or until `should_stop()` is true).
 
     Frame 0 is the initial state; then a frame whenever the model says one is due (ddr:
     every `output_every` steps; wcsph: every `output.interval` seconds), and the last step
     is always written.
+
+    Continuing a restored model (resume): `frames_done` = frames already written up to
+    and including `model.step`; no initial frame is emitted. `on_step(model, frames)` is
+    called after every chunk of steps (after its frame, if one was due) while the run goes
+    on: where checkpoints are taken (never after a divergence).
     """
     t0 = time.perf_counter()
     model = model if model is not None else build_model(sc)
@@ -91,6 +98,7 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
     frames = 0
     last: dict[str, float] = {}
     peak: dict[str, float] = {}
+    start_step = model.step
 
     def emit():
         nonlocal frames
@@ -102,7 +110,10 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
         for k, v in fr.observables.items():
             peak[k] = max(peak.get(k, v), v)
 
-    emit()
+    if frames_done is None:
+        emit()
+    else:
+        frames = frames_done
     chunk_cap = max(1, CHUNK_WORK // max(1, model.n * model.substeps))
     step_time = 0.0
     status, divergence = "completed", None
@@ -122,6 +133,9 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
             break
         if model.frame_due():
             emit()
+        if on_step is not None:
+            on_step(model, frames)
     return RunResult(status, model.step, frames, time.perf_counter() - t0, model.n,
                      model.substeps, divergence,
-                     {"step_time": step_time, "observables_last": last, "observables_max": peak})
+                     {"step_time": step_time, "start_step": start_step,
+                      "observables_last": last, "observables_max": peak})

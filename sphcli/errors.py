@@ -24,6 +24,14 @@ class InputError(SphcliError):
     exit_code = EXIT_BAD_INPUT
 
 
+class OutputError(InputError):
+    """Output cannot be written: an unwritable path, a full disk, a file size limit.
+    `disk_full`: the reason is a full disk, a size limit or a quota (more space helps)."""
+
+    exit_code = EXIT_BAD_INPUT
+    disk_full = False
+
+
 class ScenarioError(InputError):
     """A scenario failed validation. `problems` holds one line per error (all at once)."""
 

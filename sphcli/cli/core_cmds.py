@@ -124,7 +124,7 @@ def guard_or_report(loaded, threads, dry_run: bool, no_guard: bool) -> bool:
 
 
 @main.command()
-@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.argument("scenario", type=click.Path())
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
               help="Output HDF5 file (default: out/<scenario name>.h5).")
 @click.option("--steps", type=click.IntRange(min=0), default=None,
@@ -144,8 +144,17 @@ def guard_or_report(loaded, threads, dry_run: bool, no_guard: bool) -> bool:
               help="Print the estimated particles, neighbours, memory, time and disk; run "
                    "nothing.")
 @no_guard_option
+@click.option("--checkpoint-every", type=click.IntRange(min=1), default=None, metavar="K",
+              help="Save the full model state in the file every K steps and at the end, so "
+                   "`sphcli resume` continues a killed run exactly (a stop with Ctrl-C "
+                   "always saves one).")
+@click.option("--from", "from_file", type=click.Path(dir_okay=False), default=None,
+              help="Start from a frame of an existing trajectory (see --frame): exact when "
+                   "that frame has a checkpoint, else its positions and velocities.")
+@click.option("--frame", "from_frame", type=int, default=-1, show_default=True,
+              help="Frame of --from to start from (negative counts from the end).")
 def run(scenario, output, steps, sets, threads, force, quiet, render_path, value_range,
-        color_by, no_xdmf, dry_run, no_guard):
+        color_by, no_xdmf, dry_run, no_guard, checkpoint_every, from_file, from_frame):
     """Run a scenario and write its trajectory as H5MD.
 
     A scenario whose estimated memory or time is absurd is refused before it runs
@@ -156,6 +165,8 @@ def run(scenario, output, steps, sets, threads, force, quiet, render_path, value
       sphcli run scenarios/thesis.toml -o out/thesis.h5
       sphcli run scenarios/thesis.toml -o out/t.h5 --steps 200 --set ddr.rest_density=25 --threads 1
       sphcli run scenarios/pool_100k.toml --dry-run
+      sphcli run scenarios/thesis.toml -o out/t.h5 --checkpoint-every 500
+      sphcli run scenarios/thesis.toml --from out/t.h5 --steps 6000 -o out/longer.h5
     """
     from sphcli.runner import run_to_file
 
@@ -176,28 +187,78 @@ def run(scenario, output, steps, sets, threads, force, quiet, render_path, value
             result = run_to_file(loaded, out, threads=threads, force=force, should_stop=stop,
                                  progress_factory=make_progress, xdmf=not no_xdmf,
                                  render=render_path, render_range=value_range,
-                                 render_color_by=color_by)
+                                 render_color_by=color_by,
+                                 checkpoint_every=checkpoint_every or 0,
+                                 start_from=from_file, start_frame=from_frame)
     finally:
         if progress is not None:
             progress.close()
+    report(result, quiet)
+
+
+def report(result, quiet: bool) -> None:
+    """The last lines of run and resume, and their exit code."""
+    path = result.extra["path"]
     if result.status == "diverged":
         click.echo(result.divergence.message, err=True)
-        click.echo(f"kept {result.frames} frames in {out}", err=True)
+        click.echo(f"kept {result.frames} frames in {path}", err=True)
         sys.exit(EXIT_DIVERGED)
     if result.status == "interrupted":
         click.echo(f"interrupted at step {result.steps_done}; {result.frames} frames flushed "
-                   f"to {out}", err=True)
+                   f"to {path}", err=True)
+        click.echo(f"continue with: sphcli resume {path}", err=True)
         sys.exit(EXIT_INTERRUPTED)
     if not quiet:
         click.echo(f"wrote {result.frames} frames of {result.n_particles} particles "
-                   f"({result.steps_done} steps) to {out} in {result.wall_time:.2f} s "
+                   f"({result.steps_done} steps) to {path} in {result.wall_time:.2f} s "
                    f"({result.particle_steps_per_s:.3g} particle-steps/s)")
-        for line in reference_lines(loaded.scenario, result):
+        for line in reference_lines(result.extra.get("scenario"), result):
             click.echo(line)
 
 
 @main.command()
-@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.argument("path", type=click.Path())
+@click.option("--threads", type=click.IntRange(min=1), default=None,
+              help="Numba threads (default: all cores). Results do not depend on it.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar and no summary line.")
+@click.option("--no-xdmf", is_flag=True, help="Do not write the ParaView .xdmf sidecar.")
+def resume(path, threads, quiet, no_xdmf):
+    """Continue a killed or stopped run to its end, in its file.
+
+    Starts from the newest valid checkpoint in the file (from the start when there is
+    none) and drops the frames written after it: the finished file is identical to an
+    uninterrupted run, whatever --threads. A NAME.h5.partial file (a killed --force
+    run) replaces NAME.h5 when its run ends.
+
+    \b
+    Example:
+      sphcli resume out/thesis.h5
+      sphcli resume out/thesis.h5 --threads 1
+    """
+    from sphcli.runner import resume_file
+
+    progress = None
+
+    def make_progress(model):
+        nonlocal progress
+        progress = _Progress(model, enabled=not quiet and sys.stderr.isatty())
+        return progress
+
+    try:
+        with _StopFlag() as stop:
+            result = resume_file(path, threads=threads, should_stop=stop,
+                                 progress_factory=make_progress, xdmf=not no_xdmf)
+    finally:
+        if progress is not None:
+            progress.close()
+    if result is None:
+        click.echo(f"{path}: the run is already complete; nothing to resume")
+        return
+    report(result, quiet)
+
+
+@main.command()
+@click.argument("scenario", type=click.Path())
 @set_option
 def validate(scenario, sets):
     """Check a scenario: print every error at once, or the fully resolved scenario.
@@ -212,7 +273,7 @@ def validate(scenario, sets):
 
 
 @main.command()
-@click.argument("path", type=click.Path(dir_okay=False))
+@click.argument("path", type=click.Path())
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 def inspect(path, as_json):
     """Describe a trajectory file: model, particles, frames, time span, observables, status.
@@ -238,7 +299,11 @@ def inspect(path, as_json):
                             for n in tr.observables()},
             "seed": tr.attrs.get("seed"), "threads": tr.attrs.get("threads"),
             "sphcli_version": tr.attrs.get("sphcli_version"),
+            "checkpoint": None,
         }
+        checkpoints = tr.checkpoints()
+        if checkpoints:
+            info["checkpoint"] = {"step": checkpoints[0].step, "every": tr.checkpoint_every}
         div = tr.divergence
         if div:
             info["divergence"] = div["message"]
@@ -256,13 +321,17 @@ def inspect(path, as_json):
     click.echo("fields: " + ", ".join(info["fields"]))
     click.echo("observables (last frame): " + ", ".join(
         f"{k} {v:.6g}" for k, v in info["observables"].items() if v is not None))
+    if info["checkpoint"]:
+        every = info["checkpoint"]["every"]
+        click.echo(f"checkpoint: step {info['checkpoint']['step']}"
+                   + (f" (every {every} steps)" if every else ""))
     if "divergence" in info:
         click.echo(info["divergence"])
 
 
 @main.command()
-@click.argument("a", type=click.Path(dir_okay=False))
-@click.argument("b", type=click.Path(dir_okay=False))
+@click.argument("a", type=click.Path())
+@click.argument("b", type=click.Path())
 @click.option("--rtol", type=float, default=1e-7, show_default=True,
               help="Relative tolerance: |a - b| <= atol + rtol |b|.")
 @click.option("--atol", type=float, default=0.0, show_default=True, help="Absolute tolerance.")
@@ -285,6 +354,31 @@ def compare(a, b, rtol, atol, exact):
     click.echo(f"{len(diffs)} fields compared ({mode}): {bad} differ")
     if bad:
         sys.exit(EXIT_FAILED)
+
+
+@main.command()
+@click.argument("path", type=click.Path())
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="Write the repaired file here and leave PATH untouched.")
+@click.option("--force", is_flag=True, help="Overwrite an existing --output.")
+def repair(path, output, force):
+    """Make a file damaged by a kill or a full disk readable again.
+
+    Keeps every frame that reads back (committed, increasing steps, finite values) and
+    every valid checkpoint, in a fresh file that replaces PATH; the original is kept as
+    PATH.bak. A healthy file is left alone. `sphcli resume` continues the repaired file.
+
+    \b
+    Example:
+      sphcli repair out/thesis.h5
+      sphcli repair out/thesis.h5 -o out/thesis_fixed.h5
+    """
+    from sphcli.io.repair import repair_file
+
+    result = repair_file(path, output, force=force)
+    click.echo(result.line())
+    for note in result.notes:
+        click.echo(f"note: {note}", err=True)
 
 
 @main.command()
