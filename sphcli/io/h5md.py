@@ -393,9 +393,9 @@ class H5MDWriter:
             g["step"] = self._step
             g["time"] = self._time
         shape = (0, self.n, 3) if vector else (0, self.n)
-        ds = g.create_dataset("value", shape=shape, maxshape=(None,) + shape[1:],
-                              dtype=self.dtype, chunks=(1,) + shape[1:], shuffle=bool(self._comp),
-                              **self._comp)
+        g.create_dataset("value", shape=shape, maxshape=(None,) + shape[1:],
+                         dtype=self.dtype, chunks=(1,) + shape[1:], shuffle=bool(self._comp),
+                         **self._comp)
 
     def _write_parameters(self, info: RunInfo) -> None:
         import platform
