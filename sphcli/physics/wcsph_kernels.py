@@ -85,6 +85,18 @@ def permute(order, x, v, ids, x_out, v_out, ids_out):
         ids_out[k] = ids[j]
 
 
+@njit(cache=True, parallel=True)
+def copy_back(x_tmp, v_tmp, ids_tmp, x, v, ids):
+    """x, v, ids = the permuted copies (in parallel: three serial copies were 5 % of a step
+    with 2 threads at 1e5 particles)."""
+    for k in prange(x.shape[0]):
+        x[k, 0] = x_tmp[k, 0]
+        x[k, 1] = x_tmp[k, 1]
+        v[k, 0] = v_tmp[k, 0]
+        v[k, 1] = v_tmp[k, 1]
+        ids[k] = ids_tmp[k]
+
+
 @njit(cache=True, inline="always")
 def _row_span(cell_start, gy, cx, reach, ncx):
     row = gy * ncx
@@ -315,9 +327,7 @@ def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_st
     reach = grid_i[2]
     counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start)
     permute(order, x, v, ids, x_tmp, v_tmp, ids_tmp)
-    x[:, :] = x_tmp
-    v[:, :] = v_tmp
-    ids[:] = ids_tmp
+    copy_back(x_tmp, v_tmp, ids_tmp, x, v, ids)
     density(kid, x, xw, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho, press,
             p_over_rho2)
     gx, gy = gravity_at(prm, t)
