@@ -83,6 +83,22 @@ class _Progress:
             self.bar.close()
 
 
+class _ProgressFactory:
+    """Makes the run's progress bar when the runner has built the model; closes it."""
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.bar = None
+
+    def __call__(self, model):
+        self.bar = _Progress(model, enabled=not self.quiet and sys.stderr.isatty())
+        return self.bar
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
 class _StopFlag:
     """SIGINT/SIGTERM request a stop after the current chunk of steps."""
 
@@ -175,24 +191,18 @@ def run(scenario, output, steps, sets, threads, force, quiet, render_path, value
         if guard_or_report(loaded, threads, dry_run, no_guard):
             return
     out = Path(output) if output else Path("out") / (Path(scenario).stem + ".h5")
-    progress = None
-
-    def make_progress(model):
-        nonlocal progress
-        progress = _Progress(model, enabled=not quiet and sys.stderr.isatty())
-        return progress
+    progress = _ProgressFactory(quiet)
 
     try:
         with _StopFlag() as stop:
             result = run_to_file(loaded, out, threads=threads, force=force, should_stop=stop,
-                                 progress_factory=make_progress, xdmf=not no_xdmf,
+                                 progress_factory=progress, xdmf=not no_xdmf,
                                  render=render_path, render_range=value_range,
                                  render_color_by=color_by,
                                  checkpoint_every=checkpoint_every or 0,
                                  start_from=from_file, start_frame=from_frame)
     finally:
-        if progress is not None:
-            progress.close()
+        progress.close()
     report(result, quiet)
 
 
@@ -237,20 +247,14 @@ def resume(path, threads, quiet, no_xdmf):
     """
     from sphcli.runner import resume_file
 
-    progress = None
-
-    def make_progress(model):
-        nonlocal progress
-        progress = _Progress(model, enabled=not quiet and sys.stderr.isatty())
-        return progress
+    progress = _ProgressFactory(quiet)
 
     try:
         with _StopFlag() as stop:
             result = resume_file(path, threads=threads, should_stop=stop,
-                                 progress_factory=make_progress, xdmf=not no_xdmf)
+                                 progress_factory=progress, xdmf=not no_xdmf)
     finally:
-        if progress is not None:
-            progress.close()
+        progress.close()
     if result is None:
         click.echo(f"{path}: the run is already complete; nothing to resume")
         return

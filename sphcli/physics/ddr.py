@@ -258,16 +258,9 @@ class DDRModel:
     def restore_state(self, state: dict[str, np.ndarray]) -> None:
         """Continue from a `checkpoint_state()` dict of a model of the same scenario
         shape (particle count, precision, pointer count); ValueError if it does not fit."""
-        mine = self.checkpoint_state()
-        if set(state) != set(mine):
-            raise ValueError(f"expected state entries {sorted(mine)}, got {sorted(state)}")
-        for name, ref in mine.items():
-            a = np.asarray(state[name])
-            if a.shape != ref.shape or a.dtype != ref.dtype:
-                raise ValueError(f"state entry {name}: expected {ref.dtype}{list(ref.shape)}, "
-                                 f"got {a.dtype}{list(a.shape)}")
-        if sorted(np.asarray(state["ids"]).tolist()) != list(range(self.n)):
-            raise ValueError("state entry ids: not a permutation of the particle ids")
+        from sphcli.physics.state import check_state
+
+        check_state(self.checkpoint_state(), state, self.n)
         for name in ("x", "v", "D", "ids", "fields", "pointer_rows"):
             getattr(self, name)[...] = state[name]
         self.step = int(state["step"])

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.physics.grid import cell_of, counting_sort
+from sphcli.physics.grid import cell_of, copy_back, counting_sort, permute
 
 # Layout of the parameter vector `prm` (built by ddr.DDRModel.parameter_vector).
 P_RADIUS, P_INV_RADIUS, P_REST, P_K, P_KNEAR = 0, 1, 2, 3, 4
@@ -58,18 +58,6 @@ def integrate(x, v, D, prm, flag):
         if f != OK:
             n_bad += 1
     return n_bad
-
-
-@njit(cache=True, parallel=True)
-def permute(order, x, v, ids, x_out, v_out, ids_out):
-    """Gather state into cell-sorted order: out[k] = in[order[k]]."""
-    for k in prange(order.shape[0]):
-        j = order[k]
-        x_out[k, 0] = x[j, 0]
-        x_out[k, 1] = x[j, 1]
-        v_out[k, 0] = v[j, 0]
-        v_out[k, 1] = v[j, 1]
-        ids_out[k] = ids[j]
 
 
 # Strict IEEE arithmetic in the span sums, on purpose. With fastmath reassociation LLVM
@@ -363,9 +351,7 @@ def refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_s
     v_tmp = state_scratch[1]
     counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start)
     permute(order, x, v, ids, x_tmp, v_tmp, ids_tmp)
-    x[:, :] = x_tmp
-    v[:, :] = v_tmp
-    ids[:] = ids_tmp
+    copy_back(x_tmp, v_tmp, ids_tmp, x, v, ids)
     densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, fields[0], fields[1], fields[2], fields[3],
               near)
     displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, fields[2], fields[3],

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 # Upper bound on the number of cells per particle: a tiny radius must not allocate
 # millions of empty cells (cells grow beyond the radius instead, which stays exact).
@@ -73,6 +73,30 @@ def counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start):
     for c in range(n_cells, 0, -1):
         cell_start[c] = cell_start[c - 1]
     cell_start[0] = 0
+
+
+@njit(cache=True, parallel=True)
+def permute(order, x, v, ids, x_out, v_out, ids_out):
+    """Gather state into cell-sorted order: out[k] = in[order[k]]."""
+    for k in prange(order.shape[0]):
+        j = order[k]
+        x_out[k, 0] = x[j, 0]
+        x_out[k, 1] = x[j, 1]
+        v_out[k, 0] = v[j, 0]
+        v_out[k, 1] = v[j, 1]
+        ids_out[k] = ids[j]
+
+
+@njit(cache=True, parallel=True)
+def copy_back(x_tmp, v_tmp, ids_tmp, x, v, ids):
+    """x, v, ids = the permuted copies, in parallel (three serial copies were 5 % of a
+    WCSPH step with 2 threads at 1e5 particles)."""
+    for k in prange(x.shape[0]):
+        x[k, 0] = x_tmp[k, 0]
+        x[k, 1] = x_tmp[k, 1]
+        v[k, 0] = v_tmp[k, 0]
+        v[k, 1] = v_tmp[k, 1]
+        ids[k] = ids_tmp[k]
 
 
 @njit(cache=True)

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.physics.grid import cell_of, counting_sort
+from sphcli.physics.grid import cell_of, copy_back, counting_sort, permute
 from sphcli.physics.sph_kernels import kernel_slope_over_r, kernel_value
 
 P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_SUPPORT2, P_MASS, P_RHO0, P_B = 0, 1, 2, 3, 4, 5, 6, 7
@@ -71,30 +71,6 @@ def kick(v, a, dt):
     for i in prange(v.shape[0]):
         v[i, 0] += half * a[i, 0]
         v[i, 1] += half * a[i, 1]
-
-
-@njit(cache=True, parallel=True)
-def permute(order, x, v, ids, x_out, v_out, ids_out):
-    """Gather state into cell-sorted order: out[k] = in[order[k]]."""
-    for k in prange(order.shape[0]):
-        j = order[k]
-        x_out[k, 0] = x[j, 0]
-        x_out[k, 1] = x[j, 1]
-        v_out[k, 0] = v[j, 0]
-        v_out[k, 1] = v[j, 1]
-        ids_out[k] = ids[j]
-
-
-@njit(cache=True, parallel=True)
-def copy_back(x_tmp, v_tmp, ids_tmp, x, v, ids):
-    """x, v, ids = the permuted copies (in parallel: three serial copies were 5 % of a step
-    with 2 threads at 1e5 particles)."""
-    for k in prange(x.shape[0]):
-        x[k, 0] = x_tmp[k, 0]
-        x[k, 1] = x_tmp[k, 1]
-        v[k, 0] = v_tmp[k, 0]
-        v[k, 1] = v_tmp[k, 1]
-        ids[k] = ids_tmp[k]
 
 
 @njit(cache=True, inline="always")
