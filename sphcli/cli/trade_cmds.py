@@ -72,21 +72,8 @@ def tradeoff_command(scenario, varies, sets, observable, jobs, threads, no_guard
 
     p = tradeoff.plan(scenario, parse_sets(sets), [parse_vary(v) for v in varies],
                       observable)
-    if not no_guard:
-        tradeoff.check_costs(p, threads, jobs)
     out = Path(output) if output else Path("out") / f"tradeoff_{Path(scenario).stem}"
-    progress = _progress(quiet)
-    try:
-        with _StopFlag() as stop:
-            res = tradeoff.run(p, out, jobs=jobs, threads=threads, should_stop=stop,
-                               on_start=progress.start, on_result=progress.result,
-                               note=_note(quiet))
-    finally:
-        progress.close()
-    if res.interrupted:
-        _interrupted(out)
-    for line in tradeoff.report_lines(res):
-        click.echo(line)
+    _run_study(tradeoff, p, out, threads, jobs, quiet, no_guard)
 
 
 @click.command("stability")
@@ -126,18 +113,24 @@ def stability_command(scenario, x_axis, y_axis, steps, sets, jobs, threads, no_g
     from sphcli import stability
 
     p = stability.plan(scenario, x_axis, y_axis, parse_sets(sets), steps)
-    if not no_guard:
-        stability.check_costs(p, threads, jobs)
     out = Path(output) if output else Path("out") / f"stability_{Path(scenario).stem}"
+    _run_study(stability, p, out, threads, jobs, quiet, no_guard)
+
+
+def _run_study(study, plan, out: Path, threads, jobs, quiet: bool, no_guard: bool) -> None:
+    """The shared tail of tradeoff and stability: cost guard, run as a sweep with a progress
+    bar and Ctrl-C handling, report."""
+    if not no_guard:
+        study.check_costs(plan, threads, jobs)
     progress = _progress(quiet)
     try:
         with _StopFlag() as stop:
-            res = stability.run(p, out, jobs=jobs, threads=threads, should_stop=stop,
-                                on_start=progress.start, on_result=progress.result,
-                                note=_note(quiet))
+            res = study.run(plan, out, jobs=jobs, threads=threads, should_stop=stop,
+                            on_start=progress.start, on_result=progress.result,
+                            note=_note(quiet))
     finally:
         progress.close()
     if res.interrupted:
         _interrupted(out)
-    for line in stability.report_lines(res):
+    for line in study.report_lines(res):
         click.echo(line)
