@@ -28,7 +28,8 @@ def _figure(size):
     return fig
 
 
-def _save(fig, out: Path) -> Path:
+def save_png(fig, out: Path) -> Path:
+    """Write a figure as PNG via a temporary name and an atomic rename; one-line error."""
     out = Path(out)
     tmp = out.with_name(f".{out.stem}.partial-{os.getpid()}.png")
     try:
@@ -106,7 +107,7 @@ def tradeoff_chart(rows: list[dict], front: list[int], out_png, *, title: str = 
     if ok:
         ax.legend(fontsize=8, loc="best")
     fig.tight_layout(rect=(0, 0.03 * len(notes) + (0.01 if notes else 0), 1, 1))
-    return _save(fig, out_png)
+    return save_png(fig, out_png)
 
 
 def _edges(values: list[float], log: bool) -> np.ndarray:
@@ -159,4 +160,4 @@ def stability_chart(xs: list[float], ys: list[float], classes: list[list[str]],
     ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0),
               borderaxespad=0)
     fig.tight_layout()
-    return _save(fig, out_png)
+    return save_png(fig, out_png)

@@ -7,7 +7,6 @@ backend switch).
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -58,15 +57,6 @@ def plot_observables(path, out_png, force: bool = False, names: list[str] | None
     axes[-1].set_xlabel("time")
     axes[0].set_title(title, fontsize=10)
     fig.tight_layout()
-    tmp = out.with_name(f".{out.stem}.partial-{os.getpid()}.png")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(tmp, format="png")
-        os.replace(tmp, out)
-    except OSError as exc:
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
-        raise InputError(f"{out}: cannot write output ({exc.strerror or exc})") from None
-    return out
+    from sphcli.render.charts import save_png
+
+    return save_png(fig, out)
