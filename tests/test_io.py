@@ -105,9 +105,15 @@ def test_existing_output_is_not_overwritten(small_run):
 
 KILL_SCENE = ["--steps", "3000", "--set", "fluid.0.count=100", "--set",
               "simulation.output_every=10", "--threads", "1"]
+DAM = Path(__file__).resolve().parents[1] / "scenarios" / "validation" / "dam_break.toml"
+# the WCSPH dam break, coarse: 200 fluid particles, about 11,000 adaptive steps, 301 frames
+WCSPH_KILL_SCENE = ["--set", "simulation.spacing=0.1", "--set", "simulation.t_end=6.0",
+                    "--set", "output.interval=0.02", "--threads", "1"]
+KILL_CASES = {"ddr": (THESIS, KILL_SCENE, "250"), "wcsph": (DAM, WCSPH_KILL_SCENE, "1000")}
 
 
-def test_killed_runs_open_and_resume_to_the_uninterrupted_file(tmp_path):
+@pytest.mark.parametrize("model", sorted(KILL_CASES))
+def test_killed_runs_open_and_resume_to_the_uninterrupted_file(tmp_path, model):
     """SIGKILL at 6 seeded random moments of a checkpointing run: the file opens with h5py
     (or `sphcli repair` makes it open), its frames are a prefix of the uninterrupted run's
     (steps increasing, values finite), and `sphcli resume` ends with a file identical to the
@@ -117,9 +123,10 @@ def test_killed_runs_open_and_resume_to_the_uninterrupted_file(tmp_path):
 
     from sphcli.cli import main
 
+    scenario, scene, every = KILL_CASES[model]
     ref = tmp_path / "ref.h5"
-    r = CliRunner().invoke(main, ["run", str(THESIS), "-o", str(ref), "-q", "--no-xdmf",
-                                  *KILL_SCENE])
+    r = CliRunner().invoke(main, ["run", str(scenario), "-o", str(ref), "-q", "--no-xdmf",
+                                  *scene])
     assert r.exit_code == 0, r.output
     with Trajectory(ref) as tr:
         ref_steps = tr.steps()
@@ -128,8 +135,8 @@ def test_killed_runs_open_and_resume_to_the_uninterrupted_file(tmp_path):
     mid_run = repaired = 0
     for trial in range(6):
         out = tmp_path / f"k{trial}.h5"
-        cmd = [sys.executable, "-m", "sphcli", "run", str(THESIS), "-o", str(out), "-q",
-               "--no-xdmf", "--checkpoint-every", "250", *KILL_SCENE]
+        cmd = [sys.executable, "-m", "sphcli", "run", str(scenario), "-o", str(out), "-q",
+               "--no-xdmf", "--checkpoint-every", every, *scene]
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         deadline = time.time() + 60
         while not out.exists() and time.time() < deadline:
