@@ -62,9 +62,8 @@ def pass_times(model: WCSPHModel, repeats: int) -> dict:
                                                    "forces", "kicks_dt")}
     for _ in range(repeats):
         t0 = time.perf_counter()
-        K.counting_sort(m.x, m.inv_cell, ncx, ncy, m.keys, m.order, m.cell_start)
-        K.permute(m.order, m.x, m.v, m.ids, m.x_tmp, m.v_tmp, m.ids_tmp)
-        K.copy_back(m.x_tmp, m.v_tmp, m.ids_tmp, m.x, m.v, m.ids)
+        K.sort_state(m.x, m.v, m.ids, m.inv_cell, ncx, ncy, m.keys, m.order, m.cell_start,
+                     m.x_tmp, m.v_tmp, m.ids_tmp)
         t1 = time.perf_counter()
         K.density(m.kid, m.x, m.xw, m.prm, m.inv_cell, ncx, ncy, reach, m.cell_start,
                   m.wall_start, m.rho, m.press, m.p_over_rho2)

@@ -9,7 +9,7 @@ import numpy as np
 from numba import njit, prange
 
 from sphcli.physics import ddr_kernels as K
-from sphcli.physics.grid import cell_of, counting_sort
+from sphcli.physics.grid import cell_of, counting_sort, permute
 
 
 @njit(cache=True, fastmath=K._SPAN_MATH, inline="always")
@@ -134,7 +134,7 @@ def advance_minimal(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scra
             if n_bad > 0:
                 return s
             counting_sort(x, inv_cell, ncx, ncy, int_scratch[0], int_scratch[1], cell_start)
-            K.permute(int_scratch[1], x, v, ids, state_scratch[0], state_scratch[1],
+            permute(int_scratch[1], x, v, ids, state_scratch[0], state_scratch[1],
                       int_scratch[2])
             x[:, :] = state_scratch[0]
             v[:, :] = state_scratch[1]

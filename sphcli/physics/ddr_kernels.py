@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.physics.grid import cell_of, copy_back, counting_sort, permute
+from sphcli.physics.grid import cell_of, sort_state
 
 # Layout of the parameter vector `prm` (built by ddr.DDRModel.parameter_vector).
 P_RADIUS, P_INV_RADIUS, P_REST, P_K, P_KNEAR = 0, 1, 2, 3, 4
@@ -349,9 +349,7 @@ def refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_s
     ids_tmp = int_scratch[2]
     x_tmp = state_scratch[0]
     v_tmp = state_scratch[1]
-    counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start)
-    permute(order, x, v, ids, x_tmp, v_tmp, ids_tmp)
-    copy_back(x_tmp, v_tmp, ids_tmp, x, v, ids)
+    sort_state(x, v, ids, inv_cell, ncx, ncy, keys, order, cell_start, x_tmp, v_tmp, ids_tmp)
     densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, fields[0], fields[1], fields[2], fields[3],
               near)
     displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, fields[2], fields[3],

@@ -100,6 +100,15 @@ def copy_back(x_tmp, v_tmp, ids_tmp, x, v, ids):
 
 
 @njit(cache=True)
+def sort_state(x, v, ids, inv_cell, ncx, ncy, keys, order, cell_start, x_tmp, v_tmp, ids_tmp):
+    """Put the particle state (x, v, ids) in cell order and fill cell_start; the tmp
+    arrays are scratch. Every model starts its pair passes with this."""
+    counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start)
+    permute(order, x, v, ids, x_tmp, v_tmp, ids_tmp)
+    copy_back(x_tmp, v_tmp, ids_tmp, x, v, ids)
+
+
+@njit(cache=True)
 def neighbour_lists(x, radius, inv_cell, ncx, ncy, cell_start, max_neighbours, nbr, nbr_count):
     """Neighbour indices (within `radius`, self excluded) of sorted particles, for tests
     and diagnostics. nbr[i, :nbr_count[i]] in the fixed scan order; returns overflow flag."""

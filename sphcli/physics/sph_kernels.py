@@ -83,12 +83,7 @@ def kernel_slope_over_r(kid, r, inv_h, sigma_d):
         inside = 1.0 if q < 3.0 else 0.0
         return -2.0 * inside * sigma_d * inv_h * np.exp(-q * q)
     safe_r = r if r > 0.0 else 1.0
-    if kid == CUBIC:
-        a = max(0.0, 2.0 - q)
-        b = max(0.0, 1.0 - q)
-        return sigma_d * (-0.75 * a * a + 3.0 * b * b) / safe_r
-    t = max(0.0, 2.0 / inv_h - r)  # spiky
-    return sigma_d * t * t / safe_r
+    return kernel_slope(kid, r, inv_h, sigma_d) / safe_r  # cubic, spiky
 
 
 @njit(cache=True)

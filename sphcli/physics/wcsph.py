@@ -15,7 +15,7 @@ import numpy as np
 from sphcli.io.h5md import Frame
 from sphcli.physics import wcsph_kernels as K
 from sphcli.physics.ddr import Divergence
-from sphcli.physics.grid import grid_shape
+from sphcli.physics.grid import counting_sort, grid_shape
 from sphcli.physics.sph_kernels import (
     KERNEL_IDS,
     SUPPORT_FACTOR,
@@ -213,8 +213,6 @@ class WCSPHModel:
 
     # --- set-up ----------------------------------------------------------------------------
     def _sorted_walls(self, xw, ncx, ncy):
-        from sphcli.physics.grid import counting_sort
-
         n = xw.shape[0]
         keys = np.empty(n, np.int64)
         order = np.empty(n, np.int64)
@@ -411,24 +409,22 @@ class WCSPHModel:
                "leaks": float(self.leaks(x))}
         ref = self.scenario.reference
         if ref is not None and ref.case == "hydrostatic":
+            g_now = math.hypot(*K.gravity_at(self.prm, self.time))
             obs["hydrostatic_error"] = hydrostatic_error(self.scenario, x, press, self.support,
-                                                         self.time)
+                                                         g_now)
         elif ref is not None and ref.case == "dam_break":
             obs["front_excess"] = front_excess(self.scenario, obs["surge_front"], self.time)
         return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)
 
 
 def hydrostatic_error(sc: Scenario, x: np.ndarray, press: np.ndarray, margin: float,
-                      t: float) -> float:
+                      g: float) -> float:
     """The pressure profile's error: max over horizontal layers (one kernel support thick) of
     |mean p - rho0 |g(t)| (H - y)| / (rho0 |g| H), interior particles only (more than one
     support from the walls and the free surface); H = the fluid block's top. Layer means,
-    not single particles: WCSPH pressure carries acoustic noise ~ rho0 c0 |v|."""
-    from sphcli.physics.wcsph_kernels import gravity_at
-
+    not single particles: WCSPH pressure carries acoustic noise ~ rho0 c0 |v|. `g` is
+    |g(t)| (the ramped gravity at the frame's time)."""
     p = sc.sph
-    gx, gy = gravity_at(np.array(_ramp_prm(sc)), t)
-    g = math.hypot(gx, gy)
     w, _ = sc.domain.size
     top = sc.fluid[0].region[3]
     scale = p.rest_density * math.hypot(*p.gravity) * top
@@ -452,9 +448,3 @@ def front_excess(sc: Scenario, front: float, t: float) -> float:
     g = math.hypot(*sc.sph.gravity)
     return float((front - a) - 2.0 * math.sqrt(g * (top - y0)) * t)
 
-
-def _ramp_prm(sc: Scenario) -> list[float]:
-    prm = [0.0] * K.N_PARAMS
-    prm[K.P_GX], prm[K.P_GY] = sc.sph.gravity
-    prm[K.P_RAMP] = sc.sph.gravity_ramp
-    return prm

@@ -2,7 +2,7 @@
 
 One time step (kick-drift-kick leapfrog, symplectic; Monaghan 2005 sec. 9):
     v += dt/2 a;  x += dt v                         (kick_drift)
-    sort fluid particles into the cell grid          (grid.counting_sort + permute)
+    sort fluid particles into the cell grid          (grid.sort_state)
     rho_i = m sum_j W_ij  over fluid and wall j      (density; Monaghan 1992 eq. 2.6)
     p_i = B ((rho_i / rho0)^gamma - 1), B = rho0 c0^2 / gamma      (Tait; Monaghan 1994)
     wall pressure p_w = (sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf) / sum_f W_wf
@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.physics.grid import cell_of, copy_back, counting_sort, permute
+from sphcli.physics.grid import cell_of, sort_state
 from sphcli.physics.sph_kernels import kernel_slope_over_r, kernel_value
 
 P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_SUPPORT2, P_MASS, P_RHO0, P_B = 0, 1, 2, 3, 4, 5, 6, 7
@@ -301,9 +301,7 @@ def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_st
     ncx = grid_i[0]
     ncy = grid_i[1]
     reach = grid_i[2]
-    counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start)
-    permute(order, x, v, ids, x_tmp, v_tmp, ids_tmp)
-    copy_back(x_tmp, v_tmp, ids_tmp, x, v, ids)
+    sort_state(x, v, ids, inv_cell, ncx, ncy, keys, order, cell_start, x_tmp, v_tmp, ids_tmp)
     density(kid, x, xw, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho, press,
             p_over_rho2)
     gx, gy = gravity_at(prm, t)
