@@ -1,7 +1,7 @@
 """WCSPH throughput: particle-steps/s of a resting tank at about 2e4 and 1e5 particles with
 1 and 2 threads, the time of each pass at 1e5, and wall time per simulated second of the
-dam break (scenarios/validation/dam_break.toml). Medians of repeated timings; the thread
-ratio is measured in the same run.
+dam break (scenarios/validation/dam_break.toml) at its cfl and at PySPH's 0.3. Medians of
+repeated timings; the thread ratio is measured in the same run.
 
     python -m benchmarks.bench_wcsph [--json out.json] [--repeats 5] [--dam-spacing 0.02]
 """
@@ -84,19 +84,27 @@ def pass_times(model: WCSPHModel, repeats: int) -> dict:
     return {k: statistics.median(v) for k, v in out.items()}
 
 
-def dam_break(spacing: float, t_end: float, threads: int) -> dict:
+def dam_break(spacing: float, t_end: float, threads: int, cfl: float | None = None,
+              repeats: int = 3) -> dict:
+    """Wall time per simulated second of the dam break (median of `repeats` runs); `cfl`
+    overrides the scenario's sph.cfl (0.3 is PySPH's value, for the like-for-like row)."""
     driver.set_threads(threads)
-    sc = load_scenario(DAM, [("simulation.spacing", spacing),
-                             ("simulation.t_end", t_end)]).scenario
-    m = WCSPHModel(sc)
-    m.advance(1)
-    t0 = time.perf_counter()
-    while not m.done():
-        m.advance(10**9)
-    wall = time.perf_counter() - t0
-    return {"spacing": spacing, "fluid": m.n, "walls": m.n_walls, "steps": m.step,
-            "simulated_s": m.time, "wall_s": round(wall, 3),
-            "wall_per_simulated_s": round(wall / m.time, 3),
+    sets = [("simulation.spacing", spacing), ("simulation.t_end", t_end)]
+    if cfl is not None:
+        sets.append(("sph.cfl", cfl))
+    sc = load_scenario(DAM, sets).scenario
+    walls = []
+    for _ in range(repeats):
+        m = WCSPHModel(sc)
+        m.advance(1)
+        t0 = time.perf_counter()
+        while not m.done():
+            m.advance(10**9)
+        walls.append(time.perf_counter() - t0)
+    wall = statistics.median(walls)
+    return {"spacing": spacing, "cfl": sc.sph.cfl, "threads": threads, "fluid": m.n,
+            "walls": m.n_walls, "steps": m.step, "simulated_s": m.time,
+            "wall_s": round(wall, 3), "wall_per_simulated_s": round(wall / m.time, 3),
             "particle_steps_per_s": round(m.n * m.step / wall)}
 
 
@@ -136,9 +144,11 @@ def main() -> dict:
         kernels[kernel] = round(rate(km, a.repeats))
     report["kernels_2e4"] = kernels
     print("kernels at 2e4: " + ", ".join(f"{k} {v:.3g}/s" for k, v in kernels.items()))
-    report["dam_break"] = [dam_break(a.dam_spacing, a.dam_time, t) for t in sorted({1, cores})]
+    report["dam_break"] = [dam_break(a.dam_spacing, a.dam_time, t, cfl)
+                           for cfl in (None, 0.3) for t in sorted({1, cores})]
     for d in report["dam_break"]:
-        print(f"dam break dx = {d['spacing']}: {d['fluid']} fluid + {d['walls']} wall, "
+        print(f"dam break dx = {d['spacing']}, cfl {d['cfl']}, {d['threads']} thr: "
+              f"{d['fluid']} fluid + {d['walls']} wall, "
               f"{d['steps']} steps to t = {d['simulated_s']:.2f} s in {d['wall_s']} s -> "
               f"{d['wall_per_simulated_s']} s per simulated s "
               f"({d['particle_steps_per_s']:.3g} particle-steps/s)")

@@ -303,11 +303,11 @@ def grid_bytes(sc: Scenario, n: int, n_walls: int) -> float:
 
     w, h = sc.domain.size
     if sc.simulation.model == "wcsph":
-        from sphcli.physics.wcsph import CELLS_PER_SUPPORT
+        from sphcli.physics.wcsph import CELLS_PER_PARTICLE, CELLS_PER_SUPPORT
 
         _, support, pad, _ = _wcsph_geometry(sc)
         _, ncx, ncy, _ = grid_shape(w + 2 * pad, h + 2 * pad, support, n + n_walls,
-                                    CELLS_PER_SUPPORT)
+                                    CELLS_PER_SUPPORT, CELLS_PER_PARTICLE)
         return 2.0 * 8 * (ncx * ncy + 1)
     from sphcli.physics.ddr import CELLS_PER_RADIUS
 

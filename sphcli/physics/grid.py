@@ -20,13 +20,15 @@ MIN_CELLS = 4096
 
 
 def grid_shape(width: float, height: float, radius: float, n_particles: int,
-               cells_per_radius: int = 1) -> tuple[float, int, int, int]:
+               cells_per_radius: int = 1,
+               cells_per_particle: int = MAX_CELLS_PER_PARTICLE) -> tuple[float, int, int, int]:
     """(cell size, cells along x, cells along y, reach) for a box and a radius.
 
     Cells are radius / cells_per_radius wide (finer cells: fewer candidate pairs), unless
-    that would exceed the cell budget; `reach` = ceil(radius / cell) cells are searched on
+    that would exceed the cell budget (`cells_per_particle` cells per particle, at least
+    MIN_CELLS); `reach` = ceil(radius / cell) cells are searched on
     each side, so the (2 reach + 1)^2 block always covers the radius."""
-    max_cells = max(MIN_CELLS, MAX_CELLS_PER_PARTICLE * n_particles)
+    max_cells = max(MIN_CELLS, cells_per_particle * n_particles)
     cell = max(radius / cells_per_radius, math.sqrt(width * height / max_cells))
     ncx = max(1, math.ceil(width / cell))
     ncy = max(1, math.ceil(height / cell))
@@ -50,7 +52,9 @@ def counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start):
 
     Writes keys[i] (cell of particle i), order[k] (old index of the particle that goes to
     sorted slot k) and cell_start[c] .. cell_start[c + 1] (slots of cell c).
-    O(N + cells), serial (a few percent of a step), deterministic.
+    O(N + cells), serial, deterministic. A parallel version (a count per thread chunk and
+    cell, slots handed out in (cell, chunk) order) measured slower: 0.66 vs 0.54 ms with
+    2 threads at 1e5 particles and 2e5 cells (2026-12-13).
     """
     n = x.shape[0]
     n_cells = ncx * ncy
@@ -60,19 +64,18 @@ def counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start):
         cx, cy = cell_of(x[i, 0], x[i, 1], inv_cell, ncx, ncy)
         k = cy * ncx + cx
         keys[i] = k
-        cell_start[k + 1] += 1
-    for c in range(n_cells):
-        cell_start[c + 1] += cell_start[c]
-    # cell_start now holds the first slot of every cell; fill in a stable pass
-    for i in range(n):
+        cell_start[k] += 1
+    # inclusive prefix: cell_start[k] = end of cell k
+    for c in range(1, n_cells):
+        cell_start[c] += cell_start[c - 1]
+    cell_start[n_cells] = n
+    # fill from the back, so each cell keeps the particles' order (stable) and
+    # cell_start[k] ends at the first slot of cell k (no shift pass over the cells)
+    for i in range(n - 1, -1, -1):
         k = keys[i]
-        slot = cell_start[k]
+        slot = cell_start[k] - 1
         order[slot] = i
-        cell_start[k] = slot + 1
-    # shift back: cell_start[k] is now the end of cell k
-    for c in range(n_cells, 0, -1):
-        cell_start[c] = cell_start[c - 1]
-    cell_start[0] = 0
+        cell_start[k] = slot
 
 
 @njit(cache=True, parallel=True)

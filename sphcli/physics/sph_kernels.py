@@ -1,4 +1,4 @@
-"""2D SPH smoothing kernels, chosen by a literal id so the hot loops specialise per kernel.
+"""2D SPH smoothing kernels, chosen by an integer id that is constant over a run.
 
 Every kernel is written with q = r / h and a support radius `support_factor * h`:
 
@@ -32,8 +32,8 @@ _EXP9 = math.exp(-9.0)
 
 @njit(cache=True, inline="always")
 def kernel_value(kid, r, inv_h, sigma):
-    """W(r), exactly 0 outside the support. Branch-free in r (max/min instead of cases), so
-    the pair loops have no unpredictable branches; `kid` is the same for every pair."""
+    """W(r), exactly 0 outside the support, without branches on r (max/min instead of
+    cases); `kid` is the same for every pair, so its test is hoisted out of the loops."""
     q = r * inv_h
     if kid == WENDLAND:
         t = max(0.0, 1.0 - 0.5 * q)

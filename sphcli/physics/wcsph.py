@@ -25,6 +25,10 @@ from sphcli.physics.sph_kernels import (
 from sphcli.scenario.schema import Scenario
 
 CELLS_PER_SUPPORT = 3  # grid cell = support / 3: measured 4 % faster than / 2, 40 % faster than / 1
+# cell budget: a tank is mostly air. The dam break needs 6.7 cells of support/3 per particle;
+# under grid.py's default budget of 4 its cells were 1.3x too wide (2.7 instead of 1.7
+# candidates per neighbour) and a step 1.4x slower
+CELLS_PER_PARTICLE = 16
 MAX_CHUNKS = 64
 LIMITERS = {K.LIMIT_CFL: "cfl", K.LIMIT_FORCE: "force", K.LIMIT_VISCOUS: "viscous",
             K.LIMIT_FIXED: "fixed"}
@@ -178,7 +182,7 @@ class WCSPHModel:
         self.offset = np.array([pad, pad])
         ext_w, ext_h = w + 2 * pad, hgt + 2 * pad
         cell, ncx, ncy, reach = grid_shape(ext_w, ext_h, self.support, self.n + self.n_walls,
-                                           cells_per_support)
+                                           cells_per_support, CELLS_PER_PARTICLE)
         self.inv_cell = 1.0 / cell
         self.grid_i = np.array([ncx, ncy, reach], np.int64)
         self.x = np.ascontiguousarray(x + self.offset)

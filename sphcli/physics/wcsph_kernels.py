@@ -15,7 +15,14 @@ One time step (kick-drift-kick leapfrog, symplectic; Monaghan 2005 sec. 9):
 
 Every pass gathers per particle over the neighbours in a fixed scan order, so the result
 does not depend on the thread count. Wall particles are static and sorted once.
-Scalar parameters arrive in `prm` (index names below); the kernel id `kid` is a literal.
+Scalar parameters arrive in `prm` (index names below). The kernel id `kid` is an int64
+constant of a run; LLVM hoists its tests out of the pair loops (compiling one
+specialisation per kernel with numba.literally measured no faster).
+
+The pair loops are branch-free on purpose. Skipping candidates beyond the support with a
+branch was 1.4x faster on a resting lattice (the branch is predictable there) but
+1.25-1.6x slower once the dam break is disordered (t > 0.2 s); trimming each row's span to the
+support circle was slower still (2026-12-13, benchmarks/bench_wcsph.py).
 """
 
 from __future__ import annotations
@@ -91,9 +98,25 @@ def _kernel_sum(kid, pts, j_first, j_last, xi, yi, inv_h, sigma):
 
 
 @njit(cache=True, inline="always")
+def power(base, exponent):
+    """base^exponent; an integral exponent (gamma = 7) by repeated squaring, which is ~10x
+    cheaper than pow() and was 11 % of the density pass."""
+    n = int(exponent)
+    if n != exponent or n < 1 or n > 64:
+        return base**exponent
+    result = 1.0
+    while n > 0:
+        if n & 1:
+            result *= base
+        base *= base
+        n >>= 1
+    return result
+
+
+@njit(cache=True, inline="always")
 def tait(rho, rho0, b, gamma, clamp):
     """p = B ((rho/rho0)^gamma - 1), clamped at 0 when `clamp` (free surfaces)."""
-    p = b * ((rho / rho0) ** gamma - 1.0)
+    p = b * (power(rho / rho0, gamma) - 1.0)
     if clamp and p < 0.0:
         p = 0.0
     return p
