@@ -67,7 +67,8 @@ def key_reference() -> str:
     """Every scenario key with type, unit, default and meaning, as markdown tables."""
     out = []
     sections = [("[simulation]", "simulation"), ("[domain]", "domain"), ("[[fluid]]", "fluid"),
-                ("[ddr]", "ddr"), ("[[obstacles]] shape = \"rectangle\"", Rectangle),
+                ("[ddr]", "ddr"), ("[sph]", "sph"), ("[reference]", "reference"),
+                ("[[obstacles]] shape = \"rectangle\"", Rectangle),
                 ("[[obstacles]] shape = \"circle\"", Circle), ("[[interactions]]", Interaction),
                 ("[output]", "output"), ("[randomize]", "randomize")]
     for title, key in sections:
