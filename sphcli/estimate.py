@@ -40,20 +40,22 @@ MEMORY_FRACTION = 0.8       # of physical RAM (model arrays alone)
 TIME_LIMIT_S = 24 * 3600.0  # estimated wall time at the threads the run uses
 
 # --- rate table: seconds per particle-(sub-)step = T0 + T1 x neighbours, 1 thread --------------
-# Measured 2026-12-14 with benchmarks/bench_estimate.py on this project's machine (2 shared
+# Measured 2026-12-13 with benchmarks/bench_estimate.py on this project's machine (2 shared
 # cores, Xeon with AVX-512, busy: +-30 % between repeats): ddr pools of 2e4 particles at
 # radius 6, 9, 12 (41, 90, 159 neighbours: 5.9e-7, 1.4e-6, 1.7e-6 s) without viscosity,
-# whose cost viscosity multiplies by DDR_VISCOSITY_FACTOR (benchmarks/bench_terms.py);
-# wcsph tanks of 2e4 particles, Wendland (20 neighbours, 3.8e-7 s) and Gaussian (44, 1.8e-6 s:
-# exp() per pair, KERNEL_FACTOR), and the dam break at dx = 0.01 (2e4 fluid + 3018 wall
-# particles, 32661 steps: 6.9e-7 s per particle-step; wall neighbours cost too, so the
-# table follows the dam break). Good to a factor of ~1.5: enough to tell minutes from
-# days, which is what the guard needs.
+# whose cost viscosity multiplies by DDR_VISCOSITY_FACTOR (benchmarks/bench_terms.py).
+# wcsph, re-measured after the grid's cell budget was raised for it (a step of the dam
+# break became 1.4x cheaper): the dam break at dx = 0.01 (2e4 fluid + 3018 wall particles,
+# 20 neighbours) 3.7e-7 s per fluid particle-step, at dx = 0.02 the same; a 2e4 tank with
+# Wendland 3.7e-7 s, with Gaussian (44 neighbours, an exp() per pair) 4.8x that
+# (KERNEL_FACTOR on top of the neighbour term). The split into T0 and T1 keeps the old
+# measured ratio. Good to a factor of ~1.5: enough to tell minutes from days, which is what
+# the guard needs.
 RATE_TABLE = {
     "ddr": {"t0": 1.5e-7, "t1": 1.1e-8},
-    "wcsph": {"t0": 2.0e-7, "t1": 2.5e-8},
+    "wcsph": {"t0": 1.06e-7, "t1": 1.33e-8},
 }
-KERNEL_FACTOR = {"gaussian": 2.0}
+KERNEL_FACTOR = {"gaussian": 2.6}
 DDR_VISCOSITY_FACTOR = 1.38
 THREAD_EFFICIENCY = 0.95    # 2 threads measured 1.87-2.01x on the bench pools
 # Compressed / uncompressed size of the 1e5 pool's trajectory (README, Benchmarks):
