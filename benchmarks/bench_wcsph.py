@@ -1,7 +1,7 @@
 """WCSPH throughput: particle-steps/s of a resting tank at about 2e4 and 1e5 particles with
 1 and 2 threads, the time of each pass at 1e5, and wall time per simulated second of the
-dam break (scenarios/validation/dam_break.toml) at its cfl and at PySPH's 0.3. Medians of
-repeated timings; the thread ratio is measured in the same run.
+dam break (scenarios/validation/dam_break.toml) at the default cfl (0.3, PySPH's) and at
+0.25. Medians of repeated timings; the thread ratio is measured in the same run.
 
     python -m benchmarks.bench_wcsph [--json out.json] [--repeats 5] [--dam-spacing 0.02]
 """
@@ -87,7 +87,7 @@ def pass_times(model: WCSPHModel, repeats: int) -> dict:
 def dam_break(spacing: float, t_end: float, threads: int, cfl: float | None = None,
               repeats: int = 3) -> dict:
     """Wall time per simulated second of the dam break (median of `repeats` runs); `cfl`
-    overrides the scenario's sph.cfl (0.3 is PySPH's value, for the like-for-like row)."""
+    overrides the scenario's sph.cfl (the default 0.3 is also PySPH's)."""
     driver.set_threads(threads)
     sets = [("simulation.spacing", spacing), ("simulation.t_end", t_end)]
     if cfl is not None:
@@ -145,7 +145,7 @@ def main() -> dict:
     report["kernels_2e4"] = kernels
     print("kernels at 2e4: " + ", ".join(f"{k} {v:.3g}/s" for k, v in kernels.items()))
     report["dam_break"] = [dam_break(a.dam_spacing, a.dam_time, t, cfl)
-                           for cfl in (None, 0.3) for t in sorted({1, cores})]
+                           for cfl in (None, 0.25) for t in sorted({1, cores})]
     for d in report["dam_break"]:
         print(f"dam break dx = {d['spacing']}, cfl {d['cfl']}, {d['threads']} thr: "
               f"{d['fluid']} fluid + {d['walls']} wall, "

@@ -156,6 +156,43 @@ def test_reduced_dam_break_bound_leaks_and_impact():
     assert max(f.observables["max_compression"] for f in frames) < 0.2
 
 
+def test_leaks_count_centres_deeper_than_half_a_spacing_into_a_wall():
+    """A leak is a centre more than dx/2 past a lined surface (among the wall particles) or
+    into an obstacle; nearer than that it is the contact zone (wall_penetration reports
+    it); a splash over an open top is outside the box, not in a wall."""
+    m = WCSPHModel(load_scenario(DAM, [("simulation.spacing", 0.1)]).scenario)  # open top
+    dx = 0.1
+    pts = np.array([[-0.4 * dx, 1.0],       # contact zone of the left wall
+                    [-0.6 * dx, 1.0],       # among the left wall's first layer: leak
+                    [2.0, -0.6 * dx],       # into the floor: leak
+                    [4.0 + 0.6 * dx, 1.0],  # into the right wall: leak
+                    [-0.6 * dx, 5.0],       # over the open top, left of the wall: no leak
+                    [2.0, 3.5],             # above the open top: no leak
+                    [-5.0, -5.0]])          # far through the left-bottom corner: leak
+    assert [m.leaks(p[None]) for p in pts] == [0, 1, 1, 1, 0, 0, 1]
+    depth = m.wall_depth(pts)
+    assert depth[0] == pytest.approx(0.4 * dx) and depth[4] == 0.0 and depth[5] == 0.0
+    with_block = scenario(FREE_BLOB.replace("walls = []", "walls = []\n[[obstacles]]\n"
+                                            "shape = \"rectangle\"\n"
+                                            "region = [0.0, 0.0, 0.2, 0.2]"))
+    b = WCSPHModel(with_block)
+    inside = np.array([[0.1, 0.2 - 0.004], [0.1, 0.2 - 0.011], [0.1, 0.1]])  # dx = 0.02
+    assert [b.leaks(p[None]) for p in inside] == [0, 1, 1]
+    assert b.wall_depth(inside)[2] == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_shipped_dataset_scene_does_not_leak(seed):
+    """scenarios/datasets/wcsph_dam_break.toml (closed tank, a block on the floor, per-seed
+    geometry): no centre ever goes deeper than dx/2 into a wall or the block."""
+    sc = load_scenario(ROOT / "scenarios" / "datasets" / "wcsph_dam_break.toml",
+                       [("simulation.seed", seed)]).scenario
+    result, frames = run_model(WCSPHModel(sc))
+    assert result.status == "completed"
+    assert max(f.observables["leaks"] for f in frames) == 0
+    assert max(f.observables["wall_penetration"] for f in frames) < 0.5 * 0.05
+
+
 def test_dam_break_is_identical_with_one_and_two_threads():
     _, one = reduced_dam_break(1, t_end=0.4)
     _, two = reduced_dam_break(2, t_end=0.4)

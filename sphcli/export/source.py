@@ -186,7 +186,7 @@ def model_facts(model: str, scenario_toml: str, attrs: dict, path: Path) -> Mode
     spacing that fills the region with count particles); gravity G along -y in length per
     step^2; positions may be up to one interaction radius outside the box (the divergence
     criterion of the penalty walls). wcsph: dx = simulation.spacing, gravity = sph.gravity,
-    no margin beyond its wall particles (a particle past a wall is a leak). Other models:
+    no margin beyond its wall particles (a centre deeper than dx/2 into a wall is a leak). Other models:
     dx = twice the file's particle radius,
     gravity from `[<model>] gravity` (a number along -y or an [x, y] vector), no margin
     beyond their wall particles."""

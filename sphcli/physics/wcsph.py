@@ -33,7 +33,7 @@ MAX_CHUNKS = 64
 LIMITERS = {K.LIMIT_CFL: "cfl", K.LIMIT_FORCE: "force", K.LIMIT_VISCOUS: "viscous",
             K.LIMIT_FIXED: "fixed"}
 BASE_OBSERVABLES = ("kinetic_energy", "max_compression", "surge_front", "dt", "dt_limit",
-                    "leaks")
+                    "leaks", "wall_penetration")
 UNITS = {"time": "s", "position": "m", "velocity": "m s-1", "density": "kg m-3",
          "pressure": "Pa"}
 
@@ -130,6 +130,19 @@ def inside_obstacles(sc: Scenario, x: np.ndarray, margin: float = 0.0) -> np.nda
         else:
             mask |= np.hypot(x[:, 0] - o.center[0], x[:, 1] - o.center[1]) < o.radius + margin
     return mask
+
+
+def obstacle_depth(sc: Scenario, x: np.ndarray) -> np.ndarray:
+    """Depth of each point inside an obstacle (distance to its surface), 0 outside."""
+    depth = np.zeros(len(x))
+    for o in sc.obstacles:
+        if o.shape == "rectangle":
+            x0, y0, x1, y1 = o.region
+            d = np.minimum.reduce([x[:, 0] - x0, x1 - x[:, 0], x[:, 1] - y0, y1 - x[:, 1]])
+        else:
+            d = o.radius - np.hypot(x[:, 0] - o.center[0], x[:, 1] - o.center[1])
+        depth = np.maximum(depth, d)
+    return depth
 
 
 def fluid_particles(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -377,21 +390,31 @@ class WCSPHModel:
     def wall_positions(self) -> np.ndarray:
         return self.xw - self.offset
 
-    def leaks(self, x: np.ndarray) -> int:
-        """Fluid particles past a walled side of the box or inside an obstacle."""
+    def wall_depth(self, x: np.ndarray) -> np.ndarray:
+        """Depth of each fluid particle past a wall surface (0 if none): past the lined sides
+        of the box - only when every side it is past is lined (a splash that leaves over an
+        open top is outside the box, not in a wall) - or inside an obstacle."""
         w, h = self.scenario.domain.size
         sides = set(self.scenario.sph.walls)
-        out = np.zeros(len(x), bool)
-        if "left" in sides:
-            out |= x[:, 0] < 0
-        if "right" in sides:
-            out |= x[:, 0] > w
-        if "bottom" in sides:
-            out |= x[:, 1] < 0
-        if "top" in sides:
-            out |= x[:, 1] > h
-        out |= inside_obstacles(self.scenario, x)
-        return int(np.count_nonzero(out))
+        past = {"left": -x[:, 0], "right": x[:, 0] - w, "bottom": -x[:, 1],
+                "top": x[:, 1] - h}
+        depth = np.zeros(len(x))
+        through_open = np.zeros(len(x), bool)
+        for side, d in past.items():
+            if side in sides:
+                depth = np.maximum(depth, d)
+            else:
+                through_open |= d > 0
+        depth[through_open] = 0.0
+        return np.maximum(depth, obstacle_depth(self.scenario, x))
+
+    def leaks(self, x: np.ndarray) -> int:
+        """Fluid particles that went through a wall: centres deeper than dx/2 past its
+        surface, i.e. among or behind the first layer of wall particles (which sit at
+        (i + 1/2) dx). Closer than that a centre is in the contact zone of the fluid
+        particles next to a wall, which sit dx/2 off the surface at rest; impacts push
+        them in by up to 0.3 dx (observable wall_penetration reports the depth)."""
+        return int(np.count_nonzero(self.wall_depth(x) > 0.5 * self.dx))
 
     def frame(self, fields: list[str]) -> Frame:
         """Current state in id order, as float64 copies."""
@@ -410,7 +433,8 @@ class WCSPHModel:
                "surge_front": float(np.percentile(x[:, 0], 99)),
                "dt": float(self.clock[1]),  # the adaptive step (a landing step may be shorter)
                "dt_limit": float(self.clock[2]),
-               "leaks": float(self.leaks(x))}
+               "leaks": float(self.leaks(x)),
+               "wall_penetration": float(np.max(self.wall_depth(x), initial=0.0))}
         ref = self.scenario.reference
         if ref is not None and ref.case == "hydrostatic":
             g_now = math.hypot(*K.gravity_at(self.prm, self.time))

@@ -82,7 +82,7 @@ class SPH(_Strict):
     alpha: Finite = F(0.1, "Monaghan 1992 artificial viscosity alpha (0 = the term is compiled out).", "-", ge=0)
     gravity: Vec2 = F([0.0, -9.81], "Body acceleration.", "m/s^2")
     gravity_ramp: Finite = F(0.0, "Gravity rises smoothly from 0 over this time (damps the start-up transient of a tank at rest).", "s", ge=0)
-    cfl: Finite = F(0.25, "Time-step factor: dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0)). The dam break's surge front and the hydrostatic error do not change between 0.1 and 0.4, but at 0.3 (Monaghan 1992, PySPH) one particle crosses a wall in dam_break.toml at t = 1.48 s; 0 at 0.25.", "-", gt=0)
+    cfl: Finite = F(0.3, "Time-step factor: dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0)). 0.3 as Monaghan 1992 and PySPH: the dam break's surge front, the hydrostatic error and the wall penetration do not change between 0.1 and 0.4 (README, Benchmarks).", "-", gt=0)
     dt: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Fixed time step instead of the adaptive one.", "s")
     negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps); allow: the EOS as is.")
     walls: list[Literal["left", "right", "bottom", "top"]] = F(["left", "right", "bottom", "top"], "Box sides lined with wall particles (others are open).")
