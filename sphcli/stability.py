@@ -8,7 +8,7 @@ Classes, first match wins (thresholds below, in one place):
 - leaked: particles went through the walls or obstacles: the ddr run stopped because a
   particle was more than r outside the box, or at some frame more than LEAK_FRACTION of the
   particles were deeper than LEAK_DEPTH (x r) past a wall or inside an obstacle; wcsph: the
-  `leaks` observable (fluid past a walled side or inside an obstacle) was non-zero;
+  `leaks` observable (fluid centres deeper than dx/2 into a wall or an obstacle) was non-zero;
 - oscillating / gas-like: over the second half of the frames, the kinetic energy's std/mean
   (ke_cv) exceeds KE_CV_MAX, or the 98th-percentile height's std exceeds HEIGHT_STD_MAX x r
   (ddr) / the kernel support (wcsph), or the liquid does not hold together: its footprint
