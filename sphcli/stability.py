@@ -269,6 +269,8 @@ def check_costs(p: Plan, threads: int | None = None, jobs: int = 1) -> None:
 def penetration(sc, x: np.ndarray) -> np.ndarray:
     """How deep each particle is past a wall of the box (ddr: every side; wcsph: the walled
     sides) or inside an obstacle (0 for particles in the free box)."""
+    from sphcli.physics.wcsph import obstacle_depth
+
     w, h = sc.domain.size
     sides = set(sc.sph.walls) if sc.simulation.model == "wcsph" else {"left", "right",
                                                                        "bottom", "top"}
@@ -281,14 +283,7 @@ def penetration(sc, x: np.ndarray) -> np.ndarray:
         depth = np.maximum(depth, -x[:, 1])
     if "top" in sides:
         depth = np.maximum(depth, x[:, 1] - h)
-    for o in sc.obstacles:
-        if o.shape == "rectangle":
-            x0, y0, x1, y1 = o.region
-            d = np.minimum.reduce([x[:, 0] - x0, x1 - x[:, 0], x[:, 1] - y0, y1 - x[:, 1]])
-        else:
-            d = o.radius - np.hypot(x[:, 0] - o.center[0], x[:, 1] - o.center[1])
-        depth = np.maximum(depth, d)
-    return depth
+    return np.maximum(depth, obstacle_depth(sc, x))
 
 
 def cell_metrics(path: Path, sc) -> dict:
