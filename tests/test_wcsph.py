@@ -232,6 +232,11 @@ def test_cli_run_writes_fluid_and_walls(tmp_path):
         assert np.allclose(times, np.arange(6) * 0.02, atol=1e-12)
         assert f["parameters"].attrs["model"] == "wcsph"
         assert "front_excess" in f["observables"]
+        assert "wall_penetration" in f["observables"]
+    lines = r.output.splitlines()
+    assert "leaks, max over frames: 0" in lines
+    assert ("wall_penetration (deepest fluid centre past a wall surface; a leak beyond dx/2), "
+            "max over frames: 0 m") in lines
 
 
 def test_mdanalysis_reads_a_wcsph_file(tmp_path):

@@ -50,6 +50,9 @@ def reference_lines(sc, result) -> list[str]:
                      f"shallow-water bound), max over frames: {peak['front_excess']:.4g} m")
     if "leaks" in peak:
         lines.append(f"leaks, max over frames: {int(peak['leaks'])}")
+    if "wall_penetration" in peak:
+        lines.append(f"wall_penetration (deepest fluid centre past a wall surface; a leak "
+                     f"beyond dx/2), max over frames: {peak['wall_penetration']:.3g} m")
     return lines
 
 
