@@ -414,7 +414,10 @@ class WCSPHModel:
         (i + 1/2) dx). Closer than that a centre is in the contact zone of the fluid
         particles next to a wall, which sit dx/2 off the surface at rest; impacts push
         them in by up to 0.3 dx (observable wall_penetration reports the depth)."""
-        return int(np.count_nonzero(self.wall_depth(x) > 0.5 * self.dx))
+        return self._count_leaks(self.wall_depth(x))
+
+    def _count_leaks(self, depth: np.ndarray) -> int:
+        return int(np.count_nonzero(depth > 0.5 * self.dx))
 
     def frame(self, fields: list[str]) -> Frame:
         """Current state in id order, as float64 copies."""
@@ -426,6 +429,7 @@ class WCSPHModel:
         press = self.press[inv]
         available = {"velocity": v, "density": rho, "pressure": press}
         rho0 = self.scenario.sph.rest_density
+        depth = self.wall_depth(x)  # once for both leaks and wall_penetration
         obs = {"kinetic_energy": float(0.5 * self.mass * np.sum(v * v)),
                # compression, not |rho/rho0 - 1|: summation density is deficient at a free
                # surface by construction (missing neighbours), which says nothing of the error
@@ -433,8 +437,8 @@ class WCSPHModel:
                "surge_front": float(np.percentile(x[:, 0], 99)),
                "dt": float(self.clock[1]),  # the adaptive step (a landing step may be shorter)
                "dt_limit": float(self.clock[2]),
-               "leaks": float(self.leaks(x)),
-               "wall_penetration": float(np.max(self.wall_depth(x), initial=0.0))}
+               "leaks": float(self._count_leaks(depth)),
+               "wall_penetration": float(np.max(depth, initial=0.0))}
         ref = self.scenario.reference
         if ref is not None and ref.case == "hydrostatic":
             g_now = math.hypot(*K.gravity_at(self.prm, self.time))
