@@ -64,6 +64,7 @@ COMPRESSION_RATIO = {"gzip": 0.58, "lzf": 0.75, "none": 1.0}
 
 GRID_ARRAYS = ("cell_start", "wall_start")  # recomputed for the scene (grid_bytes)
 CHUNK_ARRAYS = ("chunk_out",)                # wcsph: per-chunk maxima (chunk_bytes)
+PAD_LIMIT = 64  # an axis of n < size <= n + PAD_LIMIT is a padded particle axis
 _CALIBRATION_N = 91  # 7 x 13: a count that no fixed array dimension of the models equals
 
 
@@ -278,7 +279,9 @@ def _calibration_key(sc: Scenario) -> tuple:
 @functools.lru_cache(maxsize=32)
 def _measured_layout(key: tuple, doc_text: str) -> tuple[float, float, float]:
     """(bytes per particle, bytes per wall particle, fixed bytes) of the calibration model,
-    attributing each array by its shape; grid arrays are left out (recomputed per scene)."""
+    attributing each array by its shape; grid arrays are left out (recomputed per scene).
+    An array padded past the particle count (ddr's lanes scratch: n + LANES columns) is
+    per-particle for n of its columns and fixed for the padding."""
     import tomllib
 
     from sphcli import driver
@@ -291,8 +294,12 @@ def _measured_layout(key: tuple, doc_text: str) -> tuple[float, float, float]:
     for name, v in vars(model).items():
         if not isinstance(v, np.ndarray) or name in GRID_ARRAYS + CHUNK_ARRAYS:
             continue
+        padded = [d for d in v.shape if n < d <= n + PAD_LIMIT]
         if n in v.shape:
             per_p += v.nbytes / n
+        elif padded:
+            per_p += v.nbytes / padded[0]
+            fixed += v.nbytes * (padded[0] - n) / padded[0]
         elif nw and nw in v.shape:
             per_w += v.nbytes / nw
         else:

@@ -151,6 +151,7 @@ class DDRModel:
         self.state_scratch = np.empty((2, n, 2), self.dtype)
         self.int_scratch = np.empty((3, n), np.int64)
         self.fields = np.zeros((4, n), self.dtype)  # rho, rho_near, P, P_near
+        self.lanes = np.zeros((K.N_LANE_ROWS, n + K.LANES), self.dtype)  # pair-pass scratch
         self.flag = np.zeros(n, np.int8)
         ang = 2.0 * np.pi * (np.arange(N_COINCIDENT_DIRS) + 0.5) / N_COINCIDENT_DIRS
         self.coincident_dirs = np.stack([np.cos(ang), np.sin(ang)], 1).astype(self.dtype)
@@ -208,8 +209,8 @@ class DDRModel:
     def update_displacements(self) -> None:
         """Recompute D (and densities) for the current state, as a sub-step ends with."""
         K.update(self.x, self.v, self.D, self.ids, self.prm, self.grid_i, self.inv_cell,
-                 self.state_scratch, self.int_scratch, self.cell_start, self.fields,
-                 self.coincident_dirs, self.viscosity, self.near, self.rects, self.circles,
+                 self.state_scratch, self.int_scratch, self.cell_start, self.lanes,
+                 self.fields, self.coincident_dirs, self.viscosity, self.near, self.rects, self.circles,
                  self.pointer_spec, self.pointer_rows, self.has_external, self.step, 0, self.dt)
 
     @property
@@ -233,8 +234,8 @@ class DDRModel:
         """Advance up to n_steps; on divergence the state is not valid any more."""
         done, sub, n_bad = K.advance(
             self.x, self.v, self.D, self.ids, self.prm, self.grid_i, self.inv_cell,
-            self.state_scratch, self.int_scratch, self.cell_start, self.fields,
-            self.coincident_dirs, self.viscosity, self.near, self.rects, self.circles, self.pointer_spec,
+            self.state_scratch, self.int_scratch, self.cell_start, self.lanes,
+            self.fields, self.coincident_dirs, self.viscosity, self.near, self.rects, self.circles, self.pointer_spec,
             self.pointer_rows, self.has_external, self.step, n_steps, self.substeps, self.flag)
         self.step += int(done)
         if n_bad == 0:

@@ -60,69 +60,56 @@ def integrate(x, v, D, prm, flag):
     return n_bad
 
 
-# Strict IEEE arithmetic in the span sums, on purpose. With fastmath reassociation LLVM
+# Strict IEEE arithmetic in the pair sums, on purpose. With fastmath reassociation LLVM
 # vectorised them (+9 % throughput), but the summation order then depended on inlining
 # decisions that differ between a fresh compile and a cache load: two processes gave
 # different last bits for the same scenario (caught by the sweep tests on a cold cache).
 _SPAN_MATH = False
 
+# Lane-structured pair sums. A row span of candidates is visited in chunks of LANES
+# consecutive slots; the term of lane k of every chunk is added to accumulator k, lanes
+# past the span's end add 0, and the LANES accumulators are summed in index order at the
+# end. The summation order is fixed by this source - not by the compiler, the vector
+# width or the thread count - and the chunk loop has no loop-carried dependence, so LLVM
+# vectorises it into plain vector arithmetic with no scalar remainder. Measured on the 1e5
+# viscous pool (density pass, 1 thread): 17.6 -> 10.8 ms in float64, 20.1 -> 7.7 ms in
+# float32 (the per-span loop ran spans of ~11 candidates mostly in its scalar remainder).
+# 16, not 8: LLVM fully unrolls an 8-trip loop into scalar code before it vectorises.
+LANES = 16
+# Particles per parallel work item (each item owns its accumulator arrays).
+BLOCK = 64
+# Rows of the padded structure-of-arrays scratch `lanes` (shape (6, n + LANES)): sorted
+# positions, velocities and pressures; the LANES padding columns stay 0 and are read only
+# by lanes past the array's end, whose terms are masked to 0.
+L_X, L_Y, L_VX, L_VY, L_P, L_PN = 0, 1, 2, 3, 4, 5
+N_LANE_ROWS = 6
 
-@njit(cache=True, fastmath=_SPAN_MATH, inline="always")
-def _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero, near):
-    """sum q^2 and sum q^3 over candidates j_first..j_last-1, q = max(0, 1 - d/r):
-    branchless (0 beyond the radius); the caller removes the self term (q = 1).
-    sum q^3 stays 0 when `near` is None (pruned at compile time)."""
-    s2 = zero
-    s3 = zero
-    for j in range(j_first, j_last):
-        dx = x[j, 0] - xi
-        dy = x[j, 1] - yi
-        q = max(zero, one - np.sqrt(dx * dx + dy * dy) * inv_r)
-        q2 = q * q
-        s2 += q2
-        if near is not None:
-            s3 += q2 * q
-    return s2, s3
 
-
-@njit(cache=True, fastmath=_SPAN_MATH, inline="always")
-def _pressure_span(x, v, press, press_near, near, viscosity, xi, yi, vxi, vyi, pi, pni,
-                   j_first, j_last, inv_r, one, zero, half, inv_dt, sigma, beta, eps2):
-    """sum_j mag_ij u_ij over candidates (u_ij = (x_j - x_i)/d), branchless:
-    mag = q (P_i + P_j) [+ q^2 (Pn_i + Pn_j)] [+ q (sigma u + beta u^2)/2, u = max(0, inward
-    radial velocity)], q = max(0, 1 - d/r). Pairs closer than sqrt(eps2) (self included)
-    get no direction here; returns their count (self included) so the caller can add
-    coincident pairs with their id-derived directions."""
-    sx = zero
-    sy = zero
-    n_close = 0
-    for j in range(j_first, j_last):
-        dx = x[j, 0] - xi
-        dy = x[j, 1] - yi
-        d2 = dx * dx + dy * dy
-        d = np.sqrt(d2)
-        close = d2 <= eps2
-        inv_d = zero if close else one / d
-        n_close += 1 if close else 0
-        q = max(zero, one - d * inv_r)
-        mag = q * (pi + press[j])
-        if near is not None:
-            mag += q * q * (pni + press_near[j])
-        if viscosity is not None:
-            u = ((vxi - v[j, 0]) * dx + (vyi - v[j, 1]) * dy) * inv_d * inv_dt
-            u = max(u, zero)
-            mag += half * q * (sigma * u + beta * u * u)
-        c = mag * inv_d
-        sx += c * dx
-        sy += c * dy
-    return sx, sy, n_close
+@njit(cache=True, inline="always")
+def _lane_total(acc):
+    """Sum of the LANES accumulators in index order."""
+    total = acc[0]
+    for k in range(1, LANES):
+        total += acc[k]
+    return total
 
 
 @njit(cache=True, parallel=True)
-def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, press, press_near,
-              near):
+def fill_lanes(x, v, lanes):
+    """Copy the sorted positions and velocities into the structure-of-arrays scratch."""
+    for i in prange(x.shape[0]):
+        lanes[L_X, i] = x[i, 0]
+        lanes[L_Y, i] = x[i, 1]
+        lanes[L_VX, i] = v[i, 0]
+        lanes[L_VY, i] = v[i, 1]
+
+
+@njit(cache=True, parallel=True)
+def densities(lanes, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, press,
+              press_near, near):
     """Step 5: q = 1 - d/r over neighbours j != i within r;
     rho_i = sum q^2, rho_near_i = sum q^3, P_i = k (rho_i - rho0), Pn_i = kn rho_near_i.
+    Pressures are also written to the lanes scratch for the displacement pass.
 
     `near` is None when the scene has no near pressure (kn = 0 and no near field written):
     numba prunes the branch at compile time, so the term is not in the compiled loop."""
@@ -132,32 +119,54 @@ def densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, pres
     k_stiff = prm[P_K]
     k_near = prm[P_KNEAR]
     rest = prm[P_REST]
-    n = x.shape[0]
-    for i in prange(n):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
-        s2 = zero
-        s3 = zero
-        for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-            # cells of one row are contiguous in sorted order: one span per row
-            row = gy * ncx
-            j_first = cell_start[row + max(cx - reach, 0)]
-            j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
-            a2, a3 = _density_span(x, xi, yi, j_first, j_last, inv_r, one, zero, near)
-            s2 += a2
-            s3 += a3
-        s2 -= one
-        if near is not None:
-            s3 -= one
-        rho[i] = s2
-        rho_near[i] = s3
-        press[i] = k_stiff * (s2 - rest)
-        press_near[i] = k_near * s3
+    n = rho.shape[0]
+    px = lanes[L_X]
+    py = lanes[L_Y]
+    for b in prange((n + BLOCK - 1) // BLOCK):
+        acc2 = np.empty(LANES, lanes.dtype)
+        acc3 = np.empty(LANES, lanes.dtype)
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            xi = px[i]
+            yi = py[i]
+            cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
+            for k in range(LANES):
+                acc2[k] = zero
+                if near is not None:
+                    acc3[k] = zero
+            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                # cells of one row are contiguous in sorted order: one span per row
+                row = gy * ncx
+                j_first = cell_start[row + max(cx - reach, 0)]
+                j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+                for j0 in range(j_first, j_last, LANES):
+                    m = j_last - j0
+                    ju = np.uint64(j0)
+                    for k in range(LANES):
+                        jk = ju + np.uint64(k)
+                        dx = px[jk] - xi
+                        dy = py[jk] - yi
+                        q = max(zero, one - np.sqrt(dx * dx + dy * dy) * inv_r)
+                        q = q if k < m else zero
+                        q2 = q * q
+                        acc2[k] += q2
+                        if near is not None:
+                            acc3[k] += q2 * q
+            s2 = _lane_total(acc2) - one  # the self term (q = 1)
+            rho[i] = s2
+            press[i] = k_stiff * (s2 - rest)
+            lanes[L_P, i] = press[i]
+            if near is not None:
+                s3 = _lane_total(acc3) - one
+                rho_near[i] = s3
+                press_near[i] = k_near * s3
+            else:
+                rho_near[i] = zero
+                press_near[i] = zero
+            lanes[L_PN, i] = press_near[i]
 
 
 @njit(cache=True, parallel=True)
-def displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, press, press_near,
+def displacements(x, ids, lanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                   coincident_dirs, viscosity, near, D):
     """Steps 2, 3 (box walls), 6 and 7, gathered per particle:
 
@@ -169,6 +178,7 @@ def displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, press, 
     The viscosity impulse is Clavet 2005 eq. (sec. 4.2), I = dt (1-d/r)(sigma u + beta u^2),
     split half per particle; u is the inward radial velocity (per unit time).
     `viscosity` / `near` are None for a scene without that term (pruned at compile time).
+    Positions, velocities and pressures are read from the lanes scratch (see LANES).
     """
     inv_r = prm[P_INV_RADIUS]
     one = prm[P_ONE]
@@ -185,65 +195,99 @@ def displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, press, 
     eps2 = prm[P_COINCIDENT2]
     n_dirs = coincident_dirs.shape[0]  # a power of two
     n = x.shape[0]
-    for i in prange(n):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        pi = press[i]
-        pni = press_near[i]
-        ddx = zero
-        ddy = zero - g_dt2
-        # box walls: D += (surface - x) * response dt^2 for a particle past a wall
-        if xi < zero:
-            ddx += (zero - xi) * wall_dt2
-        elif xi > w:
-            ddx += (w - xi) * wall_dt2
-        if yi < zero:
-            ddy += (zero - yi) * wall_dt2
-        elif yi > h:
-            ddy += (h - yi) * wall_dt2
-        cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
-        sx = zero
-        sy = zero
-        for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-            # cells of one row are contiguous in sorted order: one span per row
-            row = gy * ncx
-            j_first = cell_start[row + max(cx - reach, 0)]
-            j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
-            if viscosity is not None:
-                vxi = v[i, 0]
-                vyi = v[i, 1]
-                a, b, n_close = _pressure_span(x, v, press, press_near, near, viscosity, xi, yi,
-                                               vxi, vyi, pi, pni, j_first, j_last, inv_r,
-                                               one, zero, half, inv_dt, sigma, beta, eps2)
-            else:
-                a, b, n_close = _pressure_span(x, v, press, press_near, near, None, xi, yi,
-                                               zero, zero, pi, pni, j_first, j_last, inv_r,
-                                               one, zero, half, inv_dt, sigma, beta, eps2)
-            sx += a
-            sy += b
-            if j_first <= i < j_last:
-                n_close -= 1  # the particle itself
-            if n_close > 0:  # rare: coincident pairs
-                for j in range(j_first, j_last):
-                    dx = x[j, 0] - xi
-                    dy = x[j, 1] - yi
-                    if j != i and dx * dx + dy * dy <= eps2:
-                        p_a = min(ids[i], ids[j])
-                        p_b = max(ids[i], ids[j])
-                        slot = ((p_a * 73856093) ^ (p_b * 19349663)) & (n_dirs - 1)
-                        ux = coincident_dirs[slot, 0]
-                        uy = coincident_dirs[slot, 1]
-                        if ids[i] > ids[j]:
-                            ux = -ux
-                            uy = -uy
-                        q = one - np.sqrt(dx * dx + dy * dy) * inv_r
-                        mag = q * (pi + press[j])
+    px = lanes[L_X]
+    py = lanes[L_Y]
+    pvx = lanes[L_VX]
+    pvy = lanes[L_VY]
+    pp = lanes[L_P]
+    ppn = lanes[L_PN]
+    for b in prange((n + BLOCK - 1) // BLOCK):
+        acc_x = np.empty(LANES, lanes.dtype)
+        acc_y = np.empty(LANES, lanes.dtype)
+        acc_close = np.empty(LANES, lanes.dtype)
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            xi = px[i]
+            yi = py[i]
+            vxi = pvx[i]
+            vyi = pvy[i]
+            pi = pp[i]
+            pni = ppn[i]
+            ddx = zero
+            ddy = zero - g_dt2
+            # box walls: D += (surface - x) * response dt^2 for a particle past a wall
+            if xi < zero:
+                ddx += (zero - xi) * wall_dt2
+            elif xi > w:
+                ddx += (w - xi) * wall_dt2
+            if yi < zero:
+                ddy += (zero - yi) * wall_dt2
+            elif yi > h:
+                ddy += (h - yi) * wall_dt2
+            cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
+            for k in range(LANES):
+                acc_x[k] = zero
+                acc_y[k] = zero
+                acc_close[k] = zero
+            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                # cells of one row are contiguous in sorted order: one span per row
+                row = gy * ncx
+                j_first = cell_start[row + max(cx - reach, 0)]
+                j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+                for j0 in range(j_first, j_last, LANES):
+                    m = j_last - j0
+                    ju = np.uint64(j0)
+                    for k in range(LANES):
+                        jk = ju + np.uint64(k)
+                        dx = px[jk] - xi
+                        dy = py[jk] - yi
+                        d2 = dx * dx + dy * dy
+                        d = np.sqrt(d2)
+                        close = d2 <= eps2
+                        inv_d = zero if close else one / d
+                        # counted in the compute dtype: an int64 counter halves the
+                        # float32 vector width
+                        acc_close[k] += one if (close and k < m) else zero
+                        q = max(zero, one - d * inv_r)
+                        mag = q * (pi + pp[jk])
                         if near is not None:
-                            mag += q * q * (pni + press_near[j])
-                        sx += mag * ux
-                        sy += mag * uy
-        D[i, 0] = ddx - dt2 * sx
-        D[i, 1] = ddy - dt2 * sy
+                            mag += q * q * (pni + ppn[jk])
+                        if viscosity is not None:
+                            u = ((vxi - pvx[jk]) * dx + (vyi - pvy[jk]) * dy) * inv_d * inv_dt
+                            u = max(u, zero)
+                            mag += half * q * (sigma * u + beta * u * u)
+                        c = mag * inv_d if k < m else zero
+                        acc_x[k] += c * dx
+                        acc_y[k] += c * dy
+            n_close = _lane_total(acc_close)
+            sx_close = zero  # coincident pairs (rare), added after the lanes
+            sy_close = zero
+            if n_close > one:  # more close pairs than the particle itself
+                for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                    row = gy * ncx
+                    j_first = cell_start[row + max(cx - reach, 0)]
+                    j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+                    for j in range(j_first, j_last):
+                        dx = x[j, 0] - xi
+                        dy = x[j, 1] - yi
+                        if j != i and dx * dx + dy * dy <= eps2:
+                            p_a = min(ids[i], ids[j])
+                            p_b = max(ids[i], ids[j])
+                            slot = ((p_a * 73856093) ^ (p_b * 19349663)) & (n_dirs - 1)
+                            ux = coincident_dirs[slot, 0]
+                            uy = coincident_dirs[slot, 1]
+                            if ids[i] > ids[j]:
+                                ux = -ux
+                                uy = -uy
+                            q = one - np.sqrt(dx * dx + dy * dy) * inv_r
+                            mag = q * (pi + pp[j])
+                            if near is not None:
+                                mag += q * q * (pni + ppn[j])
+                            sx_close += mag * ux
+                            sy_close += mag * uy
+            sx = _lane_total(acc_x) + sx_close
+            sy = _lane_total(acc_y) + sy_close
+            D[i, 0] = ddx - dt2 * sx
+            D[i, 1] = ddy - dt2 * sy
 
 
 @njit(cache=True, parallel=True)
@@ -339,7 +383,7 @@ def resolve_pointers(pointer_spec, step, sub, dt, out):
 
 @njit(cache=True)
 def refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start,
-            fields, coincident_dirs, viscosity, near, D):
+            lanes, fields, coincident_dirs, viscosity, near, D):
     """Sort into the grid, then densities and displacements (steps 2, 3, 5-7)."""
     ncx = grid_i[0]
     ncy = grid_i[1]
@@ -350,20 +394,21 @@ def refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_s
     x_tmp = state_scratch[0]
     v_tmp = state_scratch[1]
     sort_state(x, v, ids, inv_cell, ncx, ncy, keys, order, cell_start, x_tmp, v_tmp, ids_tmp)
-    densities(x, prm, inv_cell, ncx, ncy, reach, cell_start, fields[0], fields[1], fields[2], fields[3],
-              near)
-    displacements(x, v, ids, prm, inv_cell, ncx, ncy, reach, cell_start, fields[2], fields[3],
-                  coincident_dirs, viscosity, near, D)
+    fill_lanes(x, v, lanes)
+    densities(lanes, prm, inv_cell, ncx, ncy, reach, cell_start, fields[0], fields[1], fields[2],
+              fields[3], near)
+    displacements(x, ids, lanes, prm, inv_cell, ncx, ncy, reach, cell_start, coincident_dirs,
+                  viscosity, near, D)
 
 
 @njit(cache=True)
-def update(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start, fields,
-           coincident_dirs, viscosity, near, rects, circles, pointer_spec, pointer_rows,
+def update(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start, lanes,
+           fields, coincident_dirs, viscosity, near, rects, circles, pointer_spec, pointer_rows,
            has_external, step, sub, dt):
     """D for the current positions (steps 2-7): grid, densities, pair displacements, then
     obstacles and pointers active at (step, sub-step) when the scene has any."""
-    refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start, fields,
-            coincident_dirs, viscosity, near, D)
+    refresh(x, v, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start, lanes,
+            fields, coincident_dirs, viscosity, near, D)
     if has_external:
         m = resolve_pointers(pointer_spec, step, sub, dt, pointer_rows)
         external_displacements(x, v, prm, rects, circles, pointer_rows[:m], D)
@@ -371,7 +416,7 @@ def update(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell
 
 @njit(cache=True)
 def advance(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start,
-            fields, coincident_dirs, viscosity, near, rects, circles, pointer_spec, pointer_rows,
+            lanes, fields, coincident_dirs, viscosity, near, rects, circles, pointer_spec, pointer_rows,
             has_external, step0, n_steps, substeps, flag):
     """Advance `n_steps` steps of `substeps` sub-steps each, entirely in compiled code.
 
@@ -387,6 +432,6 @@ def advance(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cel
             if n_bad > 0:
                 return s, sub, n_bad
             update(x, v, D, ids, prm, grid_i, inv_cell, state_scratch, int_scratch, cell_start,
-                   fields, coincident_dirs, viscosity, near, rects, circles, pointer_spec,
+                   lanes, fields, coincident_dirs, viscosity, near, rects, circles, pointer_spec,
                    pointer_rows, has_external, step, sub + 1, dt)
     return n_steps, 0, 0

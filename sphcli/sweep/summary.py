@@ -12,7 +12,9 @@ frame before the stop):
 - height_p98: the 98th percentile of particle heights y;
 - ke_cv: std/mean of the kinetic energy over the second half of the frames (a settled
   liquid is near 0, a sloshing or gas-like one large);
-- height_p98_std: std of height_p98 over the second half of the frames (oscillation).
+- height_p98_mean, height_p98_std: mean and std of height_p98 over the second half of the
+  frames (the height of a bouncing liquid, which one frame samples at a random phase, and
+  its oscillation).
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from sphcli.analysis import height_percentile, mean_nearest_neighbour_distance
 from sphcli.errors import InputError
 
 METRICS = ("kinetic_energy", "mean_density", "max_density", "mean_nn_distance",
-           "occupied_area", "height_p98", "outside_box", "ke_cv", "height_p98_std")
+           "occupied_area", "height_p98", "outside_box", "ke_cv", "height_p98_mean",
+           "height_p98_std")
 SUMMARY_CSV = "summary.csv"
 SUMMARY_PARQUET = "summary.parquet"
 
@@ -78,6 +81,7 @@ def member_metrics(path: str | Path, radius: float | None = None) -> dict:
             out["ke_cv"] = float(ke.std() / m) if m > 0 else math.nan
         if len(half) >= 2:
             heights = np.array([height_percentile(tr.positions(k), 98.0) for k in half])
+            out["height_p98_mean"] = float(heights.mean())
             out["height_p98_std"] = float(heights.std())
     return out
 
