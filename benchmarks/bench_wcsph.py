@@ -65,16 +65,16 @@ def pass_times(model: WCSPHModel, repeats: int) -> dict:
         K.sort_state(m.x, m.v, m.ids, m.inv_cell, ncx, ncy, m.keys, m.order, m.cell_start,
                      m.x_tmp, m.v_tmp, m.ids_tmp)
         t1 = time.perf_counter()
-        K.density(m.kid, m.x, m.xw, m.prm, m.inv_cell, ncx, ncy, reach, m.cell_start,
+        K.fill_lanes(m.x, m.v, m.lanes)
+        K.density(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach, m.cell_start,
                   m.wall_start, m.rho, m.press, m.p_over_rho2)
         t2 = time.perf_counter()
         gx, gy = m.prm[K.P_GX], m.prm[K.P_GY]
         K.wall_pressure(m.kid, m.xw, m.x, m.rho, m.press, m.prm, gx, gy, m.inv_cell, ncx, ncy,
-                        reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2)
+                        reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2, m.wlanes)
         t3 = time.perf_counter()
-        K.forces(m.kid, m.x, m.v, m.rho, m.p_over_rho2, m.xw, m.wall_rho, m.wall_p_over_rho2,
-                 m.prm, gx, gy, m.inv_cell, ncx, ncy, reach, m.cell_start, m.wall_start,
-                 m.viscous, m.a)
+        K.forces(m.kid, m.lanes, m.wlanes, m.prm, gx, gy, m.inv_cell, ncx, ncy, reach,
+                 m.cell_start, m.wall_start, m.viscous, m.a)
         t4 = time.perf_counter()
         K.kick(m.v, m.a, 0.0)
         K.next_dt(m.v, m.a, m.prm, m.chunk_out)

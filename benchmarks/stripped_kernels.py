@@ -42,7 +42,7 @@ def densities_no_near(lanes, prm, inv_cell, ncx, ncy, reach, cell_start, rho, pr
                         q = max(zero, one - np.sqrt(dx * dx + dy * dy) * inv_r)
                         q = q if k < m else zero
                         acc2[k] += q * q
-            s2 = K._lane_total(acc2) - one
+            s2 = K.lane_total(acc2) - one
             rho[i] = s2
             press[i] = prm[K.P_K] * (s2 - prm[K.P_REST])
             lanes[K.L_P, i] = press[i]
@@ -109,7 +109,7 @@ def displacements_no_near_no_viscosity(x, ids, lanes, prm, inv_cell, ncx, ncy, r
                         acc_y[k] += c * dy
             sx_close = zero
             sy_close = zero
-            if K._lane_total(acc_close) > one:
+            if K.lane_total(acc_close) > one:
                 for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
                     row = gy * ncx
                     j_first = cell_start[row + max(cx - reach, 0)]
@@ -129,8 +129,8 @@ def displacements_no_near_no_viscosity(x, ids, lanes, prm, inv_cell, ncx, ncy, r
                             mag = (one - np.sqrt(dx * dx + dy * dy) * inv_r) * (pi + pp[j])
                             sx_close += mag * ux
                             sy_close += mag * uy
-            sx = K._lane_total(acc_x) + sx_close
-            sy = K._lane_total(acc_y) + sy_close
+            sx = K.lane_total(acc_x) + sx_close
+            sy = K.lane_total(acc_y) + sy_close
             D[i, 0] = ddx - dt2 * sx
             D[i, 1] = ddy - dt2 * sy
 

@@ -280,8 +280,8 @@ def _calibration_key(sc: Scenario) -> tuple:
 def _measured_layout(key: tuple, doc_text: str) -> tuple[float, float, float]:
     """(bytes per particle, bytes per wall particle, fixed bytes) of the calibration model,
     attributing each array by its shape; grid arrays are left out (recomputed per scene).
-    An array padded past the particle count (ddr's lanes scratch: n + LANES columns) is
-    per-particle for n of its columns and fixed for the padding."""
+    An array padded past the particle (or wall) count (the lanes scratch: n + LANES
+    columns) is per-particle for n of its columns and fixed for the padding."""
     import tomllib
 
     from sphcli import driver
@@ -295,6 +295,7 @@ def _measured_layout(key: tuple, doc_text: str) -> tuple[float, float, float]:
         if not isinstance(v, np.ndarray) or name in GRID_ARRAYS + CHUNK_ARRAYS:
             continue
         padded = [d for d in v.shape if n < d <= n + PAD_LIMIT]
+        padded_w = [d for d in v.shape if nw < d <= nw + PAD_LIMIT] if nw else []
         if n in v.shape:
             per_p += v.nbytes / n
         elif padded:
@@ -302,6 +303,9 @@ def _measured_layout(key: tuple, doc_text: str) -> tuple[float, float, float]:
             fixed += v.nbytes * (padded[0] - n) / padded[0]
         elif nw and nw in v.shape:
             per_w += v.nbytes / nw
+        elif padded_w:
+            per_w += v.nbytes / padded_w[0]
+            fixed += v.nbytes * (padded_w[0] - nw) / padded_w[0]
         else:
             fixed += v.nbytes
     return per_p, per_w, fixed
@@ -312,11 +316,11 @@ def grid_bytes(sc: Scenario, n: int, n_walls: int) -> float:
 
     w, h = sc.domain.size
     if sc.simulation.model == "wcsph":
-        from sphcli.physics.wcsph import CELLS_PER_PARTICLE, CELLS_PER_SUPPORT
+        from sphcli.physics.wcsph import CELLS_PER_PARTICLE, cells_per_support
 
         _, support, pad, _ = _wcsph_geometry(sc)
         _, ncx, ncy, _ = grid_shape(w + 2 * pad, h + 2 * pad, support, n + n_walls,
-                                    CELLS_PER_SUPPORT, CELLS_PER_PARTICLE)
+                                    cells_per_support(sc.sph.kernel), CELLS_PER_PARTICLE)
         return 2.0 * 8 * (ncx * ncy + 1)
     from sphcli.physics.ddr import CELLS_PER_RADIUS
 

@@ -13,6 +13,7 @@ import numpy as np
 from sphcli.io.h5md import Frame
 from sphcli.physics import ddr_kernels as K
 from sphcli.physics.grid import grid_shape
+from sphcli.physics.lanes import padded_rows
 from sphcli.scenario.loader import block_spacing, lattice_shape
 from sphcli.scenario.schema import Scenario
 
@@ -151,7 +152,7 @@ class DDRModel:
         self.state_scratch = np.empty((2, n, 2), self.dtype)
         self.int_scratch = np.empty((3, n), np.int64)
         self.fields = np.zeros((4, n), self.dtype)  # rho, rho_near, P, P_near
-        self.lanes = np.zeros((K.N_LANE_ROWS, n + K.LANES), self.dtype)  # pair-pass scratch
+        self.lanes = padded_rows(K.N_LANE_ROWS, n, self.dtype)  # pair-pass scratch (SoA)
         self.flag = np.zeros(n, np.int8)
         ang = 2.0 * np.pi * (np.arange(N_COINCIDENT_DIRS) + 0.5) / N_COINCIDENT_DIRS
         self.coincident_dirs = np.stack([np.cos(ang), np.sin(ang)], 1).astype(self.dtype)

@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from sphcli.physics.grid import cell_of, sort_state
+from sphcli.physics.lanes import BLOCK, LANES, lane_total
 
 # Layout of the parameter vector `prm` (built by ddr.DDRModel.parameter_vector).
 P_RADIUS, P_INV_RADIUS, P_REST, P_K, P_KNEAR = 0, 1, 2, 3, 4
@@ -60,38 +61,20 @@ def integrate(x, v, D, prm, flag):
     return n_bad
 
 
-# Strict IEEE arithmetic in the pair sums, on purpose. With fastmath reassociation LLVM
-# vectorised them (+9 % throughput), but the summation order then depended on inlining
-# decisions that differ between a fresh compile and a cache load: two processes gave
-# different last bits for the same scenario (caught by the sweep tests on a cold cache).
-_SPAN_MATH = False
+# Strict IEEE arithmetic in the pair sums, on purpose (no fastmath). With fastmath
+# reassociation LLVM vectorised them (+9 % throughput), but the summation order then depended
+# on inlining decisions that differ between a fresh compile and a cache load: two processes
+# gave different last bits for the same scenario (caught by the sweep tests on a cold cache).
 
-# Lane-structured pair sums. A row span of candidates is visited in chunks of LANES
-# consecutive slots; the term of lane k of every chunk is added to accumulator k, lanes
-# past the span's end add 0, and the LANES accumulators are summed in index order at the
-# end. The summation order is fixed by this source - not by the compiler, the vector
-# width or the thread count - and the chunk loop has no loop-carried dependence, so LLVM
-# vectorises it into plain vector arithmetic with no scalar remainder. Measured on the 1e5
-# viscous pool (density pass, 1 thread): 17.6 -> 10.8 ms in float64, 20.1 -> 7.7 ms in
-# float32 (the per-span loop ran spans of ~11 candidates mostly in its scalar remainder).
-# 16, not 8: LLVM fully unrolls an 8-trip loop into scalar code before it vectorises.
-LANES = 16
-# Particles per parallel work item (each item owns its accumulator arrays).
-BLOCK = 64
+# Pair sums are lane-structured (sphcli/physics/lanes.py). Measured on the 1e5 viscous pool
+# (1 thread): a step 62 -> 35 ms in float64 and 24 ms in float32; the per-span loop before
+# ran spans of ~11 candidates mostly in its scalar remainder.
+
 # Rows of the padded structure-of-arrays scratch `lanes` (shape (6, n + LANES)): sorted
 # positions, velocities and pressures; the LANES padding columns stay 0 and are read only
 # by lanes past the array's end, whose terms are masked to 0.
 L_X, L_Y, L_VX, L_VY, L_P, L_PN = 0, 1, 2, 3, 4, 5
 N_LANE_ROWS = 6
-
-
-@njit(cache=True, inline="always")
-def _lane_total(acc):
-    """Sum of the LANES accumulators in index order."""
-    total = acc[0]
-    for k in range(1, LANES):
-        total += acc[k]
-    return total
 
 
 @njit(cache=True, parallel=True)
@@ -151,12 +134,12 @@ def densities(lanes, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, 
                         acc2[k] += q2
                         if near is not None:
                             acc3[k] += q2 * q
-            s2 = _lane_total(acc2) - one  # the self term (q = 1)
+            s2 = lane_total(acc2) - one  # the self term (q = 1)
             rho[i] = s2
             press[i] = k_stiff * (s2 - rest)
             lanes[L_P, i] = press[i]
             if near is not None:
-                s3 = _lane_total(acc3) - one
+                s3 = lane_total(acc3) - one
                 rho_near[i] = s3
                 press_near[i] = k_near * s3
             else:
@@ -258,7 +241,7 @@ def displacements(x, ids, lanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                         c = mag * inv_d if k < m else zero
                         acc_x[k] += c * dx
                         acc_y[k] += c * dy
-            n_close = _lane_total(acc_close)
+            n_close = lane_total(acc_close)
             sx_close = zero  # coincident pairs (rare), added after the lanes
             sy_close = zero
             if n_close > one:  # more close pairs than the particle itself
@@ -284,8 +267,8 @@ def displacements(x, ids, lanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                                 mag += q * q * (pni + ppn[j])
                             sx_close += mag * ux
                             sy_close += mag * uy
-            sx = _lane_total(acc_x) + sx_close
-            sy = _lane_total(acc_y) + sy_close
+            sx = lane_total(acc_x) + sx_close
+            sy = lane_total(acc_y) + sy_close
             D[i, 0] = ddx - dt2 * sx
             D[i, 1] = ddy - dt2 * sy
 

@@ -16,6 +16,7 @@ from sphcli.io.h5md import Frame
 from sphcli.physics import wcsph_kernels as K
 from sphcli.physics.ddr import Divergence
 from sphcli.physics.grid import counting_sort, grid_shape
+from sphcli.physics.lanes import padded_rows
 from sphcli.physics.sph_kernels import (
     KERNEL_IDS,
     SUPPORT_FACTOR,
@@ -24,7 +25,17 @@ from sphcli.physics.sph_kernels import (
 )
 from sphcli.scenario.schema import Scenario
 
-CELLS_PER_SUPPORT = 3  # grid cell = support / 3: measured 4 % faster than / 2, 40 % faster than / 1
+# grid cell = support / CELLS_PER_SUPPORT. With lane-structured sums (lanes.py) wide cells
+# win: longer row spans fill the 16-lane chunks (1e5 tank, Wendland, 1 thread: 3.32e6
+# particle-steps/s at support / 3, 3.56e6 at / 2, 3.96e6 at / 1). The Gaussian sums one
+# candidate at a time (exp has no vector form), so it keeps the narrow cells, fewest
+# candidates.
+CELLS_PER_SUPPORT = {"gaussian": 3}
+DEFAULT_CELLS_PER_SUPPORT = 1
+
+
+def cells_per_support(kernel: str) -> int:
+    return CELLS_PER_SUPPORT.get(kernel, DEFAULT_CELLS_PER_SUPPORT)
 # cell budget: a tank is mostly air. The dam break needs 6.7 cells of support/3 per particle;
 # under grid.py's default budget of 4 its cells were 1.3x too wide (2.7 instead of 1.7
 # candidates per neighbour) and a step 1.4x slower
@@ -175,9 +186,11 @@ class WCSPHModel:
     substeps = 1
     units = UNITS
 
-    def __init__(self, sc: Scenario, cells_per_support: int = CELLS_PER_SUPPORT):
+    def __init__(self, sc: Scenario, grid_cells_per_support: int | None = None):
         self.scenario = sc
         p = sc.sph
+        if grid_cells_per_support is None:
+            grid_cells_per_support = cells_per_support(p.kernel)
         dx = self.dx = sc.simulation.spacing
         self.kid = KERNEL_IDS[p.kernel]
         self.h = p.h_factor * dx
@@ -195,7 +208,7 @@ class WCSPHModel:
         self.offset = np.array([pad, pad])
         ext_w, ext_h = w + 2 * pad, hgt + 2 * pad
         cell, ncx, ncy, reach = grid_shape(ext_w, ext_h, self.support, self.n + self.n_walls,
-                                           cells_per_support, CELLS_PER_PARTICLE)
+                                           grid_cells_per_support, CELLS_PER_PARTICLE)
         self.inv_cell = 1.0 / cell
         self.grid_i = np.array([ncx, ncy, reach], np.int64)
         self.x = np.ascontiguousarray(x + self.offset)
@@ -204,6 +217,11 @@ class WCSPHModel:
         self.ids = np.arange(self.n, dtype=np.int64)
         self.cell_start = np.zeros(ncx * ncy + 1, np.int64)
         self.xw, self.wall_start = self._sorted_walls(xw + self.offset, ncx, ncy)
+        self.lanes = padded_rows(K.N_LANE_ROWS, self.n, np.float64)  # pair-pass scratch
+        self.wlanes = padded_rows(K.N_WALL_ROWS, self.n_walls, np.float64)
+        self.wlanes[K.W_X, :self.n_walls] = self.xw[:, 0]
+        self.wlanes[K.W_Y, :self.n_walls] = self.xw[:, 1]
+        self.wlanes[K.W_RHO, :self.n_walls] = p.rest_density
         self.x_tmp = np.empty_like(self.x)
         self.v_tmp = np.empty_like(self.v)
         self.ids_tmp = np.empty_like(self.ids)
@@ -270,8 +288,8 @@ class WCSPHModel:
     def _accelerations(self, t: float) -> None:
         K.accelerations(self.kid, self.x, self.v, self.ids, self.xw, self.prm, self.grid_i,
                         self.inv_cell, self.cell_start, self.wall_start, self.x_tmp, self.v_tmp,
-                        self.ids_tmp, self.keys, self.order, self.rho, self.press,
-                        self.p_over_rho2, self.wall_rho, self.wall_p_over_rho2, self.viscous, t,
+                        self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes,
+                        self.rho, self.press, self.p_over_rho2, self.wall_rho, self.wall_p_over_rho2, self.viscous, t,
                         self.a)
 
     # --- the driver's interface ------------------------------------------------------------
@@ -317,8 +335,9 @@ class WCSPHModel:
         done, landed, n_bad = K.advance(
             self.kid, self.x, self.v, self.a, self.ids, self.xw, self.prm, self.grid_i,
             self.inv_cell, self.cell_start, self.wall_start, self.x_tmp, self.v_tmp,
-            self.ids_tmp, self.keys, self.order, self.rho, self.press, self.p_over_rho2,
-            self.wall_rho, self.wall_p_over_rho2, self.viscous, self.clock, n_steps,
+            self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes, self.rho, self.press,
+            self.p_over_rho2, self.wall_rho, self.wall_p_over_rho2, self.viscous, self.clock,
+            n_steps,
             self._next_output_time(), self.flag, self.chunk_out)
         self.step += int(done)
         self._frame_due = bool(landed)

@@ -31,7 +31,15 @@ import numpy as np
 from numba import njit, prange
 
 from sphcli.physics.grid import cell_of, sort_state
-from sphcli.physics.sph_kernels import kernel_slope_over_r, kernel_value
+from sphcli.physics.lanes import BLOCK, LANES, lane_total
+from sphcli.physics.sph_kernels import (
+    CUBIC,
+    GAUSSIAN,
+    POLY6_SPIKY,
+    WENDLAND,
+    kernel_slope_over_r,
+    kernel_value,
+)
 
 P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_SUPPORT2, P_MASS, P_RHO0, P_B = 0, 1, 2, 3, 4, 5, 6, 7
 P_GAMMA, P_C0, P_ALPHA, P_ETA2, P_GX, P_GY, P_RAMP, P_CFL = 8, 9, 10, 11, 12, 13, 14, 15
@@ -42,6 +50,12 @@ N_PARAMS = 19
 LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_FIXED = 0, 1, 2, 3
 # divergence codes
 OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
+# rows of the padded structure-of-arrays scratch of the fluid (`lanes`) and of the walls
+# (`wlanes`; positions set once, density and p / rho^2 by wall_pressure)
+L_X, L_Y, L_VX, L_VY, L_RHO, L_POR2 = 0, 1, 2, 3, 4, 5
+N_LANE_ROWS = 6
+W_X, W_Y, W_RHO, W_POR2 = 0, 1, 2, 3
+N_WALL_ROWS = 4
 
 
 @njit(cache=True, parallel=True)
@@ -87,14 +101,40 @@ def _row_span(cell_start, gy, cx, reach, ncx):
 
 
 @njit(cache=True, inline="always")
-def _kernel_sum(kid, pts, j_first, j_last, xi, yi, inv_h, sigma):
-    """sum_j W_ij over one span; branch-free (W is 0 beyond the support)."""
-    s = 0.0
-    for j in range(j_first, j_last):
-        dx = xi - pts[j, 0]
-        dy = yi - pts[j, 1]
-        s += kernel_value(kid, np.sqrt(dx * dx + dy * dy), inv_h, sigma)
-    return s
+def _kernel_sum(kid, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc):
+    """_kernel_sum_of with the kernel id as a compile-time constant in each branch, so that
+    every chunk loop holds one kernel's arithmetic (with the id's test inside, the cubic and
+    spiky loops were not vectorised: forces 4.6x slower)."""
+    if kid == WENDLAND:
+        _kernel_sum_of(WENDLAND, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc)
+    elif kid == CUBIC:
+        _kernel_sum_of(CUBIC, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc)
+    elif kid == GAUSSIAN:
+        _kernel_sum_of(GAUSSIAN, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc)
+    else:
+        _kernel_sum_of(POLY6_SPIKY, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc)
+
+
+@njit(cache=True, inline="always")
+def _kernel_sum_of(kid, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc):
+    """acc[k] += W_ij for the lane-k candidates of one span (lanes.py); branch-free
+    (W is 0 beyond the support). The Gaussian's exp() has no vector form here: padded lanes
+    would cost an exp each, so it sums the span's candidates one by one into acc[0]."""
+    if kid == GAUSSIAN:
+        for j in range(j_first, j_last):
+            dx = xi - px[j]
+            dy = yi - py[j]
+            acc[0] += kernel_value(kid, np.sqrt(dx * dx + dy * dy), inv_h, sigma)
+        return
+    for j0 in range(j_first, j_last, LANES):
+        m = j_last - j0
+        ju = np.uint64(j0)
+        for k in range(LANES):
+            jk = ju + np.uint64(k)
+            dx = xi - px[jk]
+            dy = yi - py[jk]
+            wv = kernel_value(kid, np.sqrt(dx * dx + dy * dy), inv_h, sigma)
+            acc[k] += wv if k < m else 0.0
 
 
 @njit(cache=True, inline="always")
@@ -123,10 +163,20 @@ def tait(rho, rho0, b, gamma, clamp):
 
 
 @njit(cache=True, parallel=True)
-def density(kid, x, xw, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho, press,
-            p_over_rho2):
+def fill_lanes(x, v, lanes):
+    """Copy the sorted fluid positions and velocities into the structure-of-arrays scratch."""
+    for i in prange(x.shape[0]):
+        lanes[L_X, i] = x[i, 0]
+        lanes[L_Y, i] = x[i, 1]
+        lanes[L_VX, i] = v[i, 0]
+        lanes[L_VY, i] = v[i, 1]
+
+
+@njit(cache=True, parallel=True)
+def density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho,
+            press, p_over_rho2):
     """Summation density over fluid and wall particles (self included), the Tait pressure
-    and p / rho^2 (hoisted out of the force loop)."""
+    and p / rho^2 (hoisted out of the force loop); rho and p / rho^2 also go to `lanes`."""
     inv_h = prm[P_INV_H]
     sigma = prm[P_SIGMA]
     mass = prm[P_MASS]
@@ -134,26 +184,36 @@ def density(kid, x, xw, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, 
     b = prm[P_B]
     gamma = prm[P_GAMMA]
     clamp = prm[P_CLAMP] > 0.0
-    for i in prange(x.shape[0]):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
-        s = 0.0
-        for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-            j0, j1 = _row_span(cell_start, gy, cx, reach, ncx)
-            s += _kernel_sum(kid, x, j0, j1, xi, yi, inv_h, sigma)
-            j0, j1 = _row_span(wall_start, gy, cx, reach, ncx)
-            s += _kernel_sum(kid, xw, j0, j1, xi, yi, inv_h, sigma)
-        r = mass * s
-        p = tait(r, rho0, b, gamma, clamp)
-        rho[i] = r
-        press[i] = p
-        p_over_rho2[i] = p / (r * r)
+    n = rho.shape[0]
+    px = lanes[L_X]
+    py = lanes[L_Y]
+    wx = wlanes[W_X]
+    wy = wlanes[W_Y]
+    for blk in prange((n + BLOCK - 1) // BLOCK):
+        acc = np.empty(LANES)
+        for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
+            xi = px[i]
+            yi = py[i]
+            cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
+            for k in range(LANES):
+                acc[k] = 0.0
+            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                j0, j1 = _row_span(cell_start, gy, cx, reach, ncx)
+                _kernel_sum(kid, px, py, j0, j1, xi, yi, inv_h, sigma, acc)
+                j0, j1 = _row_span(wall_start, gy, cx, reach, ncx)
+                _kernel_sum(kid, wx, wy, j0, j1, xi, yi, inv_h, sigma, acc)
+            r = mass * lane_total(acc)
+            p = tait(r, rho0, b, gamma, clamp)
+            rho[i] = r
+            press[i] = p
+            p_over_rho2[i] = p / (r * r)
+            lanes[L_RHO, i] = r
+            lanes[L_POR2, i] = p / (r * r)
 
 
 @njit(cache=True, parallel=True)
 def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, reach,
-                  cell_start, wall_rho, wall_p_over_rho2):
+                  cell_start, wall_rho, wall_p_over_rho2, wlanes):
     """Adami 2012 eq. 27 for static walls: p_w extrapolated from the fluid around it with
     the hydrostatic correction; rho_w from the inverse Tait equation. Walls with no fluid
     in reach get p = 0, rho = rho0."""
@@ -194,69 +254,126 @@ def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, r
             r = rho0
         wall_rho[w] = r
         wall_p_over_rho2[w] = p / (r * r)
+        wlanes[W_RHO, w] = r
+        wlanes[W_POR2, w] = p / (r * r)
 
 
 @njit(cache=True, inline="always")
-def _force_span(kid, pts, vel, rho_j, por2_j, j_first, j_last, xi, yi, vxi, vyi, rho_i, por2_i,
-                inv_h, sigma_d, eta2, visc_coef, viscous, moving):
-    """sum_j (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) (dW/dr / r) (x_i - x_j) over one span,
-    branch-free: the kernel factor is 0 beyond the support and the pair vector is 0 for the
-    particle itself. Pi_ij = -alpha c0 h min(v_ij.x_ij, 0) / ((r^2 + eta^2) rho_ij) with
-    rho_ij = (rho_i + rho_j)/2 (visc_coef = 2 alpha c0 h). `moving` is False for walls
-    (v_j = 0); `viscous` None compiles Pi out."""
-    sx = 0.0
-    sy = 0.0
-    for j in range(j_first, j_last):
-        dx = xi - pts[j, 0]
-        dy = yi - pts[j, 1]
-        r2 = dx * dx + dy * dy
-        f = kernel_slope_over_r(kid, np.sqrt(r2), inv_h, sigma_d)
-        term = por2_i + por2_j[j]
-        if viscous is not None:
-            if moving:
-                vdotr = (vxi - vel[j, 0]) * dx + (vyi - vel[j, 1]) * dy
-            else:
-                vdotr = vxi * dx + vyi * dy
-            term -= visc_coef * min(vdotr, 0.0) / ((r2 + eta2) * (rho_i + rho_j[j]))
-        c = term * f
-        sx += c * dx
-        sy += c * dy
-    return sx, sy
+def _force_span(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, vxi, vyi, rho_i,
+                por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, moving, acc_x, acc_y):
+    """_force_span_of with the kernel id as a compile-time constant (see _kernel_sum)."""
+    if kid == WENDLAND:
+        _force_span_of(WENDLAND, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, vxi,
+                       vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, moving,
+                       acc_x, acc_y)
+    elif kid == CUBIC:
+        _force_span_of(CUBIC, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, vxi,
+                       vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, moving,
+                       acc_x, acc_y)
+    elif kid == GAUSSIAN:
+        _force_span_of(GAUSSIAN, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, vxi,
+                       vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, moving,
+                       acc_x, acc_y)
+    else:
+        _force_span_of(POLY6_SPIKY, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi,
+                       vxi, vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous,
+                       moving, acc_x, acc_y)
+
+
+@njit(cache=True, inline="always")
+def _force_span_of(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, vxi, vyi,
+                   rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, moving, acc_x,
+                   acc_y):
+    """acc[k] += (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) (dW/dr / r) (x_i - x_j) for the lane-k
+    candidates of one span (lanes.py), branch-free: the kernel factor is 0 beyond the
+    support and the pair vector is 0 for the particle itself. Pi_ij = -alpha c0 h
+    min(v_ij.x_ij, 0) / ((r^2 + eta^2) rho_ij) with rho_ij = (rho_i + rho_j)/2
+    (visc_coef = 2 alpha c0 h). `moving` is False for walls (v_j = 0, pvx/pvy unused);
+    `viscous` None compiles Pi out. The Gaussian sums one by one into lane 0 (see
+    _kernel_sum_of)."""
+    if kid == GAUSSIAN:
+        for j in range(j_first, j_last):
+            fx, fy = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, xi, yi, vxi, vyi,
+                                 rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous,
+                                 moving)
+            acc_x[0] += fx
+            acc_y[0] += fy
+        return
+    for j0 in range(j_first, j_last, LANES):
+        m = j_last - j0
+        ju = np.uint64(j0)
+        for k in range(LANES):
+            fx, fy = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, ju + np.uint64(k), xi,
+                                 yi, vxi, vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef,
+                                 viscous, moving)
+            acc_x[k] += fx if k < m else 0.0
+            acc_y[k] += fy if k < m else 0.0
+
+
+@njit(cache=True, inline="always")
+def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, xi, yi, vxi, vyi, rho_i, por2_i, inv_h,
+                sigma_d, eta2, visc_coef, viscous, moving):
+    """(p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) (dW/dr / r) (x_i - x_j) of one pair."""
+    dx = xi - px[j]
+    dy = yi - py[j]
+    r2 = dx * dx + dy * dy
+    f = kernel_slope_over_r(kid, np.sqrt(r2), inv_h, sigma_d)
+    term = por2_i + ppor2[j]
+    if viscous is not None:
+        if moving:
+            vdotr = (vxi - pvx[j]) * dx + (vyi - pvy[j]) * dy
+        else:
+            vdotr = vxi * dx + vyi * dy
+        term -= visc_coef * min(vdotr, 0.0) / ((r2 + eta2) * (rho_i + prho[j]))
+    c = term * f
+    return c * dx, c * dy
 
 
 @njit(cache=True, parallel=True)
-def forces(kid, x, v, rho, p_over_rho2, xw, wall_rho, wall_p_over_rho2, prm, gx, gy_acc,
-           inv_cell, ncx, ncy, reach, cell_start, wall_start, viscous, a):
+def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_start,
+           wall_start, viscous, a):
     """a_i = g - m sum_j (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij, fluid and walls."""
     inv_h = prm[P_INV_H]
     sigma_d = prm[P_SIGMA_D]
     mass = prm[P_MASS]
     eta2 = prm[P_ETA2]
     visc_coef = 2.0 * prm[P_ALPHA] * prm[P_C0] * prm[P_H]
-    for i in prange(x.shape[0]):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        vxi = v[i, 0]
-        vyi = v[i, 1]
-        rho_i = rho[i]
-        por2_i = p_over_rho2[i]
-        cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
-        sx = 0.0
-        sy = 0.0
-        for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-            j0, j1 = _row_span(cell_start, gy, cx, reach, ncx)
-            ax, ay = _force_span(kid, x, v, rho, p_over_rho2, j0, j1, xi, yi, vxi, vyi, rho_i,
-                                 por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, True)
-            sx += ax
-            sy += ay
-            j0, j1 = _row_span(wall_start, gy, cx, reach, ncx)
-            ax, ay = _force_span(kid, xw, xw, wall_rho, wall_p_over_rho2, j0, j1, xi, yi, vxi,
-                                 vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous,
-                                 False)
-            sx += ax
-            sy += ay
-        a[i, 0] = gx - mass * sx
-        a[i, 1] = gy_acc - mass * sy
+    n = a.shape[0]
+    px = lanes[L_X]
+    py = lanes[L_Y]
+    pvx = lanes[L_VX]
+    pvy = lanes[L_VY]
+    prho = lanes[L_RHO]
+    ppor2 = lanes[L_POR2]
+    wx = wlanes[W_X]
+    wy = wlanes[W_Y]
+    wrho = wlanes[W_RHO]
+    wpor2 = wlanes[W_POR2]
+    for blk in prange((n + BLOCK - 1) // BLOCK):
+        acc_x = np.empty(LANES)
+        acc_y = np.empty(LANES)
+        for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
+            xi = px[i]
+            yi = py[i]
+            vxi = pvx[i]
+            vyi = pvy[i]
+            rho_i = prho[i]
+            por2_i = ppor2[i]
+            cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
+            for k in range(LANES):
+                acc_x[k] = 0.0
+                acc_y[k] = 0.0
+            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                j0, j1 = _row_span(cell_start, gy, cx, reach, ncx)
+                _force_span(kid, px, py, pvx, pvy, prho, ppor2, j0, j1, xi, yi, vxi, vyi,
+                            rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, True,
+                            acc_x, acc_y)
+                j0, j1 = _row_span(wall_start, gy, cx, reach, ncx)
+                _force_span(kid, wx, wy, wx, wy, wrho, wpor2, j0, j1, xi, yi, vxi, vyi,
+                            rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, False,
+                            acc_x, acc_y)
+            a[i, 0] = gx - mass * lane_total(acc_x)
+            a[i, 1] = gy_acc - mass * lane_total(acc_y)
 
 
 @njit(cache=True, parallel=True)
@@ -318,26 +435,27 @@ def gravity_at(prm, t):
 
 @njit(cache=True)
 def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start,
-                  x_tmp, v_tmp, ids_tmp, keys, order, rho, press, p_over_rho2, wall_rho,
-                  wall_p_over_rho2, viscous, t, a):
+                  x_tmp, v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, press, p_over_rho2,
+                  wall_rho, wall_p_over_rho2, viscous, t, a):
     """Sort the fluid into the grid, then density, wall pressure and forces at time t."""
     ncx = grid_i[0]
     ncy = grid_i[1]
     reach = grid_i[2]
     sort_state(x, v, ids, inv_cell, ncx, ncy, keys, order, cell_start, x_tmp, v_tmp, ids_tmp)
-    density(kid, x, xw, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho, press,
-            p_over_rho2)
+    fill_lanes(x, v, lanes)
+    density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho,
+            press, p_over_rho2)
     gx, gy = gravity_at(prm, t)
     wall_pressure(kid, xw, x, rho, press, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start,
-                  wall_rho, wall_p_over_rho2)
-    forces(kid, x, v, rho, p_over_rho2, xw, wall_rho, wall_p_over_rho2, prm, gx, gy, inv_cell,
-           ncx, ncy, reach, cell_start, wall_start, viscous, a)
+                  wall_rho, wall_p_over_rho2, wlanes)
+    forces(kid, lanes, wlanes, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start, wall_start,
+           viscous, a)
 
 
 @njit(cache=True)
 def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
-            v_tmp, ids_tmp, keys, order, rho, press, p_over_rho2, wall_rho, wall_p_over_rho2,
-            viscous, clock, max_steps, t_stop, flag, chunk_out):
+            v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, press, p_over_rho2, wall_rho,
+            wall_p_over_rho2, viscous, clock, max_steps, t_stop, flag, chunk_out):
     """Up to `max_steps` leapfrog steps, the last one shortened to land on t_stop exactly.
 
     clock = [t, dt_next, limiter, dt_last] (float64) is read and updated. Returns
@@ -355,8 +473,8 @@ def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start
             return s, False, n_bad
         t = t_stop if landed else t + dt
         accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
-                      v_tmp, ids_tmp, keys, order, rho, press, p_over_rho2, wall_rho,
-                      wall_p_over_rho2, viscous, t, a)
+                      v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, press, p_over_rho2,
+                      wall_rho, wall_p_over_rho2, viscous, t, a)
         kick(v, a, dt)
         clock[0] = t
         clock[3] = dt
