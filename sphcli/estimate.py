@@ -41,23 +41,22 @@ TIME_LIMIT_S = 24 * 3600.0  # estimated wall time at the threads the run uses
 
 # --- rate table: seconds per particle-(sub-)step = T0 + T1 x neighbours, 1 thread --------------
 # Measured 2026-12-13 with benchmarks/bench_estimate.py on this project's machine (2 shared
-# cores, Xeon with AVX-512, busy: +-30 % between repeats): ddr pools of 2e4 particles at
-# radius 6, 9, 12 (41, 90, 159 neighbours: 5.9e-7, 1.4e-6, 1.7e-6 s) without viscosity,
-# whose cost viscosity multiplies by DDR_VISCOSITY_FACTOR (benchmarks/bench_terms.py).
-# wcsph, re-measured after the grid's cell budget was raised for it (a step of the dam
-# break became 1.4x cheaper): the dam break at dx = 0.01 (2e4 fluid + 3018 wall particles,
-# 20 neighbours) 3.7e-7 s per fluid particle-step, at dx = 0.02 the same; a 2e4 tank with
-# Wendland 3.7e-7 s, with Gaussian (44 neighbours, an exp() per pair) 4.8x that
-# (KERNEL_FACTOR on top of the neighbour term). The split into T0 and T1 keeps the old
-# measured ratio. Good to a factor of ~1.5: enough to tell minutes from days, which is what
-# the guard needs.
+# cores, Xeon with AVX-512), after the lane-structured pair sums (sphcli/physics/lanes.py):
+# ddr pools of 2e4 particles at radius 6, 9, 12 (41, 90, 159 neighbours: 3.45e-7, 5.37e-7,
+# 7.77e-7 s, fitted) without viscosity, whose cost viscosity multiplies by
+# DDR_VISCOSITY_FACTOR (benchmarks/bench_terms.py: 1.134 / 1.015). wcsph: a 2e4 tank with
+# Wendland (20 neighbours) 2.34e-7 s per fluid particle-step, the dam break at dx = 0.02
+# 2.69e-7 (benchmarks/bench_wcsph.py); the table takes 2.5e-7 at 20 neighbours, split into
+# T0 and T1 in the earlier measured ratio. The Gaussian (44 neighbours, an exp() per pair,
+# summed one candidate at a time) 1.55e-6 s: KERNEL_FACTOR on top of the neighbour term.
+# Good to a factor of ~1.5: enough to tell minutes from days, which is what the guard needs.
 RATE_TABLE = {
-    "ddr": {"t0": 1.5e-7, "t1": 1.1e-8},
-    "wcsph": {"t0": 1.06e-7, "t1": 1.33e-8},
+    "ddr": {"t0": 2.0e-7, "t1": 3.64e-9},
+    "wcsph": {"t0": 7.2e-8, "t1": 9.0e-9},
 }
-KERNEL_FACTOR = {"gaussian": 2.6}
-DDR_VISCOSITY_FACTOR = 1.38
-THREAD_EFFICIENCY = 0.95    # 2 threads measured 1.87-2.01x on the bench pools
+KERNEL_FACTOR = {"gaussian": 3.3}
+DDR_VISCOSITY_FACTOR = 1.12
+THREAD_EFFICIENCY = 0.9     # 2 threads measured 1.74-1.85x at 1e5 (bench_ddr, bench_wcsph; 2026-12-13)
 # Compressed / uncompressed size of the 1e5 pool's trajectory (README, Benchmarks):
 # gzip level 1 7.0 MB, lzf 9.1 MB, none 12.1 MB.
 COMPRESSION_RATIO = {"gzip": 0.58, "lzf": 0.75, "none": 1.0}

@@ -127,7 +127,7 @@ def test_guard_refuses_everyone_everyones_neighbour_at_a_million(tmp_path):
     r = invoke("run", src, "-o", out, "--threads", 1)
     assert r.exit_code == 2 and not out.exists()
     assert r.output == (f"error: {src}: estimated cost too high (1000000 particles x 1e+06 "
-                        f"neighbours x 100 steps x 1 sub-steps: time 12.7 days > 24 h at 1 "
+                        f"neighbours x 100 steps x 1 sub-steps: time 4.21 days > 24 h at 1 "
                         f"thread); pass --no-guard to run it anyway\n")
     r = invoke("run", src, "--dry-run", "--threads", 1)
     assert r.exit_code == 0

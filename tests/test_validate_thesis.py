@@ -26,8 +26,9 @@ def test_thesis_figures_full_size(tmp_path):
     ref, k, g = rows["stiffness=0.05"], rows["stiffness=0.5"], rows["gravity=0.981"]
     assert rho5[nn] > rho10[nn] > rho25[nn]  # figures 5-7: tighter packing
     assert k["kinetic_energy"] > 5 * ref["kinetic_energy"]  # figure 9: larger repulsion
-    # taller: 98 % height 24.3 vs 19.6 (1.24x) with the strict-IEEE kernels (ec498df, the
-    # README's table); the 1.3 bound dated from the fastmath kernels' 27.2 vs 16.7
-    assert k["height_p98"] > 1.15 * ref["height_p98"]
+    # taller, as the second-half mean of the 98 % height (27.7 vs 18.0 = 1.54x with the
+    # lane-structured sums, the README's table); the last frame alone is a random phase of a
+    # bouncing liquid (1.79x now, 1.24x and 1.63x with earlier last bits)
+    assert k["height_p98_mean"] > 1.3 * ref["height_p98_mean"]
     assert g["kinetic_energy"] > 10 * ref["kinetic_energy"]  # figure 11: gas-like
     assert g[nn] > 1.2 * ref[nn] and g["height_p98_std"] > 1.5 * ref["height_p98_std"]

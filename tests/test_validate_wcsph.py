@@ -8,6 +8,7 @@ import pytest
 from click.testing import CliRunner
 
 from sphcli.cli import main
+from sphcli.experiments import surge_front_vs_martin_moyce
 from sphcli.io.reader import Trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,3 +50,13 @@ def test_dam_break_full_size(tmp_path):
     assert np.all(excess <= 0), excess.max()
     assert front[t <= 1.0].max() > 3.9  # x = 4a reached before t = 1 s
     assert np.all(leaks == 0)
+    # Martin & Moyce 1952 (figure 3, n^2 = 2), Z = x / a. Measured 2026-12-13 at dx = 0.02:
+    # Z_run - Z_exp within -0.031 .. +0.010 against the larger column (a = 2.25 in), and
+    # -0.05 .. +0.03 against the smaller one except its last point, Z 3.73 at T 2.95, which
+    # the run trails by 0.23 - where the two experimental series themselves differ by 0.16
+    # (the larger column's interpolated Z is 3.57: the paper's scale effect)
+    diffs = surge_front_vs_martin_moyce(t, front, a=1.0, g=9.81)
+    for name, d in diffs.items():
+        print(f"surge front vs Martin & Moyce 1952 ({name}): Z differences {np.round(d, 3)}")
+    assert len(diffs["a = 2.25 in"]) == 4 and np.abs(diffs["a = 2.25 in"]).max() < 0.1
+    assert len(diffs["a = 1.125 in"]) == 5 and np.abs(diffs["a = 1.125 in"]).max() < 0.3
