@@ -16,9 +16,11 @@ One time step (kick-drift-kick leapfrog, symplectic; Monaghan 2005 sec. 9):
 Every pass gathers per particle over the neighbours in a fixed scan order, so the result
 does not depend on the thread count. Wall particles are static and sorted once.
 Scalar parameters arrive in `prm` (index names below). The kernel id `kid` is an int64
-constant of a run; LLVM hoists its tests out of the pair loops (compiling one
-specialisation per kernel with numba.literally measured no faster).
+constant of a run, tested outside the chunk loops (_kernel_sum, _force_span): each branch
+calls the loop with the id as a compile-time constant, so each loop holds one kernel.
 
+The pair sums are lane-structured (lanes.py): positions, velocities, densities and
+p / rho^2 are read from padded structure-of-arrays copies (`lanes`, `wlanes`).
 The pair loops are branch-free on purpose. Skipping candidates beyond the support with a
 branch was 1.4x faster on a resting lattice (the branch is predictable there) but
 1.25-1.6x slower once the dam break is disordered (t > 0.2 s); trimming each row's span to the
