@@ -111,11 +111,17 @@ def small_scene_rate(repeats: int = 5) -> dict:
     return {"n": 500, "threads": threads, "substeps_per_s": statistics.median(rates)}
 
 
-def output_cost(n: int = 100_000, steps: int = 40, repeats: int = 3) -> dict:
-    """Wall time of the 1e5 pool with a frame written every 10th step vs. no output."""
+def output_cost(n: int = 100_000, steps: int = 40, repeats: int = 7) -> dict:
+    """The 1e5 pool with a frame written every 10th step vs. no output, interleaved runs.
+
+    Two measures: the difference of the median wall times (what a user sees, but on a
+    shared machine the noise of two ~1 s runs is +-10 %), and the time spent inside the
+    output path itself - frame extraction (model.frame) plus the writer (H5MDWriter.write:
+    copy, compression, flushes) - over the whole run, timed in the same runs."""
     import shutil
 
     from sphcli import driver
+    from sphcli.io.h5md import H5MDWriter
     from sphcli.runner import run_to_file
     from sphcli.scenario.loader import LoadedScenario
 
@@ -123,20 +129,40 @@ def output_cost(n: int = 100_000, steps: int = 40, repeats: int = 3) -> dict:
     doc["simulation"].update({"steps": steps, "output_every": 10})
     loaded = validate_document(doc, "bench")
     tmp = tempfile.mkdtemp()
-    with_out, without = [], []
+    with_out, without, inside = [], [], []
+    spent = [0.0]
+
+    def timed(fn):
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[0] += time.perf_counter() - t0
+        return wrapper
+
+    model_cls = type(driver.build_model(loaded.scenario))
+    originals = (H5MDWriter.write, model_cls.frame)
     try:
         for k in range(repeats):
             t0 = time.perf_counter()
             driver.run(loaded.scenario, [])
             without.append(time.perf_counter() - t0)
+            H5MDWriter.write, model_cls.frame = timed(originals[0]), timed(originals[1])
+            spent[0] = 0.0
             t0 = time.perf_counter()
             run_to_file(LoadedScenario(loaded.scenario, "bench"), f"{tmp}/o{k}.h5", xdmf=False)
-            with_out.append(time.perf_counter() - t0)
+            wall = time.perf_counter() - t0
+            H5MDWriter.write, model_cls.frame = originals
+            with_out.append(wall)
+            inside.append(spent[0] / wall)
     finally:
+        H5MDWriter.write, model_cls.frame = originals
         shutil.rmtree(tmp)
     a, b = statistics.median(with_out), statistics.median(without)
-    return {"n": n, "steps": steps, "output_every": 10, "with_output_s": a, "without_s": b,
-            "output_fraction": (a - b) / a}
+    return {"n": n, "steps": steps, "output_every": 10, "repeats": repeats,
+            "with_output_s": a, "without_s": b, "output_fraction": (a - b) / a,
+            "inside_output_fraction": statistics.median(inside)}
 
 
 def float32_deviation(steps: int = 200) -> dict:
@@ -192,7 +218,9 @@ def run_bench(sizes: list[int], threads: list[int], quick: bool = False, echo=pr
     echo(f"thesis scene (500 particles, {small['threads']} thread): "
          f"{small['substeps_per_s']:.0f} sub-steps/s")
     oc = output_cost(10_000 if quick else 100_000)
-    echo(f"output every 10th frame at N={oc['n']}: {100 * oc['output_fraction']:.1f} % of the run")
+    echo(f"output every 10th frame at N={oc['n']}: {100 * oc['output_fraction']:.1f} % of the run "
+         f"(median wall times, {oc['repeats']} interleaved runs each); time inside frame "
+         f"extraction and writer: {100 * oc['inside_output_fraction']:.1f} % of the run")
     ct = compile_times()
     echo(f"compile: cold {ct['cold_to_first_step_s']:.1f} s to first step "
          f"(process {ct['cold_process_s']:.1f} s); cached {ct['cached_to_first_step_s']:.2f} s "

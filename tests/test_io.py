@@ -195,3 +195,27 @@ def test_interrupt_flushes_and_exits_130(tmp_path, sig):
         assert tr.n_frames >= 3
         assert tr.checkpoints()[0].step == int(line.split()[3].rstrip(";"))  # saved on stop
     assert out.with_suffix(".xdmf").exists()
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_isal_compressed_chunks_read_back_as_hdf5s_own_gzip(tmp_path, precision):
+    """gzip level 1 chunks are compressed by sphcli (ISA-L) and written directly; level 4
+    goes through HDF5's filter pipeline. Both files must hold the same values, with the
+    same shuffle + deflate filters declared, readable by plain h5py."""
+    files = {}
+    for level in (1, 4):
+        loaded = load_scenario(THESIS, [("simulation.steps", 40),
+                                        ("simulation.output_every", 20),
+                                        ("output.compression_level", level),
+                                        ("output.precision", precision),
+                                        ("output.fields", ["velocity", "density"])])
+        files[level] = tmp_path / f"l{level}.h5"
+        assert run_to_file(loaded, files[level], xdmf=False).status == "completed"
+    with h5py.File(files[1]) as a, h5py.File(files[4]) as b:
+        for name in ("position", "velocity", "density"):
+            da = a[f"particles/fluid/{name}/value"]
+            db = b[f"particles/fluid/{name}/value"]
+            assert da.compression == "gzip" and da.shuffle and da.compression_opts == 1
+            assert da.dtype == np.dtype(precision) and da.shape == db.shape
+            assert da.shape[0] > 1
+            np.testing.assert_array_equal(da[...], db[...])

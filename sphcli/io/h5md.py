@@ -28,6 +28,12 @@ frames and those are on disk. The chunk-index B-tree nodes are sized for the who
 already committed unreadable. Writes go through `_DiskFile` (h5py's file-object driver),
 which stops passing writes to the disk after the first failure (a full disk).
 Particles are written in id order.
+
+Per-particle datasets are chunked one frame per chunk, shuffle + deflate ("gzip"). At the
+default level 1 a frame's chunks are compressed here with ISA-L (the isal package: 4.8 ms
+instead of zlib's 45 ms for the 2.4 MB of a 1e5-particle frame, 1.48 vs 1.49 MB) and
+stored with HDF5's direct chunk write: the same byte shuffle and zlib stream the filter
+pipeline reads, so every HDF5 reader decodes them unchanged.
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+from isal import isal_zlib
 
 from sphcli.errors import InputError, OutputError
 from sphcli.io import checkpoint, superblock
@@ -345,8 +352,12 @@ class H5MDWriter:
         self._step = grp["position"]["step"]
         self._time = grp["position"]["time"]
         self._observables = {name: f["observables"][name]["value"] for name in f["observables"]}
-        self.n = self._elements["position"].shape[1]
-        self.dtype = self._elements["position"].dtype
+        pos = self._elements["position"]
+        self.n = pos.shape[1]
+        self.dtype = pos.dtype
+        # gzip level 1 with the shuffle filter: chunks compressed here (see _put_frame)
+        self._isal_level = (1 if pos.compression == "gzip" and pos.compression_opts == 1
+                            and pos.shuffle else None)
         self.has_checkpoints = checkpoint.has_slots(f)
         self.frames = int(f["parameters"].attrs["frames_committed"])
 
@@ -471,16 +482,29 @@ class H5MDWriter:
         self._time[k] = frame.time
         pos = self._elements["position"]
         pos.resize((k + 1,) + pos.shape[1:])
-        pos[k] = _vec3(frame.position, self.dtype)
+        self._put_frame(pos, k, _vec3(frame.position, self.dtype))
         for name, ds in self._elements.items():
             if name == "position":
                 continue
             data = frame.fields[name]
             ds.resize((k + 1,) + ds.shape[1:])
-            ds[k] = _vec3(data, self.dtype) if ds.ndim == 3 else data.astype(self.dtype)
+            self._put_frame(ds, k, _vec3(data, self.dtype) if ds.ndim == 3
+                            else data.astype(self.dtype))
         for name, ds in self._observables.items():
             ds.resize((k + 1,))
             ds[k] = frame.observables[name]
+
+    def _put_frame(self, ds: h5py.Dataset, k: int, data: np.ndarray) -> None:
+        """Frame k of a per-particle dataset (one chunk): compressed here with ISA-L at
+        gzip level 1 (see the module docstring), else through HDF5's filters."""
+        if self._isal_level is None:
+            ds[k] = data
+            return
+        data = np.ascontiguousarray(data, dtype=self.dtype)
+        # HDF5's shuffle filter: byte j of every element, for j = 0 .. itemsize - 1
+        shuffled = data.view(np.uint8).reshape(-1, data.itemsize).T.tobytes()
+        ds.id.write_direct_chunk((k,) + (0,) * (ds.ndim - 1),
+                                 isal_zlib.compress(shuffled, self._isal_level))
 
     def set_attrs(self, **attrs) -> None:
         """Modify /parameters attributes in place (provenance: resumes, start frame), flush."""

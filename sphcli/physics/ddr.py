@@ -310,13 +310,17 @@ class DDRModel:
         inv[self.ids] = np.arange(self.n)
         x = self.x[inv].astype(np.float64)
         v = self.v[inv].astype(np.float64) / self.dt
-        rho, rhon, press, pressn = (f[inv].astype(np.float64) for f in self.fields)
-        available = {"velocity": v, "density": rho, "near_density": rhon, "pressure": press,
-                     "near_pressure": pressn, "displacement": self.D[inv].astype(np.float64)}
+        rho = self.fields[0][inv].astype(np.float64)
+        # only the fields asked for are gathered (a gather of 1e5 values is ~1 ms a frame)
+        sources = {"velocity": lambda: v, "density": lambda: rho,
+                   "near_density": lambda: self.fields[1][inv].astype(np.float64),
+                   "pressure": lambda: self.fields[2][inv].astype(np.float64),
+                   "near_pressure": lambda: self.fields[3][inv].astype(np.float64),
+                   "displacement": lambda: self.D[inv].astype(np.float64)}
         w, h = self.scenario.domain.size
         outside = int(np.count_nonzero((x[:, 0] < 0) | (x[:, 1] < 0) | (x[:, 0] > w)
                                        | (x[:, 1] > h)))
         obs = {"kinetic_energy": float(0.5 * np.mean(np.sum(v * v, axis=1))),
                "mean_density": float(np.mean(rho)), "max_density": float(np.max(rho)),
                "outside_box": float(outside)}
-        return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)
+        return Frame(self.step, self.time, x, {k: sources[k]() for k in fields}, obs)
