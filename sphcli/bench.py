@@ -111,7 +111,7 @@ def small_scene_rate(repeats: int = 5) -> dict:
     return {"n": 500, "threads": threads, "substeps_per_s": statistics.median(rates)}
 
 
-def output_cost(n: int = 100_000, steps: int = 40, repeats: int = 7) -> dict:
+def output_cost(n: int = 100_000, steps: int = 40, repeats: int = 11) -> dict:
     """The 1e5 pool with a frame written every 10th step vs. no output, interleaved runs.
 
     Two measures: the difference of the median wall times (what a user sees, but on a

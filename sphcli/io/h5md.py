@@ -45,6 +45,7 @@ import io
 import json
 import os
 import re
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -118,6 +119,25 @@ def _vec3(a: np.ndarray, dtype) -> np.ndarray:
     out = np.zeros((a.shape[0], 3), dtype=dtype)
     out[:, :2] = a
     return out
+
+
+def _shuffle_deflate(data: np.ndarray, level: int) -> bytes:
+    """One chunk as HDF5's shuffle + deflate filters store it: the shuffle filter's byte
+    planes (byte j of every element, j = 0 .. itemsize - 1), then a zlib stream (ISA-L)."""
+    data = np.ascontiguousarray(data)
+    return isal_zlib.compress(data.view(np.uint8).reshape(-1, data.itemsize).T.tobytes(),
+                              level)
+
+
+_POOL: tuple[int, ThreadPoolExecutor] | None = None
+
+
+def _compress_pool() -> ThreadPoolExecutor:
+    """A process's pool of compression threads (a forked child makes its own)."""
+    global _POOL
+    if _POOL is None or _POOL[0] != os.getpid():
+        _POOL = (os.getpid(), ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1)))
+    return _POOL[1]
 
 
 def chunk_btree_k(expected_frames: int) -> int:
@@ -482,29 +502,32 @@ class H5MDWriter:
         self._time[k] = frame.time
         pos = self._elements["position"]
         pos.resize((k + 1,) + pos.shape[1:])
-        self._put_frame(pos, k, _vec3(frame.position, self.dtype))
+        chunks = [(pos, _vec3(frame.position, self.dtype))]
         for name, ds in self._elements.items():
             if name == "position":
                 continue
             data = frame.fields[name]
             ds.resize((k + 1,) + ds.shape[1:])
-            self._put_frame(ds, k, _vec3(data, self.dtype) if ds.ndim == 3
-                            else data.astype(self.dtype))
+            chunks.append((ds, _vec3(data, self.dtype) if ds.ndim == 3
+                           else data.astype(self.dtype)))
+        self._put_frame(chunks, k)
         for name, ds in self._observables.items():
             ds.resize((k + 1,))
             ds[k] = frame.observables[name]
 
-    def _put_frame(self, ds: h5py.Dataset, k: int, data: np.ndarray) -> None:
-        """Frame k of a per-particle dataset (one chunk): compressed here with ISA-L at
-        gzip level 1 (see the module docstring), else through HDF5's filters."""
+    def _put_frame(self, chunks: list[tuple[h5py.Dataset, np.ndarray]], k: int) -> None:
+        """Frame k of each per-particle dataset (one chunk each): at gzip level 1 shuffled
+        and compressed with ISA-L in a small thread pool (the stepping threads are idle
+        while a frame is written; ISA-L releases the GIL), then written in dataset order;
+        else through HDF5's filters."""
         if self._isal_level is None:
-            ds[k] = data
+            for ds, data in chunks:
+                ds[k] = data
             return
-        data = np.ascontiguousarray(data, dtype=self.dtype)
-        # HDF5's shuffle filter: byte j of every element, for j = 0 .. itemsize - 1
-        shuffled = data.view(np.uint8).reshape(-1, data.itemsize).T.tobytes()
-        ds.id.write_direct_chunk((k,) + (0,) * (ds.ndim - 1),
-                                 isal_zlib.compress(shuffled, self._isal_level))
+        level = self._isal_level
+        payloads = _compress_pool().map(lambda c: _shuffle_deflate(c[1], level), chunks)
+        for (ds, _), payload in zip(chunks, list(payloads)):
+            ds.id.write_direct_chunk((k,) + (0,) * (ds.ndim - 1), payload)
 
     def set_attrs(self, **attrs) -> None:
         """Modify /parameters attributes in place (provenance: resumes, start frame), flush."""

@@ -126,7 +126,7 @@ class Output(_Strict):
     precision: Literal["float32", "float64"] = F("float32", "Stored precision of per-particle fields.")
     compression: Literal["gzip", "lzf", "none"] = F("gzip", "HDF5 compression filter of per-particle datasets.")
     interval: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "wcsph: write a frame every this much simulated time (the step is shortened to land on it).", "s")
-    compression_level: int = F(1, "gzip level (1: measured 9.8 % of a 1e5-particle run writing every 10th frame, level 4: 18 % for 3 % smaller files).", ge=0, le=9)
+    compression_level: int = F(1, "gzip level. 1 is compressed by sphcli with ISA-L (a standard zlib stream, 9x zlib's speed): writing every 10th frame of a 1e5-particle pool costs 7.5-9 % of the run; other levels go through HDF5's zlib (level 4 cost 18 % of a 1.7x slower run for 3 % smaller files).", ge=0, le=9)
 
 
 Range = Annotated[list[Finite], Field(min_length=2, max_length=2)]
