@@ -9,7 +9,7 @@ import numpy as np
 from numba import njit, prange
 
 from sphcli.physics import ddr_kernels as K
-from sphcli.physics.grid import cell_of, sort_state
+from sphcli.physics.grid import cell_of, row_span, sort_state
 
 
 @njit(cache=True, parallel=True)
@@ -29,9 +29,7 @@ def densities_no_near(lanes, prm, inv_cell, ncx, ncy, reach, cell_start, rho, pr
             for k in range(K.LANES):
                 acc2[k] = zero
             for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                row = gy * ncx
-                j_first = cell_start[row + max(cx - reach, 0)]
-                j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+                j_first, j_last = row_span(cell_start, gy, cx, reach, ncx)
                 for j0 in range(j_first, j_last, K.LANES):
                     m = j_last - j0
                     ju = np.uint64(j0)
@@ -88,9 +86,7 @@ def displacements_no_near_no_viscosity(x, ids, lanes, prm, inv_cell, ncx, ncy, r
                 acc_y[k] = zero
                 acc_close[k] = zero
             for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                row = gy * ncx
-                j_first = cell_start[row + max(cx - reach, 0)]
-                j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+                j_first, j_last = row_span(cell_start, gy, cx, reach, ncx)
                 for j0 in range(j_first, j_last, K.LANES):
                     m = j_last - j0
                     ju = np.uint64(j0)
@@ -111,9 +107,7 @@ def displacements_no_near_no_viscosity(x, ids, lanes, prm, inv_cell, ncx, ncy, r
             sy_close = zero
             if K.lane_total(acc_close) > one:
                 for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                    row = gy * ncx
-                    j_first = cell_start[row + max(cx - reach, 0)]
-                    j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+                    j_first, j_last = row_span(cell_start, gy, cx, reach, ncx)
                     for j in range(j_first, j_last):
                         dx = x[j, 0] - xi
                         dy = x[j, 1] - yi

@@ -12,8 +12,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.physics.grid import cell_of, sort_state
-from sphcli.physics.lanes import BLOCK, LANES, lane_total
+from sphcli.physics.grid import cell_of, row_span, sort_state
+from sphcli.physics.lanes import (
+    BLOCK,
+    LANES,
+    ROW_VX,
+    ROW_VY,
+    ROW_X,
+    ROW_Y,
+    fill_lanes,
+    lane_total,
+)
 
 # Layout of the parameter vector `prm` (built by ddr.DDRModel.parameter_vector).
 P_RADIUS, P_INV_RADIUS, P_REST, P_K, P_KNEAR = 0, 1, 2, 3, 4
@@ -73,18 +82,8 @@ def integrate(x, v, D, prm, flag):
 # Rows of the padded structure-of-arrays scratch `lanes` (shape (6, n + LANES)): sorted
 # positions, velocities and pressures; the LANES padding columns stay 0 and are read only
 # by lanes past the array's end, whose terms are masked to 0.
-L_X, L_Y, L_VX, L_VY, L_P, L_PN = 0, 1, 2, 3, 4, 5
+L_X, L_Y, L_VX, L_VY, L_P, L_PN = ROW_X, ROW_Y, ROW_VX, ROW_VY, 4, 5
 N_LANE_ROWS = 6
-
-
-@njit(cache=True, parallel=True)
-def fill_lanes(x, v, lanes):
-    """Copy the sorted positions and velocities into the structure-of-arrays scratch."""
-    for i in prange(x.shape[0]):
-        lanes[L_X, i] = x[i, 0]
-        lanes[L_Y, i] = x[i, 1]
-        lanes[L_VX, i] = v[i, 0]
-        lanes[L_VY, i] = v[i, 1]
 
 
 @njit(cache=True, parallel=True)
@@ -117,10 +116,7 @@ def densities(lanes, prm, inv_cell, ncx, ncy, reach, cell_start, rho, rho_near, 
                 if near is not None:
                     acc3[k] = zero
             for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                # cells of one row are contiguous in sorted order: one span per row
-                row = gy * ncx
-                j_first = cell_start[row + max(cx - reach, 0)]
-                j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+                j_first, j_last = row_span(cell_start, gy, cx, reach, ncx)
                 for j0 in range(j_first, j_last, LANES):
                     m = j_last - j0
                     ju = np.uint64(j0)
@@ -212,10 +208,7 @@ def displacements(x, ids, lanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                 acc_y[k] = zero
                 acc_close[k] = zero
             for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                # cells of one row are contiguous in sorted order: one span per row
-                row = gy * ncx
-                j_first = cell_start[row + max(cx - reach, 0)]
-                j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+                j_first, j_last = row_span(cell_start, gy, cx, reach, ncx)
                 for j0 in range(j_first, j_last, LANES):
                     m = j_last - j0
                     ju = np.uint64(j0)
@@ -246,9 +239,7 @@ def displacements(x, ids, lanes, prm, inv_cell, ncx, ncy, reach, cell_start,
             sy_close = zero
             if n_close > one:  # more close pairs than the particle itself
                 for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                    row = gy * ncx
-                    j_first = cell_start[row + max(cx - reach, 0)]
-                    j_last = cell_start[row + min(cx + reach, ncx - 1) + 1]
+                    j_first, j_last = row_span(cell_start, gy, cx, reach, ncx)
                     for j in range(j_first, j_last):
                         dx = x[j, 0] - xi
                         dy = x[j, 1] - yi

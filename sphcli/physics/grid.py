@@ -46,6 +46,14 @@ def cell_of(xv, yv, inv_cell, ncx, ncy):
     return cx, cy
 
 
+@njit(cache=True, inline="always")
+def row_span(cell_start, gy, cx, reach, ncx):
+    """(first, last) slots of the cells cx - reach .. cx + reach of grid row gy: cells of a
+    row are contiguous in sorted order, so they are one span."""
+    row = gy * ncx
+    return cell_start[row + max(cx - reach, 0)], cell_start[row + min(cx + reach, ncx - 1) + 1]
+
+
 @njit(cache=True)
 def counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start):
     """Stable counting sort of particles by cell.

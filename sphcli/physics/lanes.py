@@ -22,10 +22,12 @@ Conditions, each measured (2026-12-13, 1e5 viscous thesis pool, 1 thread):
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 LANES = 16
 BLOCK = 64  # particles per parallel work item (each item owns its accumulator arrays)
+# the first rows of every model's lanes scratch: sorted positions and velocities
+ROW_X, ROW_Y, ROW_VX, ROW_VY = 0, 1, 2, 3
 
 
 def padded_rows(rows: int, n: int, dtype) -> np.ndarray:
@@ -40,3 +42,13 @@ def lane_total(acc):
     for k in range(1, LANES):
         total += acc[k]
     return total
+
+
+@njit(cache=True, parallel=True)
+def fill_lanes(x, v, lanes):
+    """Copy the sorted positions and velocities into rows ROW_X .. ROW_VY of the scratch."""
+    for i in prange(x.shape[0]):
+        lanes[ROW_X, i] = x[i, 0]
+        lanes[ROW_Y, i] = x[i, 1]
+        lanes[ROW_VX, i] = v[i, 0]
+        lanes[ROW_VY, i] = v[i, 1]

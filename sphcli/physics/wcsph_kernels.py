@@ -32,8 +32,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.physics.grid import cell_of, sort_state
-from sphcli.physics.lanes import BLOCK, LANES, lane_total
+from sphcli.physics.grid import cell_of, row_span, sort_state
+from sphcli.physics.lanes import (
+    BLOCK,
+    LANES,
+    ROW_VX,
+    ROW_VY,
+    ROW_X,
+    ROW_Y,
+    fill_lanes,
+    lane_total,
+)
 from sphcli.physics.sph_kernels import (
     CUBIC,
     GAUSSIAN,
@@ -54,7 +63,7 @@ LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_FIXED = 0, 1, 2, 3
 OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
 # rows of the padded structure-of-arrays scratch of the fluid (`lanes`) and of the walls
 # (`wlanes`; positions set once, density and p / rho^2 by wall_pressure)
-L_X, L_Y, L_VX, L_VY, L_RHO, L_POR2 = 0, 1, 2, 3, 4, 5
+L_X, L_Y, L_VX, L_VY, L_RHO, L_POR2 = ROW_X, ROW_Y, ROW_VX, ROW_VY, 4, 5
 N_LANE_ROWS = 6
 W_X, W_Y, W_RHO, W_POR2 = 0, 1, 2, 3
 N_WALL_ROWS = 4
@@ -94,12 +103,6 @@ def kick(v, a, dt):
     for i in prange(v.shape[0]):
         v[i, 0] += half * a[i, 0]
         v[i, 1] += half * a[i, 1]
-
-
-@njit(cache=True, inline="always")
-def _row_span(cell_start, gy, cx, reach, ncx):
-    row = gy * ncx
-    return cell_start[row + max(cx - reach, 0)], cell_start[row + min(cx + reach, ncx - 1) + 1]
 
 
 @njit(cache=True, inline="always")
@@ -165,16 +168,6 @@ def tait(rho, rho0, b, gamma, clamp):
 
 
 @njit(cache=True, parallel=True)
-def fill_lanes(x, v, lanes):
-    """Copy the sorted fluid positions and velocities into the structure-of-arrays scratch."""
-    for i in prange(x.shape[0]):
-        lanes[L_X, i] = x[i, 0]
-        lanes[L_Y, i] = x[i, 1]
-        lanes[L_VX, i] = v[i, 0]
-        lanes[L_VY, i] = v[i, 1]
-
-
-@njit(cache=True, parallel=True)
 def density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho,
             press, p_over_rho2):
     """Summation density over fluid and wall particles (self included), the Tait pressure
@@ -200,9 +193,9 @@ def density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall
             for k in range(LANES):
                 acc[k] = 0.0
             for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                j0, j1 = _row_span(cell_start, gy, cx, reach, ncx)
+                j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
                 _kernel_sum(kid, px, py, j0, j1, xi, yi, inv_h, sigma, acc)
-                j0, j1 = _row_span(wall_start, gy, cx, reach, ncx)
+                j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
                 _kernel_sum(kid, wx, wy, j0, j1, xi, yi, inv_h, sigma, acc)
             r = mass * lane_total(acc)
             p = tait(r, rho0, b, gamma, clamp)
@@ -235,7 +228,7 @@ def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, r
         srx = 0.0
         sry = 0.0
         for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-            j0, j1 = _row_span(cell_start, gy, cx, reach, ncx)
+            j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
             for j in range(j0, j1):
                 dx = xi - x[j, 0]
                 dy = yi - x[j, 1]
@@ -366,11 +359,11 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
                 acc_x[k] = 0.0
                 acc_y[k] = 0.0
             for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                j0, j1 = _row_span(cell_start, gy, cx, reach, ncx)
+                j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
                 _force_span(kid, px, py, pvx, pvy, prho, ppor2, j0, j1, xi, yi, vxi, vyi,
                             rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, True,
                             acc_x, acc_y)
-                j0, j1 = _row_span(wall_start, gy, cx, reach, ncx)
+                j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
                 _force_span(kid, wx, wy, wx, wy, wrho, wpor2, j0, j1, xi, yi, vxi, vyi,
                             rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, False,
                             acc_x, acc_y)
