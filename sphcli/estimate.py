@@ -276,6 +276,16 @@ def _calibration_key(sc: Scenario) -> tuple:
 
 
 @functools.lru_cache(maxsize=32)
+def _count_axis(shape: tuple, count: int) -> int:
+    """The size of the axis that holds `count` particles (exactly, or padded by at most
+    PAD_LIMIT slots), 0 if none does."""
+    if count == 0:
+        return 0
+    if count in shape:
+        return count
+    return next((d for d in shape if count < d <= count + PAD_LIMIT), 0)
+
+
 def _measured_layout(key: tuple, doc_text: str) -> tuple[float, float, float]:
     """(bytes per particle, bytes per wall particle, fixed bytes) of the calibration model,
     attributing each array by its shape; grid arrays are left out (recomputed per scene).
@@ -293,18 +303,15 @@ def _measured_layout(key: tuple, doc_text: str) -> tuple[float, float, float]:
     for name, v in vars(model).items():
         if not isinstance(v, np.ndarray) or name in GRID_ARRAYS + CHUNK_ARRAYS:
             continue
-        padded = [d for d in v.shape if n < d <= n + PAD_LIMIT]
-        padded_w = [d for d in v.shape if nw < d <= nw + PAD_LIMIT] if nw else []
-        if n in v.shape:
-            per_p += v.nbytes / n
-        elif padded:
-            per_p += v.nbytes / padded[0]
-            fixed += v.nbytes * (padded[0] - n) / padded[0]
-        elif nw and nw in v.shape:
-            per_w += v.nbytes / nw
-        elif padded_w:
-            per_w += v.nbytes / padded_w[0]
-            fixed += v.nbytes * (padded_w[0] - nw) / padded_w[0]
+        p_axis, w_axis = _count_axis(v.shape, n), _count_axis(v.shape, nw)
+        if p_axis or w_axis:
+            axis, count = (p_axis, n) if p_axis else (w_axis, nw)
+            share = v.nbytes / axis  # bytes per slot of the axis
+            if p_axis:
+                per_p += share
+            else:
+                per_w += share
+            fixed += share * (axis - count)  # the padding slots
         else:
             fixed += v.nbytes
     return per_p, per_w, fixed
