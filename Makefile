@@ -36,8 +36,8 @@ regen: $(BIN)/.installed  ## rewrite the regression snapshots ON PURPOSE (say wh
 	$(BIN)/python -m tests.snapshots.regen
 	SPHCLI_REGEN=1 $(BIN)/python -m pytest -q tests/test_render.py
 
-docs: $(BIN)/.installed  ## regenerate the README key reference from the schema
-	$(BIN)/python -m sphcli.scenario.keyref --update README.md
+docs: $(BIN)/.installed  ## regenerate the key reference in docs/keys.md from the schema
+	$(BIN)/python -m sphcli.cli.keyref --update docs/keys.md
 
 lint: $(BIN)/.installed  ## ruff (default rules)
 	$(BIN)/ruff check .

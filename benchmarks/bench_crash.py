@@ -1,4 +1,4 @@
-"""What survives a crash, measured (README, "What survives a crash").
+"""What survives a crash, measured (docs/crash-safety.md).
 
 1. replay: record every write of a checkpointing run (tests/crashsim.py) and check the file
    after each prefix of them (= SIGKILL before the next write): opens without repair? every
@@ -33,8 +33,8 @@ from sphcli.io import h5md, superblock
 from sphcli.io.compare import compare_files
 from sphcli.io.reader import Trajectory
 from sphcli.io.repair import repair_file
-from sphcli.runner import resume_file, run_to_file
-from sphcli.scenario import load_scenario
+from sphcli.models import load_scenario
+from sphcli.run.runner import resume_file, run_to_file
 from tests.crashsim import record_appends
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""The rate table of sphcli/estimate.py, measured: seconds per particle-(sub-)step against
+"""The rate table of sphcli/cost/estimate.py, measured: seconds per particle-(sub-)step against
 neighbours per particle at 1 thread, fitted as t0 + t1 x neighbours; then the estimator's
 time and memory against measured runs of a few scenes.
 
@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 
-from sphcli import driver
-from sphcli.bench import model_bytes, pool_document
-from sphcli.estimate import estimate
-from sphcli.scenario.loader import validate_document
+from sphcli.cost.bench import model_bytes, pool_document
+from sphcli.cost.estimate import estimate
+from sphcli.models import validate_document
+from sphcli.run import driver
 
 
 def _rate(model, repeats: int, work: float) -> float:

@@ -27,7 +27,7 @@ if __package__ in (None, ""):
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[1]
                                               / "build" / "numba_cache"))
 
-from sphcli.render.api import Scene, _Painter  # noqa: E402
+from sphcli.render.scene import Scene, _Painter  # noqa: E402
 from sphcli.render.writer import GifSink, PngDirSink  # noqa: E402
 
 SIZE = (640, 480)

@@ -12,9 +12,9 @@ import time
 
 import numba
 
-from sphcli.bench import pool_document
-from sphcli.physics.ddr import DDRModel
-from sphcli.scenario.loader import validate_document
+from sphcli.cost.bench import pool_document
+from sphcli.models import validate_document
+from sphcli.models.ddr.model import DDRModel
 
 try:
     from benchmarks.stripped_kernels import advance_model_minimal

@@ -20,11 +20,10 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from sphcli import driver
-from sphcli.physics import wcsph_kernels as K
-from sphcli.physics.wcsph import WCSPHModel
-from sphcli.scenario import load_scenario
-from sphcli.scenario.loader import validate_document
+from sphcli.models import load_scenario, validate_document
+from sphcli.models.wcsph import kernels as K
+from sphcli.models.wcsph.model import WCSPHModel
+from sphcli.run import driver
 
 ROOT = Path(__file__).resolve().parents[1]
 DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"

@@ -1,4 +1,4 @@
-"""Reference timing of PySPH 1.0b2's WCSPH dam break, for the comparison in the README.
+"""Reference timing of PySPH 1.0b2's WCSPH dam break, for the comparison in docs/benchmarks.md.
 Not run by `make bench` (PySPH is not a dependency). To reproduce:
 
     python3 -m venv /tmp/pysph-venv && /tmp/pysph-venv/bin/pip install pysph==1.0b2

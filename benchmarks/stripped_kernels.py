@@ -2,14 +2,14 @@
 
 They exist only so `bench_terms.py` can show that a scene which does not declare a term
 runs as fast as code that never had it ("pay only for what you declare"). Not used by
-sphcli itself; keep them in step with sphcli/physics/ddr_kernels.py.
+sphcli itself; keep them in step with sphcli/models/ddr/kernels.py.
 """
 
 import numpy as np
 from numba import njit, prange
 
-from sphcli.physics import ddr_kernels as K
-from sphcli.physics.grid import cell_of, row_span, sort_state
+from sphcli.models.ddr import kernels as K
+from sphcli.numerics.grid import cell_of, row_span, sort_state
 
 
 @njit(cache=True, parallel=True)

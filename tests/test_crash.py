@@ -16,8 +16,8 @@ from sphcli.io import h5md, superblock
 from sphcli.io.compare import compare_files
 from sphcli.io.reader import Trajectory
 from sphcli.io.repair import repair_file
-from sphcli.runner import partial_name, resume_file, run_to_file
-from sphcli.scenario import load_scenario
+from sphcli.models import load_scenario
+from sphcli.run.runner import partial_name, resume_file, run_to_file
 from tests.crashsim import record_appends
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,7 +97,7 @@ def test_every_write_of_a_checkpointing_run_is_a_recoverable_state(tmp_path, mon
         if superblock.read_eoa(state)[1] < state.stat().st_size:
             stale.append(w)  # killed inside a flush: objects beyond the end address
         repaired += check_state(state, ref, before)
-    # measured: no state needs repair (README, "What survives a crash")
+    # measured: no state needs repair (docs/crash-safety.md)
     assert repaired == 0, f"{repaired} of {len(rec) + 1} states needed repair"
     assert len(stale) > 10
     rng = np.random.default_rng(8)

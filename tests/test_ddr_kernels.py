@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from sphcli.physics.ddr import DDRModel
-from sphcli.scenario import validate_document
+from sphcli.models import validate_document
+from sphcli.models.ddr.model import DDRModel
 from tests.naive import densities_pairwise
 
 

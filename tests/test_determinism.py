@@ -6,8 +6,8 @@ import numba
 import pytest
 
 from sphcli.io.compare import compare_files
-from sphcli.runner import run_to_file
-from sphcli.scenario import load_scenario
+from sphcli.models import load_scenario
+from sphcli.run.runner import run_to_file
 
 THESIS = Path(__file__).resolve().parents[1] / "scenarios" / "thesis.toml"
 SHORT = [("simulation.steps", 150), ("simulation.output_every", 25)]

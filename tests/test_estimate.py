@@ -9,19 +9,18 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from sphcli import driver
-from sphcli.analysis import neighbour_counts
-from sphcli.bench import model_bytes, pool_document
 from sphcli.cli import main
-from sphcli.estimate import (
+from sphcli.cost.bench import model_bytes, pool_document
+from sphcli.cost.estimate import (
     TIME_LIMIT_S,
     estimate,
     guard_problem,
     human_seconds,
     lattice_neighbours,
 )
-from sphcli.scenario import load_scenario
-from sphcli.scenario.loader import validate_document
+from sphcli.models import load_scenario, validate_document
+from sphcli.numerics.measures import neighbour_counts
+from sphcli.run import driver
 
 ROOT = Path(__file__).resolve().parents[1]
 THESIS = ROOT / "scenarios" / "thesis.toml"

@@ -176,8 +176,8 @@ def test_lagrangebench_export_reads_back_as_the_loader_does(pool, tmp_path):
     assert meta["bounds"] == [[-6.0, 46.0], [-6.0, 36.0]]  # box plus one radius
     assert meta["sequence_length_train"] == 4 and meta["num_trajs_train"] == 4
     assert meta["excluded_members"] == [bad["run_id"]]
-    from sphcli.physics.ddr import nominal_spacing
-    from sphcli.scenario import load_scenario
+    from sphcli.models import load_scenario
+    from sphcli.models.ddr.spec import nominal_spacing
 
     dx = nominal_spacing(load_scenario(pool / good[0]["scenario"]).scenario)
     assert meta["dx"] == pytest.approx(dx, rel=1e-12)

@@ -181,8 +181,8 @@ def test_exactly_coincident_particles_separate(tmp_path):
 
 
 def test_particles_starting_inside_an_obstacle_are_pushed_out(tmp_path):
-    from sphcli.scenario import load_scenario
-    from sphcli.stability import penetration
+    from sphcli.models import load_scenario
+    from sphcli.scenario.geometry import box_depth
 
     rect = '[[obstacles]]\nshape = "rectangle"\nregion = [0.0, 0.0, 30.0, 6.0]'
     # a viscous pool on a stiff obstacle spring (penalty walls hold weight by penetration)
@@ -192,8 +192,8 @@ def test_particles_starting_inside_an_obstacle_are_pushed_out(tmp_path):
     sc = load_scenario(tmp_path / "s.toml").scenario
     with h5py.File(out, "r") as f:
         x = f["particles/fluid/position/value"]
-        deep0 = np.count_nonzero(penetration(sc, x[0][:, :2]) > 1.0)
-        deep1 = np.count_nonzero(penetration(sc, x[-1][:, :2]) > 1.0)
+        deep0 = np.count_nonzero(box_depth(sc, x[0][:, :2], ("left", "right", "bottom", "top")) > 1.0)
+        deep1 = np.count_nonzero(box_depth(sc, x[-1][:, :2], ("left", "right", "bottom", "top")) > 1.0)
     assert deep0 == 24 and deep1 < deep0 / 2
 
 
@@ -308,10 +308,10 @@ def test_float32_and_float64_on_the_same_scenario(tmp_path):
 def test_a_million_particles_within_300_bytes_each():
     """The performance issue's budget: <= 300 bytes per particle besides output, measured
     on the model's arrays (as `sphcli bench` does) and as the estimator predicts it."""
-    from sphcli import driver
-    from sphcli.bench import model_bytes, pool_document
-    from sphcli.estimate import estimate
-    from sphcli.scenario.loader import validate_document
+    from sphcli.cost.bench import model_bytes, pool_document
+    from sphcli.cost.estimate import estimate
+    from sphcli.models import validate_document
+    from sphcli.run import driver
 
     for precision in ("float64", "float32"):
         sc = validate_document(pool_document(1_000_000, precision=precision), "t").scenario
@@ -328,7 +328,7 @@ def test_a_million_particles_within_300_bytes_each():
 
 @pytest.mark.validate
 def test_a_million_particle_run_of_a_few_steps(tmp_path):
-    from sphcli.bench import pool_document
+    from sphcli.cost.bench import pool_document
 
     doc = pool_document(1_000_000)
     import tomli_w

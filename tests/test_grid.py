@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sphcli.physics.grid import build_sorted, grid_shape, neighbour_lists
+from sphcli.numerics.grid import build_sorted, grid_shape, neighbour_lists
 from tests.naive import neighbours_brute_force
 
 

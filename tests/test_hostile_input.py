@@ -20,8 +20,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sphcli.cli import main
-from sphcli.runner import run_to_file
-from sphcli.scenario import load_scenario
+from sphcli.models import load_scenario
+from sphcli.run.runner import run_to_file
 
 # a numpy warning would be a second line on stderr: make it an error here
 pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
@@ -154,7 +154,7 @@ def check_validate(path: Path, doc: dict | None) -> None:
 
 
 def load_scenario_text(text: str) -> None:
-    from sphcli.scenario import validate_document
+    from sphcli.models import validate_document
 
     validate_document(tomllib.loads(text), "resolved")
 

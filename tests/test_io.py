@@ -13,8 +13,8 @@ import pytest
 
 from sphcli.errors import InputError
 from sphcli.io.reader import Trajectory
-from sphcli.runner import run_to_file
-from sphcli.scenario import load_scenario
+from sphcli.models import load_scenario
+from sphcli.run.runner import run_to_file
 
 ROOT = Path(__file__).resolve().parents[1]
 THESIS = ROOT / "scenarios" / "thesis.toml"
@@ -56,7 +56,7 @@ def test_h5md_layout(small_run):
 
 def test_particles_written_in_id_order(small_run):
     """Frame 0 is the initial lattice (at the rest spacing), row by row, in id order."""
-    from sphcli.physics.ddr import rest_spacing
+    from sphcli.models.ddr.model import rest_spacing
 
     s = rest_spacing(6.0, 10.0, 0.05, 0.05)
     with Trajectory(small_run) as tr:
@@ -166,7 +166,7 @@ def test_killed_runs_open_and_resume_to_the_uninterrupted_file(tmp_path, model):
         r = CliRunner().invoke(main, ["compare", str(out), str(ref), "--exact"])
         assert r.exit_code == 0, r.output
     assert mid_run >= 3, f"only {mid_run} of 6 kills landed while the run was going on"
-    assert repaired == 0  # measured: no kill time needed repair (README)
+    assert repaired == 0  # measured: no kill time needed repair (docs/crash-safety.md)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

@@ -8,10 +8,10 @@ import sys
 PROBE = r"""
 import json, time
 t0 = time.perf_counter()
-from sphcli.bench import pool_document
-from sphcli.scenario.loader import validate_document
-from sphcli.driver import build_model
-from sphcli.physics import ddr_kernels as K
+from sphcli.cost.bench import pool_document
+from sphcli.models import validate_document
+from sphcli.run.driver import build_model
+from sphcli.models.ddr import kernels as K
 for precision in ("float64", "float32"):
     m = build_model(validate_document(pool_document(300, precision=precision), "probe").scenario)
     m.advance(1)

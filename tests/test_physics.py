@@ -4,9 +4,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sphcli.analysis import mean_nearest_neighbour_distance
-from sphcli.physics.ddr import DDRModel
-from sphcli.scenario import load_scenario
+from sphcli.models import load_scenario
+from sphcli.models.ddr.model import DDRModel
+from sphcli.numerics.measures import mean_nearest_neighbour_distance
 
 THESIS = Path(__file__).resolve().parents[1] / "scenarios" / "thesis.toml"
 

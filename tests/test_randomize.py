@@ -12,9 +12,10 @@ import pytest
 from sphcli.errors import ScenarioError
 from sphcli.io.compare import compare_files
 from sphcli.io.reader import Trajectory
-from sphcli.runner import run_to_file
-from sphcli.scenario import dump_toml, load_scenario, validate_document
+from sphcli.models import load_scenario, validate_document
+from sphcli.run.runner import run_to_file
 from sphcli.scenario.randomize import block_region
+from sphcli.scenario.reading import dump_toml
 from sphcli.sweep import expand, load_spec
 
 ROOT = Path(__file__).resolve().parents[1]

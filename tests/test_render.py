@@ -25,10 +25,12 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from sphcli.core import Frame
 from sphcli.errors import InputError
-from sphcli.io.h5md import Frame, H5MDWriter, RunInfo
+from sphcli.io.h5md import H5MDWriter, RunInfo
 from sphcli.io.reader import Trajectory
 from sphcli.render import api, colormaps, raster, text
+from sphcli.render import file as render_file_module
 from sphcli.render.writer import has_ffmpeg
 
 SNAPSHOTS = Path(__file__).resolve().parent / "snapshots"
@@ -415,7 +417,7 @@ def test_mp4_when_ffmpeg_available(traj, tmp_path):  # pragma: no cover - option
 
 def test_gif_subsampled_with_note(tmp_path, monkeypatch, capsys):
     src = make_trajectory(tmp_path / "ten.h5", n_frames=10, n=10)
-    monkeypatch.setattr(api, "GIF_MAX_FRAMES", 4)
+    monkeypatch.setattr(render_file_module, "GIF_MAX_FRAMES", 4)
     res = api.render_file(src, tmp_path / "a.gif", size=(32, 24), progress=False)
     assert capsys.readouterr().err == ("note: 10 frames; rendering every 3rd (GIF keeps all "
                                        "frames in memory; --every overrides)\n")

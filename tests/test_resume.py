@@ -15,14 +15,14 @@ import pytest
 from click.testing import CliRunner
 
 from sphcli.cli import main
-from sphcli.driver import set_threads
 from sphcli.errors import InputError
 from sphcli.io import checkpoint
 from sphcli.io.compare import compare_files
 from sphcli.io.reader import Trajectory
-from sphcli.physics.ddr import DDRModel
-from sphcli.runner import partial_name, resume_file, run_to_file
-from sphcli.scenario import load_scenario
+from sphcli.models import load_scenario
+from sphcli.models.ddr.model import DDRModel
+from sphcli.run.driver import set_threads
+from sphcli.run.runner import partial_name, resume_file, run_to_file
 
 ROOT = Path(__file__).resolve().parents[1]
 THESIS = ROOT / "scenarios" / "thesis.toml"
@@ -297,9 +297,10 @@ def test_force_replaces_the_old_file_only_when_the_run_ends(tmp_path, reference)
 
 def test_a_model_without_the_protocol_runs_and_resumes_from_the_start(tmp_path, reference,
                                                                      monkeypatch):
-    """A model that does not implement checkpoint_state/restore_state (yet): its runs write
-    no checkpoint slots, --checkpoint-every is refused in one line, and resume re-runs it."""
-    monkeypatch.delattr(DDRModel, "checkpoint_state")
+    """A model that does not declare the checkpoint capability (Model.can_checkpoint): its
+    runs write no checkpoint slots, --checkpoint-every is refused in one line, and resume
+    re-runs it."""
+    monkeypatch.setattr(DDRModel, "can_checkpoint", False)
     out = tmp_path / "n.h5"
     with pytest.raises(InputError, match="--checkpoint-every: the ddr model cannot save its "
                                          r"state \(no checkpoint_state/restore_state\)"):

@@ -4,10 +4,11 @@ from pathlib import Path
 
 import pytest
 
+from sphcli.cli.keyref import key_reference
 from sphcli.errors import InputError, ScenarioError
-from sphcli.scenario import load_scenario, parse_set, parse_vary, validate_document
-from sphcli.scenario.keyref import key_reference
-from sphcli.scenario.loader import dump_toml
+from sphcli.models import load_scenario, validate_document
+from sphcli.scenario.overrides import parse_set, parse_vary
+from sphcli.scenario.reading import dump_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
@@ -133,12 +134,12 @@ def test_resolved_scenario_round_trips(path):
     assert dump_toml(again.scenario) == loaded.toml
 
 
-def test_readme_key_reference_is_current():
-    readme = (ROOT / "README.md").read_text()
+def test_docs_key_reference_is_current():
+    doc = (ROOT / "docs" / "keys.md").read_text()
     start, end = "<!-- keys:start -->", "<!-- keys:end -->"
-    assert start in readme and end in readme, "README lacks the generated key reference"
-    current = readme.split(start, 1)[1].split(end, 1)[0].strip()
-    assert current == key_reference().strip(), "README key reference is stale: run `make docs`"
+    assert start in doc and end in doc, "docs/keys.md lacks the generated key reference"
+    current = doc.split(start, 1)[1].split(end, 1)[0].strip()
+    assert current == key_reference().strip(), "docs/keys.md key reference is stale: run `make docs`"
 
 
 def test_key_reference_lists_every_key():

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from sphcli.io.compare import compare_files
-from sphcli.runner import run_to_file
-from sphcli.scenario import load_scenario
+from sphcli.models import load_scenario
+from sphcli.run.runner import run_to_file
 
 HERE = Path(__file__).resolve().parent / "snapshots"
 SCENARIO = HERE / "ddr_small.toml"

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from sphcli.physics import sph_kernels as SK
-from sphcli.physics.wcsph_kernels import tait
+from sphcli.models.wcsph.kernels import tait
+from sphcli.numerics import sph_kernels as SK
 from tests.naive import spiky_value
 
 KERNELS = sorted(SK.KERNEL_IDS.items())

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from sphcli import driver
 from sphcli.cli import main
-from sphcli.scenario import load_scenario
-from sphcli.stability import axis_values, classify, parse_axis, plan
+from sphcli.models import load_scenario, spec_of
+from sphcli.run import driver
+from sphcli.studies.stability import axis_values, classify, parse_axis, plan
 from sphcli.sweep.expand import member_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -135,7 +135,9 @@ def metrics(**kw):
     ("failed", {}, False, ("failed", "the run failed")),
 ])
 def test_classification(status, kw, wcsph, expected):
-    assert classify(status, metrics(**kw), wcsph) == expected
+    sc = load_scenario(DAM if wcsph else THESIS).scenario
+    facts = spec_of(sc).stability_facts(sc)
+    assert classify(status, metrics(**kw), facts) == expected
 
 
 def read_csv(path):

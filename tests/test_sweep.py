@@ -504,7 +504,7 @@ vary = { "ddr.gravity" = [0.00981, 0.981], "ddr.wall_response" = [0.333333333333
 
 
 def test_thesis_figure_trends_small(tmp_path):
-    """The trends the thesis reports, measured from the member files (the README has the
+    """The trends the thesis reports, measured from the member files (docs/sweeps.md has the
     full-size numbers)."""
     (tmp_path / "small.toml").write_text(SMALL_BASE)
     (tmp_path / "figs.toml").write_text(SMALL_FIGURES)
@@ -525,7 +525,7 @@ def test_thesis_figure_trends_small(tmp_path):
     assert rho5[nn] > 1.2 * rho10[nn] and rho10[nn] > 1.3 * rho25[nn]
     assert rho5["mean_density"] < rho10["mean_density"] < rho25["mean_density"]
     # figures 8-9: k = 0.5 (larger repulsion) makes the liquid hot, bouncing and taller. On
-    # this model it does not spread it: area and neighbour distance decrease (README, "The thesis figures")
+    # this model it does not spread it: area and neighbour distance decrease (docs/sweeps.md, "The thesis figures")
     assert k["kinetic_energy"] > 5 * ref["kinetic_energy"]
     assert k["height_p98_std"] > 2 * ref["height_p98_std"]
     # taller on average over the second half (the last frame alone catches the bouncing
@@ -542,8 +542,8 @@ def test_thesis_figure_trends_small(tmp_path):
 def test_prepare_then_run_members_elsewhere(tmp_path, tiny):
     """--prepare writes the folder only; a member run by `sphcli run` from its scenario file
     (a Slurm array task, say) counts as complete for the next sweep."""
-    from sphcli.runner import run_to_file
-    from sphcli.scenario import load_scenario
+    from sphcli.models import load_scenario
+    from sphcli.run.runner import run_to_file
 
     out = tmp_path / "prep"
     r = sweep(tiny, "--vary", "ddr.rest_density=8,10", "-o", out, "--prepare")

@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from sphcli.cli import main
-from sphcli.tradeoff import (
+from sphcli.studies.tradeoff import (
     Plan,
     analyse,
     distance,
@@ -122,7 +122,7 @@ def test_most_accurate_per_knob():
     (["--vary", "ddr.stiffness=0.05,0.1"],
      "--vary ddr.stiffness: tradeoff cannot tell which value is the most accurate (a "
      "self-convergence reference needs resolution knobs: simulation.spacing, "
-     "simulation.substeps, simulation.precision, output.precision, sph.cfl, sph.dt); vary "
+     "simulation.precision, output.precision, simulation.substeps, sph.cfl, sph.dt); vary "
      "those, or use a case with an analytic reference"),
     (["--vary", "simulation.substeps=2,4", "--observable", "height"],
      "--observable height: expected one of centroid_path, density_profile, final_positions, "

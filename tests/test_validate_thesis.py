@@ -1,5 +1,5 @@
 """Long validation runs (`make validate`, excluded from `make test`): the shipped thesis
-figures sweep at full size reproduces the thesis's trends (numbers in the README)."""
+figures sweep at full size reproduces the thesis's trends (numbers in docs/sweeps.md)."""
 
 import os
 from pathlib import Path
@@ -27,7 +27,7 @@ def test_thesis_figures_full_size(tmp_path):
     assert rho5[nn] > rho10[nn] > rho25[nn]  # figures 5-7: tighter packing
     assert k["kinetic_energy"] > 5 * ref["kinetic_energy"]  # figure 9: larger repulsion
     # taller, as the second-half mean of the 98 % height (27.7 vs 18.0 = 1.54x with the
-    # lane-structured sums, the README's table); the last frame alone is a random phase of a
+    # lane-structured sums, docs/sweeps.md's table); the last frame alone is a random phase of a
     # bouncing liquid (1.79x now, 1.24x and 1.63x with earlier last bits)
     assert k["height_p98_mean"] > 1.3 * ref["height_p98_mean"]
     assert g["kinetic_energy"] > 10 * ref["kinetic_energy"]  # figure 11: gas-like

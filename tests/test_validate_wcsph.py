@@ -8,8 +8,8 @@ import pytest
 from click.testing import CliRunner
 
 from sphcli.cli import main
-from sphcli.experiments import surge_front_vs_martin_moyce
 from sphcli.io.reader import Trajectory
+from sphcli.studies.experiments import surge_front_vs_martin_moyce
 
 ROOT = Path(__file__).resolve().parents[1]
 

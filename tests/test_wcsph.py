@@ -10,11 +10,10 @@ import pytest
 from click.testing import CliRunner
 
 from sphcli.cli import main
-from sphcli.driver import run, set_threads
-from sphcli.physics.sph_kernels import KERNEL_IDS, W
-from sphcli.physics.wcsph import WCSPHModel
-from sphcli.scenario import load_scenario
-from sphcli.scenario.loader import validate_document
+from sphcli.models import load_scenario, validate_document
+from sphcli.models.wcsph.model import WCSPHModel
+from sphcli.numerics.sph_kernels import KERNEL_IDS, W
+from sphcli.run.driver import run, set_threads
 from tests.naive import summation_density
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -318,7 +317,7 @@ def test_checkpoint_state_continues_bit_for_bit():
 def test_martin_moyce_comparison_interpolates_the_run_at_the_experiment_times():
     """A run whose front follows the experiment exactly gives 0; a front 0.1 a ahead gives
     +0.1 at every point; experimental times after the run's end are left out."""
-    from sphcli.experiments import MARTIN_MOYCE_1952, surge_front_vs_martin_moyce
+    from sphcli.studies.experiments import MARTIN_MOYCE_1952, surge_front_vs_martin_moyce
 
     a, g = 2.0, 9.81
     pts = MARTIN_MOYCE_1952["a = 2.25 in"]

@@ -15,7 +15,7 @@ from sphcli.errors import EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED, InputErr
 
 
 def parse_sets(items) -> list:
-    from sphcli.scenario import parse_set
+    from sphcli.scenario.overrides import parse_set
 
     return [parse_set(i) for i in items]
 
@@ -27,7 +27,7 @@ set_option = click.option(
 
 
 def load(scenario: str, sets, steps: int | None = None):
-    from sphcli.scenario import load_scenario
+    from sphcli.models import load_scenario
 
     overrides = parse_sets(sets)
     if steps is not None:
@@ -127,7 +127,7 @@ class _StopFlag:
 
 def guard_or_report(loaded, threads, dry_run: bool, no_guard: bool) -> bool:
     """The cost guard before a run, or the --dry-run report (True: nothing to run)."""
-    from sphcli.estimate import CostError, estimate, guard_problem
+    from sphcli.cost.estimate import CostError, estimate, guard_problem
 
     est = estimate(loaded.scenario, threads)
     problem = guard_problem(est)
@@ -187,7 +187,7 @@ def run(scenario, output, steps, sets, threads, force, quiet, render_path, value
       sphcli run scenarios/thesis.toml -o out/t.h5 --checkpoint-every 500
       sphcli run scenarios/thesis.toml --from out/t.h5 --steps 6000 -o out/longer.h5
     """
-    from sphcli.runner import run_to_file
+    from sphcli.run.runner import run_to_file
 
     loaded = load(scenario, sets, steps)
     if dry_run or not no_guard:
@@ -248,7 +248,7 @@ def resume(path, threads, quiet, no_xdmf):
       sphcli resume out/thesis.h5
       sphcli resume out/thesis.h5 --threads 1
     """
-    from sphcli.runner import resume_file
+    from sphcli.run.runner import resume_file
 
     progress = _ProgressFactory(quiet)
 
@@ -396,7 +396,7 @@ def keys():
     Example:
       sphcli keys > keys.md
     """
-    from sphcli.scenario.keyref import key_reference
+    from sphcli.cli.keyref import key_reference
 
     click.echo(key_reference())
 
@@ -416,7 +416,7 @@ def bench(sizes, thread_list, json_path, quick):
     Example:
       sphcli bench --sizes 1000,100000 --threads 1,2 --json out/bench.json
     """
-    from sphcli.bench import run_bench
+    from sphcli.cost.bench import run_bench
 
     try:
         ns = [int(float(s)) for s in sizes.split(",") if s]

@@ -77,7 +77,7 @@ def sweep_command(source, output, sets, varies, zip_, seeds, jobs, threads, dask
     """Run a parameter sweep: one scenario, N resolved members, one folder.
 
     SOURCE is a scenario (axes from --vary) or a sweep file (a TOML file with
-    base = "scenario.toml" and [[series]]; see the README, "Sweep files"). Every member is validated
+    base = "scenario.toml" and [[series]]; see docs/sweeps.md, "Sweep files"). Every member is validated
     before anything runs. The folder gets manifest.json/.csv, runs/<run id>.h5 (ordinary
     `sphcli run` files), summary.csv and contact_sheet.png. Exit 0 if every member
     completed, 1 if any failed or diverged, 2 on bad input, 130 if interrupted.
@@ -99,7 +99,7 @@ def sweep_command(source, output, sets, varies, zip_, seeds, jobs, threads, dask
     spec = load_spec(source, parsed_sets, parsed_varies, zip_=zip_, seeds=seeds)
     members = expand(spec)
     if not no_guard:
-        from sphcli.estimate import check_cost
+        from sphcli.cost.estimate import check_cost
         from sphcli.sweep.expand import member_scenario
 
         for m in members:

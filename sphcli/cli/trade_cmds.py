@@ -67,8 +67,8 @@ def tradeoff_command(scenario, varies, sets, observable, jobs, threads, no_guard
       sphcli tradeoff scenarios/validation/hydrostatic.toml \\
           --vary simulation.spacing=0.1,0.05 --set simulation.t_end=0.5 -o out/trade_hs
     """
-    from sphcli import tradeoff
     from sphcli.scenario.overrides import parse_vary
+    from sphcli.studies import tradeoff
 
     p = tradeoff.plan(scenario, parse_sets(sets), [parse_vary(v) for v in varies],
                       observable)
@@ -99,7 +99,7 @@ def stability_command(scenario, x_axis, y_axis, steps, sets, jobs, threads, no_g
     """Map where a model breaks over a plane of two parameters.
 
     Every cell is run (a sweep) and classified from measured criteria: stable liquid,
-    oscillating / gas-like, leaked (through walls or obstacles), diverged (see the README,
+    oscillating / gas-like, leaked (through walls or obstacles), diverged (see docs/studies.md,
     "Stability maps", for the thresholds). Writes stability.csv (one row per cell, every
     criterion) and stability.png (the coloured map).
 
@@ -110,7 +110,7 @@ def stability_command(scenario, x_axis, y_axis, steps, sets, jobs, threads, no_g
       sphcli stability scenarios/thesis.toml --x ddr.rest_density=2:40:log:8 \\
           --y simulation.substeps=1:8:lin:8 --steps 400 -o out/stab_rho
     """
-    from sphcli import stability
+    from sphcli.studies import stability
 
     p = stability.plan(scenario, x_axis, y_axis, parse_sets(sets), steps)
     out = Path(output) if output else Path("out") / f"stability_{Path(scenario).stem}"

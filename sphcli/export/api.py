@@ -236,10 +236,7 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
 
 
 def _gravity_note(m: Member) -> str:
-    if m.facts.model == "ddr":
-        return (f"ddr.gravity = {-m.facts.gravity[1]!r} along -y, in screen length per step^2 "
-                f"(a displacement per step squared)")
-    return f"[{m.facts.model}] gravity, in the model's length per time^2"
+    return m.facts.gravity_note
 
 
 def _metadata(fmt, case, ref: Member, splits, frames, bounds, n_max, dx, moments, found) -> dict:
@@ -259,10 +256,7 @@ def _metadata(fmt, case, ref: Member, splits, frames, bounds, n_max, dx, moments
         "sphcli_version": __version__,
         "sphcli_model": ref.facts.model,
         "source_sweep": str(found.folder),
-        "units": {"ddr": "thesis model: screen units (length), time in steps; dt = 1 step",
-                  "wcsph": "SI: m, s; the solver step is adaptive, so dt = the frame interval "
-                           "and write_every = 1"}.get(ref.facts.model,
-                                                      "the model's units (see its scenario)"),
+        "units": ref.facts.units,
         "excluded_members": [e.run_id for e in found.excluded],
     }
     if fmt == "lagrangebench":

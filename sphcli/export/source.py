@@ -13,26 +13,18 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 from sphcli.errors import InputError, SphcliError
 from sphcli.io.reader import Trajectory
+from sphcli.models import REGISTRY, spec_of, validate_document
+from sphcli.models.base import ExportFacts
 
 WALL_GROUP = "walls"  # boundary particles: particles/walls/position [Nw, 3], time-independent
 FLUID_GROUP = "fluid"
 
 
-@dataclass(frozen=True)
-class ModelFacts:
-    """What a dataset's metadata needs from the model of a member."""
-
-    model: str
-    dx: float                        # fluid lattice spacing (length)
-    gravity: tuple[float, float]     # body force per unit mass (length / time^2)
-    wall_margin: float               # how far outside the box a position may legally be
-    viscosity: float
-    solver: str
+ModelFacts = ExportFacts  # what a dataset's metadata needs from the model of a member
 
 
 @dataclass
@@ -58,8 +50,9 @@ class Member:
 
     @property
     def adaptive(self) -> bool:
-        """wcsph adapts its step and lands frames on a fixed interval: steps per frame vary."""
-        return self.facts is not None and self.facts.model == "wcsph"
+        """A model that adapts its step lands frames on a fixed interval: steps per frame
+        vary."""
+        return self.facts is not None and self.facts.adaptive
 
     @property
     def write_every(self) -> int:
@@ -138,7 +131,7 @@ def _read_member(run_id: str, seed: int, path: Path) -> Member | Excluded:
         m.domain_size = tr.domain_size
         m.scenario_toml = tr.scenario_toml
         m.written_by = str(tr.attrs.get("sphcli_version", ""))
-        walls = _walls(tr.file, path)
+        walls = tr.static_positions(WALL_GROUP)
         if walls is not None:
             m.n_walls = walls.shape[0]
             if m.n_walls:
@@ -147,69 +140,35 @@ def _read_member(run_id: str, seed: int, path: Path) -> Member | Excluded:
     return m
 
 
-def _walls(f: h5py.File, path: Path) -> np.ndarray | None:
-    """Wall particle positions [Nw, 2] of a solver with boundary particles, or None."""
-    grp = f["particles"].get(WALL_GROUP)
-    if grp is None:
-        return None
-    ds = grp.get("position")
-    if not isinstance(ds, h5py.Dataset) or ds.ndim != 2 or ds.shape[1] < 2:
-        raise InputError(f"{path}: particles/{WALL_GROUP}/position: expected a "
-                         f"time-independent dataset [Nw, 3] of wall positions")
-    walls = np.asarray(ds[:, :2], np.float64)
-    if not np.all(np.isfinite(walls)):
-        raise InputError(f"{path}: particles/{WALL_GROUP}/position: non-finite wall position")
-    return walls
-
-
 def read_positions(m: Member) -> np.ndarray:
     """float32 [T, N, 2]: the fluid positions of every frame, then the wall particles
     (time-independent, repeated in every frame)."""
-    try:
-        with h5py.File(m.path, "r", locking=False) as f:
-            fluid = f[f"particles/{FLUID_GROUP}/position/value"][: m.n_frames, :, :2]
-            pos = np.empty((m.n_frames, m.n_particles, 2), np.float32)
-            pos[:, : m.n_fluid] = fluid
-            if m.n_walls:
-                walls = f[f"particles/{WALL_GROUP}/position"][:, :2].astype(np.float32)
-                pos[:, m.n_fluid:] = walls[None]
-    except (OSError, KeyError) as exc:
-        raise InputError(f"{m.path}: {m.run_id}: cannot read its positions ({exc})") from None
+    with Trajectory(m.path) as tr:
+        fluid = tr.all_positions(FLUID_GROUP)[: m.n_frames]
+        walls = tr.static_positions(WALL_GROUP) if m.n_walls else None
+    if fluid.shape[:2] != (m.n_frames, m.n_fluid):
+        raise InputError(f"{m.path}: {m.run_id}: holds {fluid.shape[0]} frames of "
+                         f"{fluid.shape[1]} particles, expected {m.n_frames} of {m.n_fluid}")
+    pos = np.empty((m.n_frames, m.n_particles, 2), np.float32)
+    pos[:, : m.n_fluid] = fluid
+    if m.n_walls:
+        pos[:, m.n_fluid:] = walls.astype(np.float32)[None]
     return pos
 
 
 def model_facts(model: str, scenario_toml: str, attrs: dict, path: Path) -> ModelFacts:
-    """dx, body force and wall margin of a member, from its resolved scenario.
-
-    ddr (the thesis model, screen units, time in steps): dx is the lattice spacing sphcli
-    starts the blocks with (`nominal_spacing`: the "rest" spacing, a numeric spacing, or the
-    spacing that fills the region with count particles); gravity G along -y in length per
-    step^2; positions may be up to one interaction radius outside the box (the divergence
-    criterion of the penalty walls). wcsph: dx = simulation.spacing, gravity = sph.gravity,
-    no margin beyond its wall particles (a centre deeper than dx/2 into a wall is a leak). Other models:
-    dx = twice the file's particle radius,
-    gravity from `[<model>] gravity` (a number along -y or an [x, y] vector), no margin
-    beyond their wall particles."""
+    """dx, body force and wall margin of a member, from its resolved scenario: a registered
+    model's spec says (ModelSpec.export_facts). A model that is not registered (a file of
+    another sphcli): dx = twice the file's particle radius, gravity from
+    `[<model>] gravity` (a number along -y or an [x, y] vector), no margin beyond its
+    wall particles."""
     try:
         doc = tomllib.loads(scenario_toml)
     except tomllib.TOMLDecodeError:
         raise InputError(f"{path}: parameters/scenario: not a readable TOML scenario") from None
-    if model == "ddr":
-        from sphcli.physics.ddr import nominal_spacing
-        from sphcli.scenario.loader import validate_document
-
+    if model in REGISTRY.names():
         sc = validate_document(doc, f"{path} parameters/scenario").scenario
-        p = sc.ddr
-        return ModelFacts("ddr", nominal_spacing(sc), (0.0, -float(p.gravity)), float(p.radius),
-                          float(p.viscosity_linear),
-                          "sphcli ddr: Clavet double density relaxation (thesis model)")
-    if model == "wcsph":
-        from sphcli.scenario.loader import validate_document
-
-        sc = validate_document(doc, f"{path} parameters/scenario").scenario
-        return ModelFacts("wcsph", float(sc.simulation.spacing), tuple(sc.sph.gravity), 0.0,
-                          0.0, f"sphcli wcsph: weakly compressible SPH ({sc.sph.kernel} kernel, "
-                          f"artificial viscosity alpha = {sc.sph.alpha:g}), SI units")
+        return spec_of(sc).export_facts(sc)
     section = doc.get(model, {}) if isinstance(doc.get(model), dict) else {}
     g = section.get("gravity", 0.0)
     if isinstance(g, (int, float)):
@@ -222,7 +181,8 @@ def model_facts(model: str, scenario_toml: str, attrs: dict, path: Path) -> Mode
     viscosity = section.get("viscosity", 0.0)
     return ModelFacts(model, 2.0 * radius, gravity, 0.0,
                       float(viscosity) if isinstance(viscosity, (int, float)) else 0.0,
-                      f"sphcli {model}")
+                      f"sphcli {model}",
+                      gravity_note=f"[{model}] gravity, in the model's length per time^2")
 
 
 def check_spacing(m: Member) -> None:

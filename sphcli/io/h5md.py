@@ -18,7 +18,7 @@ Layout written by sphcli (2D data stored with z = 0 so MDAnalysis can read it)::
     /parameters/divergence      attrs step, criterion, message; dataset particle_ids
     /checkpoint                 the model's state in two slots (io/checkpoint.py)
 
-Crash consistency (README, "What survives a crash"): the file is built under a temporary
+Crash consistency (docs/crash-safety.md): the file is built under a temporary
 name and renamed into place once its skeleton (every group, dataset, chunk index and
 attribute a run changes) is on disk; afterwards objects are only modified in place. Every
 frame is appended to all time-dependent datasets and flushed, and only then is
@@ -53,6 +53,7 @@ import h5py
 import numpy as np
 from isal import isal_zlib
 
+from sphcli.core import Frame
 from sphcli.errors import InputError, OutputError
 from sphcli.io import checkpoint, superblock
 
@@ -76,22 +77,11 @@ DDR_UNITS: dict[str, str] = {}
 # rewritten before its new sibling exists on disk, and a SIGKILL between the two writes
 # makes every frame of that dataset unreadable (measured: 8 of 2,336 kill points of a
 # 100-frame run). Nodes of 2K >= the run's frames never split. Each node costs about
-# 48 bytes x 2K in every chunked dataset of the file (README, "What survives a crash").
+# 48 bytes x 2K in every chunked dataset of the file (docs/crash-safety.md).
 DEFAULT_BTREE_K = 32
 MAX_BTREE_K = 32767  # HDF5's limit (H5Pset_istore_k)
 # What h5py raises when HDF5 cannot write (a full disk, a file size limit, a damaged file).
 _WRITE_ERRORS = (OSError, RuntimeError)
-
-
-@dataclass
-class Frame:
-    """One output frame, particles in id order."""
-
-    step: int
-    time: float
-    position: np.ndarray  # [N, 2]
-    fields: dict[str, np.ndarray]  # name -> [N] or [N, 2]
-    observables: dict[str, float]
 
 
 @dataclass

@@ -290,6 +290,28 @@ class Trajectory:
     def positions(self, frame: int, group: str = "fluid") -> np.ndarray:
         return self.read("position", frame, group)
 
+    def all_positions(self, group: str = "fluid", dtype=np.float32) -> np.ndarray:
+        """[frames, N, 2] positions of every committed frame of a time-dependent group."""
+        ds = self._element(group, "position")["value"]
+        with self._reading(f"particles/{group}/position"):
+            return np.asarray(ds[: self.n_frames, :, :2], dtype)
+
+    def static_positions(self, group: str) -> np.ndarray | None:
+        """[M, 2] positions of a time-independent group (wall particles), None when the
+        file has no such group; a group that is not [M, 2 or 3] of finite values is bad
+        input."""
+        if group not in self.file["particles"]:
+            return None
+        el = self._element(group, "position")
+        if not isinstance(el, h5py.Dataset) or el.ndim != 2 or el.shape[1] < 2:
+            raise InputError(f"{self.path}: particles/{group}/position: expected a "
+                             f"time-independent dataset [N, 3] of positions")
+        with self._reading(f"particles/{group}/position"):
+            out = np.asarray(el[:, :2], np.float64)
+        if not np.all(np.isfinite(out)):
+            raise InputError(f"{self.path}: particles/{group}/position: non-finite position")
+        return out
+
     def observables(self) -> list[str]:
         return sorted(self.file.get("observables", {}).keys())
 

@@ -23,6 +23,8 @@ import math
 
 import numpy as np
 
+from sphcli.scenario.geometry import lattice_shape
+
 RANDOMIZE_STREAM = 1  # second entry of the seed sequence: [seed, RANDOMIZE_STREAM, k]
 STREAMS = {"fluid_scale": 1, "fluid_offset": 2, "obstacle_offset": 3, "velocity_amplitude": 4,
            "velocity_angle": 5}
@@ -86,8 +88,9 @@ def _can_overlap(block, rect, radius: float) -> bool:
     return math.hypot(gx, gy) < radius
 
 
-def range_errors(sc) -> list[tuple[str, str]]:
+def range_errors(sc, block_spacing) -> list[tuple[str, str]]:
     """Checks of `[randomize]`: (key path, message), the worst case included.
+    `block_spacing(block)`: the model's numeric lattice spacing of a block (or None).
 
     Ranges need lo <= hi, scales lo > 0, amplitudes lo >= 0. For every allowed draw each
     fluid block and obstacle must stay inside the domain, a block given `count` must still
@@ -134,7 +137,7 @@ def range_errors(sc) -> list[tuple[str, str]]:
                         f"the domain {domain}, but fluid.{i} can reach {_fmt(env)}; narrow "
                         f"fluid_offset / fluid_scale or move fluid.{i}.region"))
         if b.count is not None and r.fluid_scale[0] != 1.0:
-            out.extend(_count_errors(sc, i, b, r.fluid_scale[0]))
+            out.extend(_count_errors(block_spacing(b), i, b, r.fluid_scale[0]))
     for j, o in enumerate(sc.obstacles):
         rect, rad = _obstacle_envelope(o, r)
         reach = [rect[0] - rad, rect[1] - rad, rect[2] + rad, rect[3] + rad]
@@ -152,10 +155,7 @@ def range_errors(sc) -> list[tuple[str, str]]:
     return out
 
 
-def _count_errors(sc, i, b, smallest: float) -> list[tuple[str, str]]:
-    from sphcli.scenario.loader import block_spacing, lattice_shape
-
-    s = block_spacing(b, sc)
+def _count_errors(s: float | None, i, b, smallest: float) -> list[tuple[str, str]]:
     region = block_region(b.region, smallest, 0.0, 0.0)
     if s is None:  # spacing chosen to fill the region: any size holds count
         return []

@@ -22,6 +22,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Callable
 
+from sphcli.cost.estimate import available_cores
 from sphcli.errors import InputError
 
 
@@ -31,15 +32,6 @@ class Task:
     toml: str
     path: str      # absolute output path
     source: str    # for messages
-
-
-def available_cores() -> int:
-    """Cores this process may run on (the CPU affinity mask: a Slurm allocation, taskset),
-    else os.cpu_count()."""
-    try:
-        return len(os.sched_getaffinity(0)) or 1
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
 
 
 def default_threads(jobs: int, cores: int | None = None) -> int:
@@ -68,8 +60,8 @@ def run_member(toml: str, path: str, source: str = "<sweep member>", threads: in
            "steps_done": 0, "frames": 0, "n_particles": 0, "pid": os.getpid(),
            "host": socket.gethostname(), "threads": threads}
     try:
-        from sphcli.runner import run_to_file
-        from sphcli.scenario.loader import validate_document
+        from sphcli.models import validate_document
+        from sphcli.run.runner import run_to_file
 
         loaded = validate_document(tomllib.loads(toml), source)
         stop = should_stop or _STOP_CHECK or (lambda: False)
@@ -79,7 +71,7 @@ def run_member(toml: str, path: str, source: str = "<sweep member>", threads: in
                    particle_steps_per_s=round(result.particle_steps_per_s, 1),
                    steps_done=result.steps_done, frames=result.frames,
                    n_particles=result.n_particles)
-        from sphcli.driver import set_threads
+        from sphcli.run.driver import set_threads
 
         out["threads"] = set_threads(None)
         if result.status == "diverged":

@@ -31,8 +31,10 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from sphcli.errors import InputError, ScenarioError
-from sphcli.scenario.loader import describe_value, read_toml, validate_document
+from sphcli.models import validate_document
+from sphcli.scenario.messages import describe_value
 from sphcli.scenario.overrides import apply_override
+from sphcli.scenario.reading import read_toml
 from sphcli.scenario.schema import Simulation
 
 MODES = ("product", "zip")
@@ -126,7 +128,7 @@ def load_spec(path: str | Path, sets: Iterable[tuple[str, Any]] = (),
 
 
 def parse_sweep_text(text: str, path: str | Path) -> SweepSpec:
-    from sphcli.scenario.loader import parse_toml_text
+    from sphcli.scenario.reading import parse_toml_text
 
     return parse_sweep_document(parse_toml_text(text, str(path)), Path(path))
 

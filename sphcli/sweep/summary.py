@@ -27,8 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sphcli.analysis import height_percentile, mean_nearest_neighbour_distance
 from sphcli.errors import InputError
+from sphcli.models import spec_of, validate_document
+from sphcli.numerics.measures import height_percentile, mean_nearest_neighbour_distance
 
 METRICS = ("kinetic_energy", "mean_density", "max_density", "mean_nn_distance",
            "occupied_area", "height_p98", "outside_box", "ke_cv", "height_p98_mean",
@@ -46,13 +47,10 @@ def occupied_area(x: np.ndarray, cell: float) -> float:
 
 
 def search_radius(scenario_toml: str) -> float:
-    """The model's interaction radius: ddr.radius, or the wcsph kernel support."""
-    doc = tomllib.loads(scenario_toml)
-    if doc.get("simulation", {}).get("model") == "wcsph":
-        sph = doc.get("sph", {})
-        factor = 3.0 if sph.get("kernel") == "gaussian" else 2.0
-        return factor * float(sph.get("h_factor", 1.3)) * float(doc["simulation"]["spacing"])
-    return float(doc["ddr"]["radius"])
+    """The model's interaction radius (ModelSpec.reach: ddr.radius, the wcsph kernel
+    support), from a stored resolved scenario."""
+    sc = validate_document(tomllib.loads(scenario_toml), "parameters/scenario").scenario
+    return spec_of(sc).reach(sc)
 
 
 def member_metrics(path: str | Path, radius: float | None = None) -> dict:

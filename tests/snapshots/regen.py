@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from sphcli.runner import run_to_file
-from sphcli.scenario import load_scenario
+from sphcli.models import load_scenario
+from sphcli.run.runner import run_to_file
 
 HERE = Path(__file__).resolve().parent
 SCENARIO = HERE / "ddr_small.toml"

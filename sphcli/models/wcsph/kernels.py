@@ -32,8 +32,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.physics.grid import cell_of, row_span, sort_state
-from sphcli.physics.lanes import (
+from sphcli.numerics.grid import cell_of, row_span, sort_state
+from sphcli.numerics.lanes import (
     BLOCK,
     LANES,
     ROW_VX,
@@ -43,7 +43,7 @@ from sphcli.physics.lanes import (
     fill_lanes,
     lane_total,
 )
-from sphcli.physics.sph_kernels import (
+from sphcli.numerics.sph_kernels import (
     CUBIC,
     GAUSSIAN,
     POLY6_SPIKY,

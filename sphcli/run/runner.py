@@ -12,13 +12,13 @@ from typing import Callable
 
 import numpy as np
 
-from sphcli import driver
 from sphcli.errors import InputError, OutputError
 from sphcli.io.h5md import H5MDWriter, RunInfo
 from sphcli.io.reader import Trajectory
 from sphcli.io.xdmf import write_xdmf
-from sphcli.physics.ddr import nominal_spacing
-from sphcli.scenario.loader import LoadedScenario, validate_document
+from sphcli.models import spec_of, validate_document
+from sphcli.run import driver
+from sphcli.scenario.loader import LoadedScenario
 
 
 class _WriterObserver:
@@ -59,13 +59,9 @@ def run_info(loaded: LoadedScenario, threads: int) -> RunInfo:
     sc = loaded.scenario
     rects = [o.region for o in sc.obstacles if o.shape == "rectangle"]
     circles = [[*o.center, o.radius] for o in sc.obstacles if o.shape == "circle"]
-
-    if sc.simulation.model == "wcsph":
-        spacing = sc.simulation.spacing
-        extra = {"kernel": sc.sph.kernel, "spacing": spacing}
-    else:
-        spacing = nominal_spacing(sc)
-        extra = {"substeps": sc.simulation.substeps}
+    spec = spec_of(sc)
+    spacing = spec.spacing(sc)
+    extra = spec.run_facts(sc)
     return RunInfo(model=sc.simulation.model, scenario_toml=loaded.toml, seed=sc.simulation.seed,
                    threads=threads, domain_size=tuple(sc.domain.size),
                    particle_radius=0.5 * spacing,
@@ -111,7 +107,7 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
     rng = parse_range(render_range)
     used_threads = driver.set_threads(threads)
     model = driver.build_model(sc)
-    if checkpoint_every and not has_checkpoints(model):
+    if checkpoint_every and not model.can_checkpoint:
         raise InputError(f"--checkpoint-every: the {sc.simulation.model} model cannot save "
                          "its state (no checkpoint_state/restore_state)")
     origin = start_state(model, sc, start_from, start_frame) if start_from is not None else ""
@@ -122,22 +118,22 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
 
         color = render_color_by or ("speed" if "velocity" in sc.output.fields else "uniform")
         if rng is None:
-            rng = natural_range(sc, color)
+            rng = spec_of(sc).field_range(sc, color)
         renderer = FrameRenderer(render, domain_size=info.domain_size, rectangles=info.rectangles,
                                  circles=info.circles, particle_radius=info.particle_radius,
                                  color_by=color, value_range=rng, force=force,
                                  fields=list(sc.output.fields),
-                                 expected_frames=expected_frames(sc, model))
-    static = {"walls": model.wall_positions()} if hasattr(model, "wall_positions") else {}
+                                 expected_frames=model.frames_remaining())
+    static = model.static_groups()
     path = partial_name(out) if out.exists() else out
     writer = H5MDWriter(path, info, model.n, list(sc.output.fields),
                         driver.observable_names(sc), precision=sc.output.precision,
                         compression=sc.output.compression,
                         compression_level=sc.output.compression_level, force=True,
-                        units=model.units, static_groups=static,
-                        expected_frames=expected_frames(sc, model),
+                        units=dict(spec_of(sc).units), static_groups=static,
+                        expected_frames=model.frames_remaining(),
                         checkpoint_template=model.checkpoint_state()
-                        if has_checkpoints(model) else None,
+                        if model.can_checkpoint else None,
                         checkpoint_every=checkpoint_every)
     if origin:
         writer.set_attrs(started_from=origin)
@@ -167,24 +163,6 @@ def _with_hint(exc: OutputError, path: Path) -> OutputError:
         return OutputError(f"{line}; `sphcli resume {path}` continues the run once there "
                            "is space")
     return OutputError(f"{line}; `sphcli repair {path}`, then `sphcli resume {path}`")
-
-
-def has_checkpoints(model) -> bool:
-    """Whether a model implements the checkpoint protocol (README, "Checkpoints")."""
-    return hasattr(model, "checkpoint_state") and hasattr(model, "restore_state")
-
-
-def expected_frames(sc, model) -> int:
-    """Frames a complete run from the model's current state writes (about; for renderers
-    and the writer's index sizing)."""
-    value, total, unit = model.progress()
-    remaining = max(0.0, total - value)
-    if unit == "s":
-        if sc.output.interval:
-            return int(remaining / sc.output.interval) + 2
-        dt = float(getattr(model, "clock", [0.0, 0.0])[1]) or 1.0
-        return int(remaining / dt) // sc.simulation.output_every + 2
-    return int(remaining) // sc.simulation.output_every + 2
 
 
 class _Checkpointer:
@@ -271,11 +249,11 @@ def start_state(model, sc, source: str | Path, frame: int) -> str:
         k = tr.frame_index(frame)
         step = int(tr.steps()[k])
         time_k = float(tr.times()[k])
-        last = sc.simulation.steps if sc.simulation.model == "ddr" else None
+        last = spec_of(sc).last_step(sc)
         if last is not None and step >= last:
             raise InputError(f"{source}: frame {k} is at step {step}; simulation.steps "
                              f"({last}) is the last step and must be after it")
-        exact = [c for c in tr.checkpoints() if c.step == step] if has_checkpoints(model) else []
+        exact = [c for c in tr.checkpoints() if c.step == step] if model.can_checkpoint else []
         where = f"{source} frame {k} (step {step})"
         if exact:
             try:
@@ -284,7 +262,7 @@ def start_state(model, sc, source: str | Path, frame: int) -> str:
                 raise InputError(f"{source}: the checkpoint at step {step} does not fit "
                                  f"this scenario ({exc})") from None
             return f"{where}: full checkpoint state (exact continuation)"
-        if not hasattr(model, "start_from_frame"):
+        if not model.can_start_from_frame:
             raise InputError(f"{source}: frame {k} has no checkpoint and the {model.name} "
                              "model cannot start from positions alone")
         if "velocity" not in tr.fields():
@@ -332,7 +310,7 @@ def resume_file(path: str | Path, *, threads: int | None = None,
     driver.set_threads(threads)
     model = driver.build_model(sc)
     frames_done, start = None, 0
-    if candidates and has_checkpoints(model):
+    if candidates and model.can_checkpoint:
         cp = candidates[0]
         start = cp.step
         try:
@@ -353,15 +331,3 @@ def resume_file(path: str | Path, *, threads: int | None = None,
         raise _with_hint(exc, path) from None
     result.extra["resumed_from_step"] = start
     return _settle(result, path, xdmf)
-
-
-def natural_range(sc, color_by: str) -> tuple[float, float]:
-    """A model's natural colour range for live rendering (no file to scan)."""
-    p = sc.ddr
-    if color_by in ("density",):
-        return 0.0, 1.5 * p.rest_density
-    if color_by in ("speed", "velocity"):
-        return 0.0, max(1e-9, p.radius / 4)
-    if color_by in ("pressure",):
-        return -p.stiffness * p.rest_density, p.stiffness * p.rest_density
-    return 0.0, 1.0

@@ -18,25 +18,18 @@ import time
 
 import numpy as np
 
-from sphcli.scenario.loader import validate_document
+from sphcli.models import REGISTRY, spec_of, validate_document
 
-POOL_LAYERS = 25  # deeper pools over-compress (SEED_MODEL.md)
-SPACING = 1.55
+
+def bench_spec():
+    """The benchmarked model: the default model (the first registered)."""
+    return REGISTRY.specs()[0]
 
 
 def pool_document(n: int, substeps: int = 1, precision: str = "float64") -> dict:
-    """A resting-pool scenario of about n particles, 25 layers deep."""
-    rows = max(1, min(POOL_LAYERS, n))
-    cols = max(1, n // rows)
-    width = cols * SPACING
-    return {
-        "simulation": {"steps": 10, "substeps": substeps, "precision": precision},
-        "domain": {"size": [width + 40.0, rows * SPACING * 3 + 20.0]},
-        "fluid": [{"region": [0.0, 0.0, width, rows * SPACING], "spacing": SPACING}],
-        "ddr": {"stiffness": 0.02, "near_stiffness": 0.04, "viscosity_linear": 0.1,
-                "viscosity_quadratic": 0.05},
-        "output": {"fields": ["velocity"]},
-    }
+    """The benchmarked model's resting scene of about n particles
+    (ModelSpec.benchmark_document)."""
+    return bench_spec().benchmark_document(n, substeps, precision)
 
 
 def model_bytes(model) -> int:
@@ -45,8 +38,8 @@ def model_bytes(model) -> int:
 
 def time_model(n: int, threads: int, repeats: int, target_work: float = 2e7,
                precision: str = "float64") -> dict:
-    from sphcli import driver
-    from sphcli.analysis import neighbour_counts
+    from sphcli.numerics.measures import neighbour_counts
+    from sphcli.run import driver
 
     driver.set_threads(threads)
     sc = validate_document(pool_document(n, precision=precision), "bench").scenario
@@ -61,7 +54,7 @@ def time_model(n: int, threads: int, repeats: int, target_work: float = 2e7,
         if div is not None:
             raise RuntimeError(f"benchmark pool diverged: {div.message}")
         rates.append(model.n * steps / dt)
-    nbr = neighbour_counts(model.frame([]).position, sc.ddr.radius)
+    nbr = neighbour_counts(model.frame([]).position, spec_of(sc).reach(sc))
     return {"n": model.n, "threads": threads, "precision": precision,
             "particle_steps_per_s": statistics.median(rates), "repeats": repeats,
             "steps_per_repeat": steps, "neighbours_per_particle": float(nbr.mean()),
@@ -70,9 +63,9 @@ def time_model(n: int, threads: int, repeats: int, target_work: float = 2e7,
 
 _PROBE = """
 import time; t0 = time.perf_counter()
-from sphcli.bench import pool_document
-from sphcli.scenario.loader import validate_document
-from sphcli.driver import build_model
+from sphcli.cost.bench import pool_document
+from sphcli.models import validate_document
+from sphcli.run.driver import build_model
 m = build_model(validate_document(pool_document(500), "probe").scenario)
 m.advance(1)
 print(time.perf_counter() - t0)
@@ -98,8 +91,8 @@ def small_scene_rate(repeats: int = 5) -> dict:
     default thread count, including the per-call Python overhead of a run."""
     from pathlib import Path
 
-    from sphcli import driver
-    from sphcli.scenario import load_scenario
+    from sphcli.models import load_scenario
+    from sphcli.run import driver
 
     path = Path(__file__).resolve().parents[1] / "scenarios" / "thesis.toml"
     sc = load_scenario(path, [("simulation.steps", 500)]).scenario
@@ -120,9 +113,9 @@ def output_cost(n: int = 100_000, steps: int = 40, repeats: int = 11) -> dict:
     copy, compression, flushes) - over the whole run, timed in the same runs."""
     import shutil
 
-    from sphcli import driver
     from sphcli.io.h5md import H5MDWriter
-    from sphcli.runner import run_to_file
+    from sphcli.run import driver
+    from sphcli.run.runner import run_to_file
     from sphcli.scenario.loader import LoadedScenario
 
     doc = pool_document(n)
@@ -169,8 +162,8 @@ def float32_deviation(steps: int = 200) -> dict:
     """float32 vs float64 on the thesis scenario: position difference after `steps`."""
     from pathlib import Path
 
-    from sphcli import driver
-    from sphcli.scenario import load_scenario
+    from sphcli.models import load_scenario
+    from sphcli.run import driver
 
     path = Path(__file__).resolve().parents[1] / "scenarios" / "thesis.toml"
     out = {}

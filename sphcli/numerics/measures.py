@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.physics.grid import build_sorted, cell_of
+from sphcli.numerics.grid import build_sorted, cell_of
 
 
 @njit(cache=True, parallel=True)

@@ -12,17 +12,21 @@ import math
 
 import numpy as np
 
-from sphcli.io.h5md import Frame
-from sphcli.physics import wcsph_kernels as K
-from sphcli.physics.ddr import Divergence
-from sphcli.physics.grid import counting_sort, grid_shape
-from sphcli.physics.lanes import padded_rows
-from sphcli.physics.sph_kernels import (
+from sphcli.core import Divergence, Frame
+from sphcli.models.base import Model
+from sphcli.models.state import check_state
+from sphcli.models.wcsph import kernels as K
+from sphcli.models.wcsph.reference import front_excess, hydrostatic_error
+from sphcli.models.wcsph.walls import wall_layers, wall_particles
+from sphcli.numerics.grid import counting_sort, grid_shape
+from sphcli.numerics.lanes import padded_rows
+from sphcli.numerics.sph_kernels import (
     KERNEL_IDS,
     SUPPORT_FACTOR,
     lattice_sum,
     normalisation,
 )
+from sphcli.scenario.geometry import inside_obstacles, obstacle_depth
 from sphcli.scenario.schema import Scenario
 
 # grid cell = support / CELLS_PER_SUPPORT. With lane-structured sums (lanes.py) wide cells
@@ -70,92 +74,6 @@ def sound_speed(sc: Scenario) -> tuple[float, float]:
     return c0, v_max
 
 
-def wall_layers(sc: Scenario) -> int:
-    p = sc.sph
-    kid = KERNEL_IDS[p.kernel]
-    return int(math.ceil(SUPPORT_FACTOR[kid] * p.h_factor - 1e-9))
-
-
-def _along(a: float, b: float, dx: float) -> np.ndarray:
-    """Points at (i + 1/2) ds in [a, b], ds the spacing nearest dx that fits exactly."""
-    n = max(1, int(round((b - a) / dx)))
-    ds = (b - a) / n
-    return a + (np.arange(n) + 0.5) * ds
-
-
-def wall_particles(sc: Scenario) -> np.ndarray:
-    """Layers of static boundary particles behind the box sides in `sph.walls` (corners
-    filled) and inside obstacles (a band `layers` deep under their surface)."""
-    dx = sc.simulation.spacing
-    w, h = sc.domain.size
-    n_layers = wall_layers(sc)
-    sides = set(sc.sph.walls)
-    depth = (np.arange(n_layers) + 0.5) * dx
-    pts = []
-    xs = np.concatenate([-depth[::-1] if "left" in sides else [], _along(0.0, w, dx),
-                         w + depth if "right" in sides else []])
-    ys = _along(0.0, h, dx)
-    if "bottom" in sides:
-        pts.append(np.array([(x, -d) for d in depth for x in xs]))
-    if "top" in sides:
-        pts.append(np.array([(x, h + d) for d in depth for x in xs]))
-    if "left" in sides:
-        pts.append(np.array([(-d, y) for d in depth for y in ys]))
-    if "right" in sides:
-        pts.append(np.array([(w + d, y) for d in depth for y in ys]))
-    band = n_layers * dx
-    for o in sc.obstacles:
-        if o.shape == "rectangle":
-            x0, y0, x1, y1 = o.region
-            gx, gy = np.meshgrid(_along(x0, x1, dx), _along(y0, y1, dx))
-            inside = np.minimum.reduce([gx - x0, x1 - gx, gy - y0, y1 - gy])
-            keep = inside <= band
-            pts.append(np.stack([gx[keep], gy[keep]], 1))
-        else:
-            cx, cy = o.center
-            ring = []
-            for d in depth:
-                r = o.radius - d
-                if r <= 0:
-                    break
-                m = max(1, int(round(2 * math.pi * r / dx)))
-                ang = 2 * math.pi * (np.arange(m) + 0.5) / m
-                ring.append(np.stack([cx + r * np.cos(ang), cy + r * np.sin(ang)], 1))
-            if o.radius - n_layers * dx > 0.5 * dx and o.radius <= band:
-                ring.append(np.array([[cx, cy]]))
-            if not ring:
-                ring.append(np.array([[cx, cy]]))
-            pts.append(np.concatenate(ring))
-    pts = [p.reshape(-1, 2) for p in pts if len(p)]
-    return np.concatenate(pts) if pts else np.zeros((0, 2))
-
-
-def inside_obstacles(sc: Scenario, x: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """Mask of points inside any obstacle grown by `margin`."""
-    mask = np.zeros(len(x), bool)
-    for o in sc.obstacles:
-        if o.shape == "rectangle":
-            x0, y0, x1, y1 = o.region
-            mask |= ((x[:, 0] > x0 - margin) & (x[:, 0] < x1 + margin)
-                     & (x[:, 1] > y0 - margin) & (x[:, 1] < y1 + margin))
-        else:
-            mask |= np.hypot(x[:, 0] - o.center[0], x[:, 1] - o.center[1]) < o.radius + margin
-    return mask
-
-
-def obstacle_depth(sc: Scenario, x: np.ndarray) -> np.ndarray:
-    """Depth of each point inside an obstacle (distance to its surface), 0 outside."""
-    depth = np.zeros(len(x))
-    for o in sc.obstacles:
-        if o.shape == "rectangle":
-            x0, y0, x1, y1 = o.region
-            d = np.minimum.reduce([x[:, 0] - x0, x1 - x[:, 0], x[:, 1] - y0, y1 - x[:, 1]])
-        else:
-            d = o.radius - np.hypot(x[:, 0] - o.center[0], x[:, 1] - o.center[1])
-        depth = np.maximum(depth, d)
-    return depth
-
-
 def fluid_particles(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Square lattices of spacing dx filling each block from its lower-left corner, minus
     the points within dx/2 of an obstacle; velocities = block velocity (+ jitter)."""
@@ -179,12 +97,13 @@ def fluid_particles(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray,
     return x[keep], v[keep]
 
 
-class WCSPHModel:
+class WCSPHModel(Model):
     """Owns the particle state of one WCSPH run and advances it with the compiled kernels."""
 
     name = "wcsph"
     substeps = 1
-    units = UNITS
+    can_checkpoint = True
+    can_start_from_frame = True
 
     def __init__(self, sc: Scenario, grid_cells_per_support: int | None = None):
         self.scenario = sc
@@ -330,6 +249,16 @@ class WCSPHModel:
             return self.time, self.t_end, "s"
         return float(self.step), float(self.max_steps or 0), "step"
 
+    def frames_remaining(self) -> int:
+        value, total, unit = self.progress()
+        remaining = max(0.0, total - value)
+        if unit == "s":
+            if self.interval:
+                return int(remaining / self.interval) + 2
+            dt = float(self.clock[1]) or 1.0
+            return int(remaining / dt) // self.every + 2
+        return int(remaining) // self.every + 2
+
     def advance(self, n_steps: int) -> Divergence | None:
         """Advance up to n_steps, stopping at the next output time or t_end."""
         done, landed, n_bad = K.advance(
@@ -381,8 +310,6 @@ class WCSPHModel:
 
     def restore_state(self, state: dict[str, np.ndarray]) -> None:
         """Continue from a `checkpoint_state()` dict of a model of the same scenario."""
-        from sphcli.physics.state import check_state
-
         check_state(self.checkpoint_state(), state, self.n)
         for name in self._STATE:
             getattr(self, name)[...] = state[name]
@@ -408,6 +335,9 @@ class WCSPHModel:
     # --- output ------------------------------------------------------------------------------
     def wall_positions(self) -> np.ndarray:
         return self.xw - self.offset
+
+    def static_groups(self) -> dict[str, np.ndarray]:
+        return {"walls": self.wall_positions()}
 
     def wall_depth(self, x: np.ndarray) -> np.ndarray:
         """Depth of each fluid particle past a wall surface (0 if none): past the lined sides
@@ -466,36 +396,3 @@ class WCSPHModel:
         elif ref is not None and ref.case == "dam_break":
             obs["front_excess"] = front_excess(self.scenario, obs["surge_front"], self.time)
         return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)
-
-
-def hydrostatic_error(sc: Scenario, x: np.ndarray, press: np.ndarray, margin: float,
-                      g: float) -> float:
-    """The pressure profile's error: max over horizontal layers (one kernel support thick) of
-    |mean p - rho0 |g(t)| (H - y)| / (rho0 |g| H), interior particles only (more than one
-    support from the walls and the free surface); H = the fluid block's top. Layer means,
-    not single particles: WCSPH pressure carries acoustic noise ~ rho0 c0 |v|. `g` is
-    |g(t)| (the ramped gravity at the frame's time)."""
-    p = sc.sph
-    w, _ = sc.domain.size
-    top = sc.fluid[0].region[3]
-    scale = p.rest_density * math.hypot(*p.gravity) * top
-    inner = ((x[:, 0] > margin) & (x[:, 0] < w - margin) & (x[:, 1] > margin)
-             & (x[:, 1] < top - margin))
-    if not np.any(inner) or scale == 0:
-        return float("nan")
-    y = x[inner, 1]
-    err = press[inner] - p.rest_density * g * (top - y)
-    layer = np.floor((y - margin) / margin).astype(np.int64)
-    sums = np.bincount(layer, weights=err)
-    counts = np.bincount(layer)
-    means = sums[counts > 0] / counts[counts > 0]
-    return float(np.max(np.abs(means)) / scale)
-
-
-def front_excess(sc: Scenario, front: float, t: float) -> float:
-    """(x_front - a) - 2 sqrt(|g| H) t for a column [x0, 0, a, H]: the shallow-water
-    (Ritter 1892) front speed 2 sqrt(g H) bounds the surge; <= 0 when the bound holds."""
-    x0, y0, a, top = sc.fluid[0].region
-    g = math.hypot(*sc.sph.gravity)
-    return float((front - a) - 2.0 * math.sqrt(g * (top - y0)) * t)
-

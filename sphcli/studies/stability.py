@@ -6,9 +6,10 @@ Classes, first match wins (thresholds below, in one place):
 - diverged: the run stopped on a divergence criterion other than "outside the box"
   (a non-finite position, a displacement above r/2 (ddr) or h (wcsph) in one (sub-)step);
 - leaked: particles went through the walls or obstacles: the ddr run stopped because a
-  particle was more than r outside the box, or at some frame more than LEAK_FRACTION of the
-  particles were deeper than LEAK_DEPTH (x r) past a wall or inside an obstacle; wcsph: the
-  `leaks` observable (fluid centres deeper than dx/2 into a wall or an obstacle) was non-zero;
+  particle was more than r outside the box, or the model's leak fraction exceeded its limit
+  (the spec's StabilityFacts: ddr, more than 1 % of the particles deeper than r/2 past a
+  wall or inside an obstacle at some frame; wcsph, a non-zero `leaks` observable: fluid
+  centres deeper than dx/2 into a wall or an obstacle);
 - oscillating / gas-like: over the second half of the frames, the kinetic energy's std/mean
   (ke_cv) exceeds KE_CV_MAX, or the 98th-percentile height's std exceeds HEIGHT_STD_MAX x r
   (ddr) / the kernel support (wcsph), or the liquid does not hold together: its footprint
@@ -32,10 +33,9 @@ from typing import Any, Callable
 import numpy as np
 
 from sphcli.errors import InputError
+from sphcli.models import scenario_type, spec_of
 
 # --- classification thresholds (dimensionless) ----------------------------------------------
-LEAK_DEPTH = 0.5          # x r (ddr) or x support (wcsph) past a wall / inside an obstacle
-LEAK_FRACTION = 0.01      # of the particles, at any frame
 KE_CV_MAX = 0.5           # std / mean of the kinetic energy, second half of the frames
 HEIGHT_STD_MAX = 1.0      # std of the 98 % height, second half, x r (ddr) or support (wcsph):
                           # the thesis reference measures 0.1-0.6 r over steps 200-400 (the
@@ -113,7 +113,7 @@ def axis_values(lo: float, hi: float, log: bool, n: int, integer: bool, where: s
 
 def _resolved_value(source, sets, key: str) -> Any:
     """The base scenario's resolved value at a dotted key (None where it has none)."""
-    from sphcli.scenario.loader import load_scenario
+    from sphcli.models import load_scenario
 
     doc = load_scenario(source, sets).scenario.model_dump(mode="python")
     node: Any = doc
@@ -149,8 +149,8 @@ class Plan:
 def plan(source, x: str, y: str, sets=(), steps: int | None = None) -> Plan:
     import copy
 
-    from sphcli.scenario.loader import read_toml
     from sphcli.scenario.overrides import apply_override
+    from sphcli.scenario.reading import read_toml
     from sphcli.sweep import Series, expand, load_spec
 
     if "base" in read_toml(source):
@@ -180,13 +180,8 @@ def plan(source, x: str, y: str, sets=(), steps: int | None = None) -> Plan:
         cells[m.run_id] = (ax.values.index(m.params[ax.key]), ay.values.index(m.params[ay.key]))
     from sphcli.sweep.expand import member_scenario
 
-    sim = member_scenario(members[0]).scenario.simulation
-    if sim.model == "wcsph":
-        length = f"t_end {sim.t_end:g} s" if sim.t_end is not None else f"{sim.steps} steps"
-    else:
-        from sphcli.physics.ddr import DEFAULT_STEPS
-
-        length = f"{sim.steps if sim.steps is not None else DEFAULT_STEPS} steps"
+    first = member_scenario(members[0]).scenario
+    length = spec_of(first).length_text(first)
     return Plan(str(source), ax, ay, members, cells, length)
 
 
@@ -194,24 +189,23 @@ LATTICE_ORIGIN = "stability (the cell's rest lattice)"
 
 
 def _rest_blocks(doc: dict) -> list[tuple[int, int, int, float, float]]:
-    """(block, columns, rows, bottom-centre x, bottom y) of the ddr blocks of a raw scenario
-    document that start at the rest spacing."""
+    """(block, columns, rows, bottom-centre x, bottom y) of the blocks of a raw scenario
+    document that start at the model's rest spacing (for a model that has one)."""
     from pydantic import ValidationError
 
-    from sphcli.scenario.loader import block_spacing, lattice_shape
-    from sphcli.scenario.schema import Scenario
+    from sphcli.scenario.geometry import lattice_shape
 
     try:
-        sc = Scenario.model_validate(doc)
+        sc = scenario_type().model_validate(doc)
     except ValidationError:
         return []  # the sweep's validation reports it
-    if sc.simulation.model != "ddr":
+    s = spec_of(sc).rest_lattice(sc)
+    if s is None:
         return []
     out = []
     for i, b in enumerate(sc.fluid):
         if b.spacing != "rest":
             continue
-        s = block_spacing(b, sc)
         x0, y0, x1, y1 = b.region
         nx, ny = lattice_shape(b.region, s)
         if nx < 1 or ny < 1:
@@ -234,19 +228,17 @@ def cell_lattice(base: dict, blocks: list, point: dict, sets) -> list[Any]:
     parameters: no initial collapse or explosion)."""
     import copy
 
-    from sphcli.physics.ddr import rest_spacing
     from sphcli.scenario.overrides import apply_override
-    from sphcli.scenario.schema import Scenario
     from sphcli.sweep import Setting
 
     doc = copy.deepcopy(base)
     try:
         for st in list(sets) + [Setting(k, v, "") for k, v in point.items()]:
             apply_override(doc, st.key, copy.deepcopy(st.value))
-        p = Scenario.model_validate(doc).ddr
+        sc = scenario_type().model_validate(doc)
     except Exception:
         return []  # the sweep's validation reports it
-    s = rest_spacing(p.radius, p.rest_density, p.stiffness, p.near_stiffness)
+    s = spec_of(sc).rest_lattice(sc)
     out = []
     for i, nx, ny, cx, y0 in blocks:
         region = [cx - 0.5 * nx * s, y0, cx + 0.5 * nx * s, y0 + ny * s]
@@ -255,7 +247,7 @@ def cell_lattice(base: dict, blocks: list, point: dict, sets) -> list[Any]:
 
 
 def check_costs(p: Plan, threads: int | None = None, jobs: int = 1) -> None:
-    from sphcli.estimate import check_cost
+    from sphcli.cost.estimate import check_cost
     from sphcli.sweep import default_threads
     from sphcli.sweep.expand import member_scenario
 
@@ -266,43 +258,18 @@ def check_costs(p: Plan, threads: int | None = None, jobs: int = 1) -> None:
 
 # --- measuring and classifying ------------------------------------------------------------
 
-def penetration(sc, x: np.ndarray) -> np.ndarray:
-    """How deep each particle is past a wall of the box (ddr: every side; wcsph: the walled
-    sides) or inside an obstacle (0 for particles in the free box)."""
-    from sphcli.physics.wcsph import obstacle_depth
-
-    w, h = sc.domain.size
-    sides = set(sc.sph.walls) if sc.simulation.model == "wcsph" else {"left", "right",
-                                                                       "bottom", "top"}
-    depth = np.zeros(len(x))
-    if "left" in sides:
-        depth = np.maximum(depth, -x[:, 0])
-    if "right" in sides:
-        depth = np.maximum(depth, x[:, 0] - w)
-    if "bottom" in sides:
-        depth = np.maximum(depth, -x[:, 1])
-    if "top" in sides:
-        depth = np.maximum(depth, x[:, 1] - h)
-    return np.maximum(depth, obstacle_depth(sc, x))
-
-
 def cell_metrics(path: Path, sc) -> dict:
     """The measured criteria of one cell's file (see the module docstring)."""
-    from sphcli.analysis import height_percentile
-    from sphcli.estimate import block_lattices
     from sphcli.io.reader import Trajectory
+    from sphcli.numerics.measures import height_percentile
     from sphcli.sweep.summary import occupied_area
 
-    wcsph = sc.simulation.model == "wcsph"
-    if wcsph:
-        from sphcli.estimate import _wcsph_geometry
-
-        length = _wcsph_geometry(sc)[1]
-    else:
-        length = sc.ddr.radius
-    blocks = block_lattices(sc)
-    n0 = sum(b[0] for b in blocks)
-    s = blocks[0][1]
+    spec = spec_of(sc)
+    facts = spec.stability_facts(sc)
+    length = facts.length
+    blocks = spec.lattices(sc)
+    n0 = sum(b.count for b in blocks)
+    s = blocks[0].spacing
     out = {"steps_done": 0, "frames": 0, "ke_cv": math.nan, "height_std": math.nan,
            "spread": math.nan, "density_ratio": math.nan, "leak_fraction": math.nan,
            "divergence": ""}
@@ -325,24 +292,16 @@ def cell_metrics(path: Path, sc) -> dict:
         out["height_std"] = float(np.std(heights)) / length if len(heights) >= 2 else 0.0
         xl = tr.positions(-1)
         out["spread"] = occupied_area(xl, length / 2) / (max(1, len(xl)) * s * s)
-        if wcsph:
-            leaks = np.asarray(tr.observable("leaks")[1], np.float64)
-            out["leak_fraction"] = float(leaks.max()) / max(1, n0)
-        else:
-            worst = 0.0
-            for k in range(n):
-                d = penetration(sc, tr.positions(k))
-                worst = max(worst, float(np.mean(d > LEAK_DEPTH * length)))
-            out["leak_fraction"] = worst
-            rho0 = sc.ddr.rest_density
-            if rho0 > 0:
-                md = np.asarray(tr.observable("mean_density")[1][n // 2:], np.float64)
-                out["density_ratio"] = float(md.mean() / rho0)
+        out["leak_fraction"] = facts.leak_fraction(tr, sc, n0)
+        rho0 = facts.rest_density
+        if rho0 is not None and rho0 > 0:
+            md = np.asarray(tr.observable("mean_density")[1][n // 2:], np.float64)
+            out["density_ratio"] = float(md.mean() / rho0)
     return out
 
 
-def classify(status: str, m: dict, wcsph: bool) -> tuple[str, str]:
-    """(class, the criterion that decided it)."""
+def classify(status: str, m: dict, facts) -> tuple[str, str]:
+    """(class, the criterion that decided it); `facts`: the model's StabilityFacts."""
     if status == "failed":
         return "failed", "the run failed"
     if status == "diverged":
@@ -350,17 +309,15 @@ def classify(status: str, m: dict, wcsph: bool) -> tuple[str, str]:
             return "leaked", "stopped: a particle more than r outside the box"
         return "diverged", f"stopped: {m['divergence'] or 'divergence'}"
     lf = m["leak_fraction"]
-    if wcsph and lf > 0:
-        return "leaked", f"leaks {lf:.3g} of the particles"
-    if not wcsph and lf > LEAK_FRACTION:
-        return "leaked", f"{lf:.3g} of the particles > {LEAK_DEPTH:g} r past a wall"
+    if lf > facts.leak_limit:
+        return "leaked", facts.leak_reason.format(lf=lf)
     if m["ke_cv"] > KE_CV_MAX:
         return "oscillating", f"ke_cv {m['ke_cv']:.3g} > {KE_CV_MAX:g}"
     if m["height_std"] > HEIGHT_STD_MAX:
         return "oscillating", f"height_std {m['height_std']:.3g} > {HEIGHT_STD_MAX:g}"
     if m["spread"] > SPREAD_MAX:
         return "oscillating", f"spread {m['spread']:.3g} > {SPREAD_MAX:g} (gas-like)"
-    if not wcsph and m["density_ratio"] < GAS_DENSITY_RATIO:
+    if facts.rest_density is not None and m["density_ratio"] < GAS_DENSITY_RATIO:
         return "oscillating", (f"density_ratio {m['density_ratio']:.3g} < "
                                f"{GAS_DENSITY_RATIO:g} (gas-like)")
     return "stable", "no criterion exceeded"
@@ -402,7 +359,7 @@ def measure(p: Plan, out_dir: Path, manifest) -> list[dict]:
                 "spread": math.nan, "density_ratio": math.nan, "leak_fraction": math.nan,
                 "divergence": ""}
         base.update({k: v for k, v in metrics.items() if k in base})
-        cls, reason = classify(status, base, sc.simulation.model == "wcsph")
+        cls, reason = classify(status, base, spec_of(sc).stability_facts(sc))
         rows.append({"i": i, "j": j, p.x.key: m.params[p.x.key], p.y.key: m.params[p.y.key],
                      "class": cls, "reason": reason, "status": status, **base,
                      "message": mrow["error"], "run_id": m.run_id})

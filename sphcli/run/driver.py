@@ -11,15 +11,10 @@ from typing import Callable, Protocol
 
 import numba
 
-from sphcli.io.h5md import Frame
-from sphcli.physics import ddr, wcsph
-from sphcli.physics.ddr import DDRModel, Divergence
-from sphcli.physics.wcsph import WCSPHModel
+from sphcli.core import Divergence, Frame
+from sphcli.models import Model, build_model, spec_of
 from sphcli.scenario.schema import Scenario
 
-# A model: done(), steps_to_next_frame(), advance(n) -> Divergence | None, frame_due(),
-# frame(fields) -> Frame, progress() -> (value, total, unit), n, step, time, substeps.
-MODELS = {"ddr": DDRModel, "wcsph": WCSPHModel}
 # Work per compiled call between progress/interrupt checks (particle-sub-steps):
 # about 0.1 s at 2e6 particle-steps/s, and never more than one output interval.
 CHUNK_WORK = 200_000
@@ -68,18 +63,15 @@ def set_threads(threads: int | None) -> int:
     return numba.get_num_threads()
 
 
-def build_model(sc: Scenario):
-    return MODELS[sc.simulation.model](sc)
+__all__ = ["Observer", "RunResult", "build_model", "observable_names", "run", "set_threads"]
 
 
 def observable_names(sc: Scenario) -> list[str]:
-    if sc.simulation.model == "wcsph":
-        return list(wcsph.observables_for(sc))
-    return list(ddr.OBSERVABLES)
+    return list(spec_of(sc).observables(sc))
 
 
 def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = lambda: False,
-        model=None, frames_done: int | None = None,
+        model: Model | None = None, frames_done: int | None = None,
         on_step: Callable[[object, int], None] | None = None) -> RunResult:
     """Run a scenario to its end (or divergence, or until `should_stop()` is true).
 

@@ -6,18 +6,18 @@ velocity is written as position change per step (v / dt with sub-steps).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from sphcli.io.h5md import Frame
-from sphcli.physics import ddr_kernels as K
-from sphcli.physics.grid import grid_shape
-from sphcli.physics.lanes import padded_rows
-from sphcli.scenario.loader import block_spacing, lattice_shape
+from sphcli.core import Divergence, Frame
+from sphcli.models.base import Model
+from sphcli.models.ddr import kernels as K
+from sphcli.models.state import check_state
+from sphcli.numerics.grid import grid_shape
+from sphcli.numerics.lanes import padded_rows
+from sphcli.scenario.geometry import lattice_shape
 from sphcli.scenario.schema import Scenario
 
-CELLS_PER_RADIUS = 3  # grid cell = radius / 3: 1.7 candidates per neighbour instead of 2.9 (README, Benchmarks)
+CELLS_PER_RADIUS = 3  # grid cell = radius / 3: 1.7 candidates per neighbour instead of 2.9
 N_COINCIDENT_DIRS = 4096  # power of two (bit-masked hash)
 COINCIDENT_FRACTION = 1e-6  # pairs closer than this fraction of r count as coincident
 
@@ -30,20 +30,6 @@ KNOBS = {K.NON_FINITE: "lower ddr.stiffness or raise simulation.substeps",
 DEFAULT_STEPS = 1000  # simulation.steps when not given
 DEFAULT_JITTER = 0.5  # the thesis's initial velocity jitter
 OBSERVABLES = ("kinetic_energy", "mean_density", "max_density", "outside_box")
-
-
-@dataclass
-class Divergence:
-    step: int
-    criterion: str
-    value: float
-    limit: float
-    particle_ids: list[int]
-    message: str
-
-    def as_dict(self) -> dict:
-        return {"step": self.step, "criterion": self.criterion, "value": self.value,
-                "limit": self.limit, "particle_ids": self.particle_ids, "message": self.message}
 
 
 def rest_spacing(radius: float, rest_density: float, stiffness: float,
@@ -82,6 +68,15 @@ def rest_spacing(radius: float, rest_density: float, stiffness: float,
     return float(0.5 * (lo + hi))
 
 
+def block_spacing(sc: Scenario, block) -> float | None:
+    """The numeric lattice spacing of a block (None when it is chosen from count);
+    spacing = "rest" is the zero-pressure spacing of the scene's [ddr] parameters."""
+    if block.spacing == "rest":
+        p = sc.ddr
+        return rest_spacing(p.radius, p.rest_density, p.stiffness, p.near_stiffness)
+    return block.spacing
+
+
 def initial_positions(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Lattice blocks and their initial velocities (per step), in id order.
 
@@ -89,7 +84,7 @@ def initial_positions(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarra
     pos, vel = [], []
     for b in sc.fluid:
         x0, y0, x1, y1 = b.region
-        spacing = block_spacing(b, sc)
+        spacing = block_spacing(sc, b)
         if spacing is not None:
             nx, ny = lattice_shape(b.region, spacing)
             s = spacing
@@ -113,23 +108,12 @@ def initial_positions(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarra
     return np.concatenate(pos), np.concatenate(vel)
 
 
-def nominal_spacing(sc: Scenario) -> float:
-    """Mean lattice spacing of the fluid blocks (for rendering radii)."""
-    sp = []
-    for b in sc.fluid:
-        if block_spacing(b, sc) is not None:
-            sp.append(block_spacing(b, sc))
-        else:
-            x0, y0, x1, y1 = b.region
-            sp.append(float(np.sqrt((x1 - x0) * (y1 - y0) / b.count)))
-    return float(np.mean(sp))
-
-
-class DDRModel:
+class DDRModel(Model):
     """Owns the particle state of one run and advances it with the compiled kernels."""
 
     name = "ddr"
-    units: dict[str, str] = {}  # screen units: no H5MD unit attributes (see io/h5md.py)
+    can_checkpoint = True
+    can_start_from_frame = True
 
     def __init__(self, sc: Scenario, cells_per_radius: int = CELLS_PER_RADIUS):
         self.scenario = sc
@@ -231,6 +215,9 @@ class DDRModel:
     def progress(self) -> tuple[float, float, str]:
         return float(self.step), float(self.total_steps), "step"
 
+    def frames_remaining(self) -> int:
+        return max(0, self.total_steps - self.step) // self.every + 2
+
     def advance(self, n_steps: int) -> Divergence | None:
         """Advance up to n_steps; on divergence the state is not valid any more."""
         done, sub, n_bad = K.advance(
@@ -260,8 +247,6 @@ class DDRModel:
     def restore_state(self, state: dict[str, np.ndarray]) -> None:
         """Continue from a `checkpoint_state()` dict of a model of the same scenario
         shape (particle count, precision, pointer count); ValueError if it does not fit."""
-        from sphcli.physics.state import check_state
-
         check_state(self.checkpoint_state(), state, self.n)
         for name in ("x", "v", "D", "ids", "fields", "pointer_rows"):
             getattr(self, name)[...] = state[name]

@@ -5,7 +5,7 @@ Cost, per configuration (from its trajectory file and scenario):
 - wall_time_s: the run's wall time (stepping, frames and writing; the file's summary);
 - particle_steps_per_s: particle-sub-steps per second of stepping;
 - model_bytes / bytes_per_particle: the model's arrays (numpy, besides output), measured as
-  `sphcli bench` measures them (sphcli/estimate.py). Not the process's peak RSS: sweep
+  `sphcli bench` measures them (sphcli/cost/estimate.py). Not the process's peak RSS: sweep
   workers are reused processes and their RSS high-water mark (ru_maxrss) also holds the
   ~150 MB of Python, numba and LLVM, so it cannot be attributed to one configuration.
 
@@ -43,6 +43,8 @@ from typing import Any, Callable
 import numpy as np
 
 from sphcli.errors import EXIT_FAILED, InputError, SphcliError
+from sphcli.models import REGISTRY, spec_of
+from sphcli.models.base import Knob
 
 
 class ReferenceFailed(SphcliError):
@@ -52,23 +54,12 @@ class ReferenceFailed(SphcliError):
     exit_code = EXIT_FAILED
 
 
-@dataclass(frozen=True)
-class Knob:
-    """A resolution knob: which of its values is the most accurate, and its step h."""
-
-    best: str                                  # "min" | "max" | "order"
-    step: Callable[[Any], float] | None        # value -> h (None: not a resolution knob)
-    step_name: str = ""
-    order: tuple = ()                          # for best == "order": least to most accurate
-
-
+# the model-independent knobs; each model adds its own (ModelSpec.knobs)
 KNOBS: dict[str, Knob] = {
     "simulation.spacing": Knob("min", float, "dx"),
-    "simulation.substeps": Knob("max", lambda v: 1.0 / float(v), "dt = 1/substeps"),
     "simulation.precision": Knob("order", None, order=("float32", "float64")),
     "output.precision": Knob("order", None, order=("float32", "float64")),
-    "sph.cfl": Knob("min", float, "cfl"),
-    "sph.dt": Knob("min", float, "dt"),
+    **REGISTRY.knobs(),
 }
 
 PROFILE_BINS = 40
@@ -86,11 +77,7 @@ ANALYTIC = {"hydrostatic_error": "hydrostatic"}  # observable -> reference case
 
 
 def default_observable(sc) -> str:
-    if sc.simulation.model == "wcsph":
-        if sc.reference is not None and sc.reference.case == "hydrostatic":
-            return "hydrostatic_error"
-        return "surge_front"
-    return "density_profile"
+    return spec_of(sc).tradeoff_observable(sc)
 
 
 def most_accurate(key: str, values: list) -> Any:
@@ -119,7 +106,7 @@ class Plan:
 
 def plan(source: str | Path, sets=(), varies=(), observable: str | None = None) -> Plan:
     """Expand and validate the ladder; pick the reference. Nothing runs, nothing written."""
-    from sphcli.scenario.loader import read_toml
+    from sphcli.scenario.reading import read_toml
     from sphcli.sweep import expand, load_spec
     from sphcli.sweep.expand import member_scenario
 
@@ -157,9 +144,9 @@ def plan(source: str | Path, sets=(), varies=(), observable: str | None = None) 
         ref = [m for m in members if all(m.params[k] == v for k, v in ref_params.items())]
         ref_id = ref[0].run_id
     if obs == "final_positions":
-        from sphcli.estimate import block_lattices
+        from sphcli.cost.estimate import block_lattices
 
-        counts = {sum(b[0] for b in block_lattices(member_scenario(m).scenario))
+        counts = {sum(b.count for b in block_lattices(member_scenario(m).scenario))
                   for m in members}
         if len(counts) > 1:
             raise InputError(f"--observable final_positions: expected one particle count in "
@@ -171,14 +158,14 @@ def plan(source: str | Path, sets=(), varies=(), observable: str | None = None) 
 
 
 def _file_observables(sc) -> list[str]:
-    from sphcli.driver import observable_names
+    from sphcli.run.driver import observable_names
 
     return observable_names(sc)
 
 
 def check_costs(p: Plan, threads: int | None = None, jobs: int = 1) -> None:
     """The cost guard for every configuration (raises estimate.CostError)."""
-    from sphcli.estimate import check_cost
+    from sphcli.cost.estimate import check_cost
     from sphcli.sweep import default_threads
     from sphcli.sweep.expand import member_scenario
 
@@ -354,7 +341,7 @@ class Result:
 
 def measure(p: Plan, out_dir: Path, manifest) -> list[dict]:
     """One row per configuration: settings, status, cost and error."""
-    from sphcli.estimate import block_lattices, model_memory, wall_count
+    from sphcli.cost.estimate import block_lattices, model_memory, wall_count
     from sphcli.io.reader import Trajectory
     from sphcli.sweep.expand import member_scenario
 
@@ -363,7 +350,7 @@ def measure(p: Plan, out_dir: Path, manifest) -> list[dict]:
     for m in p.members:
         mrow = manifest.rows[m.run_id]
         sc = member_scenario(m).scenario
-        n = sum(b[0] for b in block_lattices(sc))
+        n = sum(b.count for b in block_lattices(sc))
         nw = wall_count(sc)
         mem = model_memory(sc, n, nw)
         row = {"run_id": m.run_id, "label": label(m.params), "params": dict(m.params),

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.physics.grid import cell_of, row_span, sort_state
-from sphcli.physics.lanes import (
+from sphcli.numerics.grid import cell_of, row_span, sort_state
+from sphcli.numerics.lanes import (
     BLOCK,
     LANES,
     ROW_VX,
@@ -75,7 +75,7 @@ def integrate(x, v, D, prm, flag):
 # on inlining decisions that differ between a fresh compile and a cache load: two processes
 # gave different last bits for the same scenario (caught by the sweep tests on a cold cache).
 
-# Pair sums are lane-structured (sphcli/physics/lanes.py). Measured on the 1e5 viscous pool
+# Pair sums are lane-structured (sphcli/numerics/lanes.py). Measured on the 1e5 viscous pool
 # (1 thread): a step 62 -> 35 ms in float64 and 24 ms in float32; the per-span loop before
 # ran spans of ~11 candidates mostly in its scalar remainder.
 

@@ -1,4 +1,5 @@
-"""Key reference (markdown) generated from the scenario schema, for the README."""
+"""Key reference (markdown) generated from the scenario type of the registered models
+(`sphcli keys`, docs/keys.md via `make docs`)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import typing
 
 from pydantic import BaseModel
 
-from sphcli.scenario.schema import Circle, Interaction, Rectangle, Scenario
+from sphcli.models import REGISTRY
+from sphcli.scenario.schema import Circle, Rectangle
 
 _ARRAYS = {"fluid": "[[fluid]]", "obstacles": "[[obstacles]]", "interactions": "[[interactions]]"}
 
@@ -63,29 +65,33 @@ def _rows(model: type[BaseModel], prefix: str):
                unit, _default(field), field.description or "")
 
 
+def _section_model(ann):
+    """The table type of a section annotation (a list or an optional of it unwrapped)."""
+    if typing.get_origin(ann) in (list, typing.Union, types.UnionType):
+        return next(a for a in typing.get_args(ann) if a is not type(None))
+    return ann
+
+
 def key_reference() -> str:
-    """Every scenario key with type, unit, default and meaning, as markdown tables."""
-    out = []
+    """Every scenario key with type, unit, default and meaning, as markdown tables: the
+    common tables, then each registered model's."""
+    schema = REGISTRY.schema()
     sections = [("[simulation]", "simulation"), ("[domain]", "domain"), ("[[fluid]]", "fluid"),
-                ("[ddr]", "ddr"), ("[sph]", "sph"), ("[reference]", "reference"),
                 ("[[obstacles]] shape = \"rectangle\"", Rectangle),
-                ("[[obstacles]] shape = \"circle\"", Circle), ("[[interactions]]", Interaction),
+                ("[[obstacles]] shape = \"circle\"", Circle),
                 ("[output]", "output"), ("[randomize]", "randomize")]
+    for spec in REGISTRY.specs():
+        for key, (ann, _) in spec.sections.items():
+            title = f"[[{key}]]" if typing.get_origin(ann) is list else f"[{key}]"
+            sections.append((f"{title} (model \"{spec.name}\")", key))
+    out = []
     for title, key in sections:
         if isinstance(key, str):
-            f = Scenario.model_fields[key]
-            ann = f.annotation
-            if typing.get_origin(ann) in (list, typing.Union, types.UnionType):
-                model = next(a for a in typing.get_args(ann) if a is not type(None))
-            else:
-                model = ann
-            prefix = f"{key}."
+            model = _section_model(schema.model_fields[key].annotation)
+            is_array = typing.get_origin(schema.model_fields[key].annotation) is list
+            prefix = f"{key}.N." if is_array else f"{key}."
         else:
-            model, prefix = key, "obstacles.N." if key in (Rectangle, Circle) else ""
-        if key == "fluid":
-            prefix = "fluid.N."
-        if key is Interaction:
-            prefix = "interactions.N."
+            model, prefix = key, "obstacles.N."
         out.append(f"#### `{title}`\n")
         out.append("| key | type | unit | default | meaning |")
         out.append("|---|---|---|---|---|")
@@ -100,7 +106,8 @@ START, END = "<!-- keys:start -->", "<!-- keys:end -->"
 
 
 def update_readme(path: str) -> None:
-    """Replace the generated block of the README with the current reference."""
+    """Replace the generated block of a markdown file (docs/keys.md) with the current
+    reference."""
     from pathlib import Path
 
     p = Path(path)

@@ -1,0 +1,266 @@
+"""The model interface: what every physics model provides, so that nothing outside its
+package has to ask "which model is this?".
+
+A model is a package under sphcli/models/ with two halves:
+
+- a `ModelSpec` (one instance, registered by name in registry.py): everything about the
+  model that is not stepping - its scenario tables, its checks, what it builds (counts,
+  reach), its cost, its observables and units, colour ranges for rendering, the facts an
+  export needs, its stability criteria;
+- a `Model` (built by `ModelSpec.build`): the stepping object of one run.
+
+Optional capabilities are declared, never probed: `Model.can_checkpoint` (checkpoint_state /
+restore_state), `Model.can_start_from_frame`, and `Model.static_groups()` (particles that do
+not move, written once: wall particles).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, Callable, ClassVar, Mapping
+
+import numpy as np
+
+from sphcli.core import Divergence, Frame
+from sphcli.scenario.schema import Scenario
+
+Problem = tuple[str, str]  # (key path, message) of a scenario error
+
+
+class Model(ABC):
+    """The stepping object of one run. The driver calls done / steps_to_next_frame /
+    advance / frame_due / frame / progress; the runner reads n, step, time, substeps."""
+
+    name: ClassVar[str]
+    can_checkpoint: ClassVar[bool] = False
+    can_start_from_frame: ClassVar[bool] = False
+    n: int            # moving (fluid) particles
+    step: int
+    substeps: int = 1
+
+    @property
+    @abstractmethod
+    def time(self) -> float: ...
+
+    @abstractmethod
+    def done(self) -> bool: ...
+
+    @abstractmethod
+    def steps_to_next_frame(self) -> int: ...
+
+    @abstractmethod
+    def advance(self, n_steps: int) -> Divergence | None:
+        """Advance up to n_steps (stopping where a frame is due); on divergence the state
+        is not valid any more."""
+
+    @abstractmethod
+    def frame_due(self) -> bool: ...
+
+    @abstractmethod
+    def progress(self) -> tuple[float, float, str]:
+        """(value, total, unit) of the run's progress ("step" or "s")."""
+
+    @abstractmethod
+    def frame(self, fields: list[str]) -> Frame:
+        """The current state in particle-id order, as float64 copies."""
+
+    def frames_remaining(self) -> int:
+        """About how many frames a complete run from here writes (sizes the writer's index
+        and a renderer); at least 2."""
+        value, total, _ = self.progress()
+        return int(max(0.0, total - value)) + 2
+
+    # --- optional capabilities ---------------------------------------------------------
+    def static_groups(self) -> dict[str, np.ndarray]:
+        """Particle groups that never move, name -> positions [M, 2], written once."""
+        return {}
+
+    def checkpoint_state(self) -> dict[str, np.ndarray]:
+        """Everything that evolves, as copies (when `can_checkpoint`)."""
+        raise NotImplementedError(f"model {self.name} cannot save its state")
+
+    def restore_state(self, state: dict[str, np.ndarray]) -> None:
+        raise NotImplementedError(f"model {self.name} cannot restore a state")
+
+    def start_from_frame(self, position: np.ndarray, velocity: np.ndarray, step: int,
+                         time: float) -> None:
+        raise NotImplementedError(f"model {self.name} cannot start from a stored frame")
+
+
+@dataclass(frozen=True)
+class Knob:
+    """A key that trades speed for accuracy (`sphcli tradeoff`): which of its values is the
+    most accurate, and its step h."""
+
+    best: str                                  # "min" | "max" | "order"
+    step: Callable[[Any], float] | None        # value -> h (None: not a resolution knob)
+    step_name: str = ""
+    order: tuple = ()                          # for best == "order": least to most accurate
+
+
+@dataclass(frozen=True)
+class Lattice:
+    """One fluid block as the model builds it: particles, spacing, columns and rows."""
+
+    count: int
+    spacing: float
+    columns: int
+    rows: int
+
+
+@dataclass(frozen=True)
+class CostFacts:
+    """What the cost estimate needs of a scenario (sphcli/cost/estimate.py).
+
+    Time per particle-step is t0 + t1 x neighbours, times `factor` (kernel, optional
+    terms), from a rate table measured on this project's machine at 1 thread."""
+
+    t0: float
+    t1: float
+    factor: float
+    steps: int
+    substeps: int
+    frames: int
+    dt: float | None                  # an adaptive model's estimated step (None: fixed)
+    open_lattice: bool                # neighbours of an unbounded lattice (walls continue
+                                      # it) instead of the finite block's
+    reach_name: str                   # "radius" / "kernel support", for the report
+    calibration: dict                 # a tiny scenario document of the same kind
+    calibration_key: tuple            # what the calibration depends on (cache key)
+    grid_bytes: float                 # the scene's cell grid
+    extra_bytes: float = 0.0          # other arrays sized by the scene, not by particles
+
+
+@dataclass(frozen=True)
+class ExportFacts:
+    """What a dataset export needs to know of a member's model."""
+
+    model: str
+    dx: float                         # fluid lattice spacing (length)
+    gravity: tuple[float, float]      # body force per unit mass (length / time^2)
+    wall_margin: float                # how far outside the box a position may legally be
+    viscosity: float
+    solver: str                       # one line for the dataset card
+    adaptive: bool = False            # frames on a time interval, steps per frame vary
+    units: str = "the model's units (see its scenario)"
+    gravity_note: str = ""
+
+
+@dataclass(frozen=True)
+class StabilityFacts:
+    """How `sphcli stability` measures and classifies a cell of this model."""
+
+    length: float                     # the model's length scale (radius / support)
+    leak_fraction: Any                # callable(trajectory, scenario, n0) -> float
+    leak_limit: float                 # fraction above which a cell has leaked
+    leak_reason: str                  # format with {lf}: the class's reason
+    rest_density: float | None = None  # density_ratio is measured against it when given
+
+
+class ModelSpec(ABC):
+    """Everything about a model that is not stepping (see the module docstring)."""
+
+    name: ClassVar[str]
+    summary: ClassVar[str]            # one line for help texts and keyref
+    # scenario tables it owns: name -> (annotation, pydantic FieldInfo)
+    sections: ClassVar[dict[str, tuple[Any, Any]]] = {}
+    # (table, key) pairs only this model may set (key None: the whole table)
+    owned_keys: ClassVar[tuple[tuple[str, str | None], ...]] = ()
+    output_fields: ClassVar[tuple[str, ...]] = ("velocity",)
+    units: ClassVar[Mapping[str, str]] = {}  # H5MD unit strings; empty: screen units
+    # keys of its own that trade speed for accuracy (sphcli tradeoff)
+    knobs: ClassVar[dict[str, Knob]] = {}
+
+    # --- scenario ----------------------------------------------------------------------
+    def check(self, sc: Scenario) -> list[Problem]:
+        """Semantic checks of the model's own keys and of the fluid blocks (all at once)."""
+        return []
+
+    def check_values(self, sc: Scenario) -> list[Problem]:
+        """Checks that need a consistent scenario (run after every other check passed):
+        values whose derived quantities overflow, blocks that build no particle."""
+        return []
+
+    def block_spacing(self, sc: Scenario, block) -> float | None:
+        """The numeric lattice spacing of a fluid block (None when chosen from its count)."""
+        return block.spacing if isinstance(block.spacing, float) else None
+
+    # --- what it builds ----------------------------------------------------------------
+    @abstractmethod
+    def build(self, sc: Scenario) -> Model: ...
+
+    @abstractmethod
+    def lattices(self, sc: Scenario) -> list[Lattice]:
+        """Every fluid block as the model builds it (before any obstacle cut)."""
+
+    def wall_count(self, sc: Scenario) -> int:
+        """Static (wall) particles the model builds."""
+        return 0
+
+    @abstractmethod
+    def reach(self, sc: Scenario) -> float:
+        """The interaction radius (the neighbour search radius)."""
+
+    @abstractmethod
+    def spacing(self, sc: Scenario) -> float:
+        """The nominal particle spacing (drawing radius = spacing / 2, export dx)."""
+
+    def observables(self, sc: Scenario) -> tuple[str, ...]:
+        return ("kinetic_energy",)
+
+    def run_facts(self, sc: Scenario) -> dict:
+        """Extra attributes of /parameters (kernel, substeps, ...)."""
+        return {}
+
+    def last_step(self, sc: Scenario) -> int | None:
+        """The scenario's last step when it is fixed in steps (a start frame must be
+        before it); None when the run ends in time."""
+        return None
+
+    def length_text(self, sc: Scenario) -> str:
+        """How long a run is, for study reports ("3000 steps", "t_end 1.5 s")."""
+        return f"{sc.simulation.steps} steps"
+
+    # --- cost, rendering, export, studies ----------------------------------------------
+    @abstractmethod
+    def cost(self, sc: Scenario, n: int, n_walls: int) -> CostFacts: ...
+
+    def field_range(self, sc: Scenario, field: str) -> tuple[float, float]:
+        """A natural colour range of a field (live rendering, no file to scan)."""
+        return 0.0, 1.0
+
+    @abstractmethod
+    def export_facts(self, sc: Scenario) -> ExportFacts: ...
+
+    def stability_facts(self, sc: Scenario) -> StabilityFacts | None:
+        """None: `sphcli stability` does not classify this model's cells."""
+        return None
+
+    def tradeoff_observable(self, sc: Scenario) -> str:
+        """The default accuracy measure of `sphcli tradeoff` for this scene."""
+        return "density_profile"
+
+    def benchmark_document(self, n: int, substeps: int = 1,
+                           precision: str = "float64") -> dict | None:
+        """A resting scene of about n particles for `sphcli bench` (None: none)."""
+        return None
+
+    def rest_lattice(self, sc: Scenario) -> float | None:
+        """The zero-pressure lattice spacing of the model's liquid, when it has one (a
+        stability cell starts its blocks there)."""
+        return None
+
+
+@dataclass
+class Registry:
+    """Model specs by name; the first registered is the default model."""
+
+    specs: dict[str, ModelSpec] = field(default_factory=dict)
+
+    def register(self, spec: ModelSpec) -> ModelSpec:
+        self.specs[spec.name] = spec
+        return spec
+
+    def unregister(self, name: str) -> None:
+        self.specs.pop(name, None)

@@ -1,0 +1,290 @@
+"""The thesis model's spec: its tables, checks, what it builds, cost, ranges, export and
+stability facts (docs/models/ddr.md)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sphcli.models.base import CostFacts, ExportFacts, Knob, Lattice, ModelSpec, StabilityFacts
+from sphcli.models.ddr.model import (
+    CELLS_PER_RADIUS,
+    DEFAULT_STEPS,
+    OBSERVABLES,
+    DDRModel,
+    block_spacing,
+    rest_spacing,
+)
+from sphcli.models.ddr.params import DDR, Interaction
+from sphcli.numerics.grid import grid_shape
+from sphcli.scenario.checks import total_errors
+from sphcli.scenario.geometry import box_depth, lattice_shape
+from sphcli.scenario.limits import FLOAT_MAX, fmt, where
+from sphcli.scenario.schema import F, Scenario
+
+FIELDS = ("velocity", "density", "near_density", "pressure", "near_pressure", "displacement")
+# Rate table, seconds per particle-sub-step = T0 + T1 x neighbours at 1 thread. Measured
+# 2026-12-13 with benchmarks/bench_estimate.py on this project's machine (2 shared cores,
+# Xeon with AVX-512), after the lane-structured pair sums (sphcli/numerics/lanes.py): pools
+# of 2e4 particles at radius 6, 9, 12 (41, 90, 159 neighbours: 3.45e-7, 5.37e-7, 7.77e-7 s,
+# fitted) without viscosity, whose cost viscosity multiplies by VISCOSITY_FACTOR
+# (benchmarks/bench_terms.py: 1.134 / 1.015).
+RATE_T0, RATE_T1 = 2.0e-7, 3.64e-9
+VISCOSITY_FACTOR = 1.12
+CALIBRATION_N = 91  # 7 x 13: a count that no fixed array dimension of the model equals
+LEAK_DEPTH = 0.5       # x r past a wall / inside an obstacle
+LEAK_FRACTION = 0.01   # of the particles, at any frame
+ALL_SIDES = ("left", "right", "bottom", "top")  # penalty walls on every side of the box
+
+
+def block_count(sc: Scenario, block) -> int:
+    if block.count is not None:
+        return block.count
+    nx, ny = lattice_shape(block.region, block_spacing(sc, block))
+    return nx * ny
+
+
+def nominal_spacing(sc: Scenario) -> float:
+    """Mean lattice spacing of the fluid blocks (for rendering radii)."""
+    sp = []
+    for b in sc.fluid:
+        s = block_spacing(sc, b)
+        if s is not None:
+            sp.append(s)
+        else:
+            x0, y0, x1, y1 = b.region
+            sp.append(float(np.sqrt((x1 - x0) * (y1 - y0) / b.count)))
+    return float(np.mean(sp))
+
+
+def _parameters(sc):
+    """(key, value) of every number the ddr kernels take."""
+    for name, v in sc.ddr.model_dump().items():
+        yield f"ddr.{name}", v
+    yield "domain.size", max(abs(v) for v in sc.domain.size)
+    for i, b in enumerate(sc.fluid):
+        yield f"fluid.{i}.region", max(abs(v) for v in b.region)
+        yield f"fluid.{i}.velocity", max(abs(v) for v in b.velocity)
+        if b.jitter is not None:
+            yield f"fluid.{i}.jitter", b.jitter
+    for i, o in enumerate(sc.obstacles):
+        vals = o.region if o.shape == "rectangle" else [*o.center, o.radius]
+        yield f"obstacles.{i}", max(abs(v) for v in vals)
+    for i, it in enumerate(sc.interactions):
+        yield f"interactions.{i}", max(abs(v) for v in [*it.center, it.radius, it.strength,
+                                                         *it.velocity])
+
+
+def _leak_fraction(tr, sc: Scenario, n0: int) -> float:
+    """The largest fraction, over the frames, of particles deeper than LEAK_DEPTH r past a
+    wall of the box or inside an obstacle."""
+    length = sc.ddr.radius
+    worst = 0.0
+    for k in range(tr.n_frames):
+        d = box_depth(sc, tr.positions(k), ALL_SIDES)
+        worst = max(worst, float(np.mean(d > LEAK_DEPTH * length)))
+    return worst
+
+
+class DDRSpec(ModelSpec):
+    name = "ddr"
+    summary = ("the thesis's double density relaxation liquid (Clavet 2005), screen units")
+    sections = {
+        "ddr": (DDR, F(DDR(), "Thesis model parameters (model = \"ddr\").")),
+        "interactions": (list[Interaction], F([], "Pointer interactions ([[interactions]]).",
+                                              max_length=1000)),
+    }
+    owned_keys = (("ddr", None), ("interactions", None), ("simulation", "substeps"))
+    output_fields = FIELDS
+    units = {}  # screen units: no H5MD unit attributes (see io/h5md.py)
+    knobs = {"simulation.substeps": Knob("max", lambda v: 1.0 / float(v), "dt = 1/substeps")}
+
+    # --- scenario ----------------------------------------------------------------------
+    def check(self, sc: Scenario) -> list[tuple[str, str]]:
+        out: list[tuple[str, str]] = []
+        w, h = sc.domain.size
+        total = 0
+        for i, b in enumerate(sc.fluid):
+            x0, y0, x1, y1 = b.region
+            if not (x1 > x0 and y1 > y0):
+                out.append((f"fluid.{i}.region", f"expected x1 > x0 and y1 > y0, got {b.region}"))
+                continue
+            if b.count is None and b.spacing is None:
+                out.append((f"fluid.{i}", "expected count or spacing"))
+                continue
+            if b.count is not None and b.spacing not in (None, "rest"):
+                out.append((f"fluid.{i}", "expected count or a numeric spacing, not both "
+                            "(count combines with spacing = \"rest\")"))
+                continue
+            if w > 0 and h > 0 and not (0 <= x0 and x1 <= w and 0 <= y0 and y1 <= h):
+                out.append((f"fluid.{i}.region", f"expected a region inside the domain "
+                            f"[0, 0, {w:g}, {h:g}], got {b.region}"))
+            n = block_count(sc, b)
+            s = block_spacing(sc, b)
+            if n < 1:
+                out.append((f"fluid.{i}.spacing", f"expected a spacing that fits at least one "
+                            f"particle in the region, got {s:g}"))
+            elif b.count is not None and s is not None:
+                nx, ny = lattice_shape(b.region, s)
+                if nx < 1 or nx * ny < b.count:
+                    out.append((f"fluid.{i}.count", f"expected at most {nx * ny} particles: "
+                                f"the region holds {nx} x {ny} at the rest spacing {s:.4g}, "
+                                f"got {b.count}"))
+            total += n
+        out += total_errors(total)
+        for i, it in enumerate(sc.interactions):
+            if it.stop is not None and it.stop <= it.start:
+                out.append((f"interactions.{i}.stop", f"expected a step after start "
+                            f"({it.start}), got {it.stop}"))
+        return out
+
+    def check_values(self, sc: Scenario) -> list[tuple[str, str]]:
+        """Values whose derived quantities overflow their compute or storage precision. The
+        bounds are worst cases (a density of N, every particle within the radius)."""
+        sim, outp = sc.simulation, sc.output
+        fields = set(outp.fields)
+        out = []
+        if sim.precision == "float32":
+            lim = FLOAT_MAX["float32"]
+            for key, v in _parameters(sc):
+                if abs(v) > lim:
+                    out.append((key, f"expected |value| <= {fmt(lim)} (simulation.precision "
+                                f"= \"float32\"), got {fmt(v)}"))
+            if out:
+                return out
+        n_particles = sum(block_count(sc, b) for b in sc.fluid)
+        p = sc.ddr
+        worst = max(p.rest_density, float(n_particles))
+        for field, key, value, what in (
+                ("pressure", "ddr.stiffness", p.stiffness * worst, "k x max(rho0, N)"),
+                ("near_pressure", "ddr.near_stiffness", p.near_stiffness * n_particles,
+                 "kn x N")):
+            lim = FLOAT_MAX[sim.precision]
+            if field in fields:
+                lim = min(lim, FLOAT_MAX[outp.precision])
+            if value > lim:
+                out.append((key, f"expected pressures that fit "
+                            f"{where(sim.precision, outp.precision, field in fields)} ({what} "
+                            f"<= {fmt(lim)}), got {what} = {fmt(value)}"))
+        return out
+
+    def block_spacing(self, sc: Scenario, block) -> float | None:
+        return block_spacing(sc, block)
+
+    # --- what it builds ----------------------------------------------------------------
+    def build(self, sc: Scenario) -> DDRModel:
+        return DDRModel(sc)
+
+    def lattices(self, sc: Scenario) -> list[Lattice]:
+        """Rows of a block filled from the bottom may end with a partial row."""
+        out = []
+        for b in sc.fluid:
+            x0, y0, x1, y1 = b.region
+            s = block_spacing(sc, b)
+            if s is None:
+                s = float(math.sqrt((x1 - x0) * (y1 - y0) / b.count))
+            nx, ny = lattice_shape(b.region, s)
+            n = nx * ny if b.count is None else b.count
+            nx = max(1, min(nx, n))
+            out.append(Lattice(n, float(s), nx, max(1, math.ceil(n / nx))))
+        return out
+
+    def reach(self, sc: Scenario) -> float:
+        return float(sc.ddr.radius)
+
+    def spacing(self, sc: Scenario) -> float:
+        return nominal_spacing(sc)
+
+    def observables(self, sc: Scenario) -> tuple[str, ...]:
+        return OBSERVABLES
+
+    def run_facts(self, sc: Scenario) -> dict:
+        return {"substeps": sc.simulation.substeps}
+
+    def last_step(self, sc: Scenario) -> int | None:
+        return sc.simulation.steps
+
+    def length_text(self, sc: Scenario) -> str:
+        steps = sc.simulation.steps
+        return f"{steps if steps is not None else DEFAULT_STEPS} steps"
+
+    # --- cost, rendering, export, studies ----------------------------------------------
+    def cost(self, sc: Scenario, n: int, n_walls: int) -> CostFacts:
+        sim, p = sc.simulation, sc.ddr
+        steps = DEFAULT_STEPS if sim.steps is None else sim.steps
+        every = sim.output_every
+        viscous = p.viscosity_linear > 0 or p.viscosity_quadratic > 0
+        near = p.near_stiffness > 0 or bool({"near_density", "near_pressure"}
+                                            & set(sc.output.fields))
+        doc = sc.model_dump(mode="python", exclude_none=True)
+        doc.pop("randomize", None)
+        doc["simulation"]["steps"] = 1
+        r = p.radius
+        doc["domain"]["size"] = [10 * r, 10 * r]
+        doc["fluid"] = [{"region": [r, r, 9 * r, 9 * r], "count": CALIBRATION_N,
+                         "jitter": 0.0}]
+        key = ("ddr", sim.precision, viscous, near, p.radius,
+               sum(o.shape == "rectangle" for o in sc.obstacles),
+               sum(o.shape == "circle" for o in sc.obstacles), len(sc.interactions))
+        w, h = sc.domain.size
+        _, ncx, ncy, _ = grid_shape(w, h, p.radius, n, CELLS_PER_RADIUS)
+        return CostFacts(t0=RATE_T0, t1=RATE_T1, factor=VISCOSITY_FACTOR if viscous else 1.0,
+                         steps=steps, substeps=sim.substeps,
+                         frames=steps // every + 1 + (1 if steps % every else 0), dt=None,
+                         open_lattice=False, reach_name="radius", calibration=doc,
+                         calibration_key=key, grid_bytes=8.0 * (ncx * ncy + 1))
+
+    def field_range(self, sc: Scenario, field: str) -> tuple[float, float]:
+        p = sc.ddr
+        if field in ("density", "near_density"):
+            return 0.0, 1.5 * p.rest_density
+        if field in ("speed", "velocity"):
+            return 0.0, max(1e-9, p.radius / 4)
+        if field in ("pressure",):
+            return -p.stiffness * p.rest_density, p.stiffness * p.rest_density
+        return 0.0, 1.0
+
+    def export_facts(self, sc: Scenario) -> ExportFacts:
+        """dx: the lattice spacing sphcli starts the blocks with (the "rest" spacing, a
+        numeric spacing, or the spacing that fills the region with count particles);
+        gravity G along -y in length per step^2; positions may be up to one interaction
+        radius outside the box (the divergence criterion of the penalty walls)."""
+        p = sc.ddr
+        g = float(p.gravity)
+        return ExportFacts(
+            "ddr", nominal_spacing(sc), (0.0, -g), float(p.radius), float(p.viscosity_linear),
+            "sphcli ddr: Clavet double density relaxation (thesis model)",
+            units="thesis model: screen units (length), time in steps; dt = 1 step",
+            gravity_note=f"ddr.gravity = {g!r} along -y, in screen length per step^2 "
+                         f"(a displacement per step squared)")
+
+    def stability_facts(self, sc: Scenario) -> StabilityFacts:
+        return StabilityFacts(length=float(sc.ddr.radius), leak_fraction=_leak_fraction,
+                              leak_limit=LEAK_FRACTION,
+                              leak_reason="{lf:.3g} of the particles > "
+                                          f"{LEAK_DEPTH:g} r past a wall",
+                              rest_density=float(sc.ddr.rest_density))
+
+    def rest_lattice(self, sc: Scenario) -> float:
+        p = sc.ddr
+        return rest_spacing(p.radius, p.rest_density, p.stiffness, p.near_stiffness)
+
+    def benchmark_document(self, n: int, substeps: int = 1, precision: str = "float64") -> dict:
+        """A resting viscous pool of about n particles, 25 layers deep (`sphcli bench`)."""
+        spacing, layers = 1.55, 25
+        rows = max(1, min(layers, n))
+        cols = max(1, n // rows)
+        width = cols * spacing
+        return {
+            "simulation": {"model": self.name, "steps": 10, "substeps": substeps,
+                           "precision": precision},
+            "domain": {"size": [width + 40.0, rows * spacing * 3 + 20.0]},
+            "fluid": [{"region": [0.0, 0.0, width, rows * spacing], "spacing": spacing}],
+            "ddr": {"stiffness": 0.02, "near_stiffness": 0.04, "viscosity_linear": 0.1,
+                    "viscosity_quadratic": 0.05},
+            "output": {"fields": ["velocity"]},
+        }
+
+
+SPEC = DDRSpec()

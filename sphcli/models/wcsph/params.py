@@ -1,0 +1,36 @@
+"""The [sph] table and [reference]: the WCSPH model's scenario keys, with type, unit and default."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from sphcli.scenario.schema import F, Finite, Strict, Vec2
+
+_Strict = Strict
+
+
+class SPH(_Strict):
+    """Weakly compressible SPH (model = "wcsph"): Tait EOS, summation density, Monaghan
+    artificial viscosity, Adami 2012 wall particles, kick-drift-kick leapfrog."""
+
+    kernel: Literal["wendland", "cubic", "gaussian", "poly6_spiky"] = F("wendland", "Smoothing kernel: Wendland C2, cubic spline (Monaghan 1992), Gaussian truncated at 3h and renormalised, or poly6 density with spiky gradient (Mueller 2003). Support 2h (Gaussian 3h).")
+    h_factor: Finite = F(1.3, "Smoothing length h = h_factor * simulation.spacing.", "-", gt=0.5, le=4)
+    rest_density: Finite = F(1000.0, "Rest density rho0 (masses per metre of depth: m = rho0 / sum_j W on the initial lattice).", "kg/m^3", gt=0)
+    gamma: Finite = F(7.0, "Tait exponent: p = rho0 c0^2 / gamma ((rho/rho0)^gamma - 1).", "-", ge=1)
+    max_velocity: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Expected maximum flow speed; none = sqrt(2 |g| H), H = the highest fluid top above the floor.", "m/s")
+    sound_speed: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Artificial speed of sound c0; none = 10 max_velocity (density varies about 1 %).", "m/s")
+    alpha: Finite = F(0.1, "Monaghan 1992 artificial viscosity alpha (0 = the term is compiled out).", "-", ge=0)
+    gravity: Vec2 = F([0.0, -9.81], "Body acceleration.", "m/s^2")
+    gravity_ramp: Finite = F(0.0, "Gravity rises smoothly from 0 over this time (damps the start-up transient of a tank at rest).", "s", ge=0)
+    cfl: Finite = F(0.3, "Time-step factor: dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0)). 0.3 as Monaghan 1992 and PySPH: measured flat: the dam break's surge front from 0.1 to 0.4, the hydrostatic error from 0.25 to 0.4, the wall penetration from 0.25 to 0.3 (docs/benchmarks.md).", "-", gt=0)
+    dt: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Fixed time step instead of the adaptive one.", "s")
+    negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps); allow: the EOS as is.")
+    walls: list[Literal["left", "right", "bottom", "top"]] = F(["left", "right", "bottom", "top"], "Box sides lined with wall particles (others are open).")
+
+
+class Reference(_Strict):
+    """A validation case's analytic reference; its error measure becomes an observable."""
+
+    case: Literal["hydrostatic", "dam_break"] = F(..., "hydrostatic: pressure vs rho0 |g| (H - y) in the interior (observable hydrostatic_error, relative to rho0 |g| H); dam_break: surge front vs the shallow-water bound x - a <= 2 sqrt(|g| H) t (observable front_excess, <= 0).")

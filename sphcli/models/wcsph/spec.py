@@ -1,0 +1,328 @@
+"""The WCSPH model's spec: its tables, checks, what it builds, cost, ranges, export and
+stability facts (docs/models/wcsph.md)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sphcli.models.base import CostFacts, ExportFacts, Knob, Lattice, ModelSpec, StabilityFacts
+from sphcli.models.wcsph.model import (
+    CELLS_PER_PARTICLE,
+    MAX_CHUNKS,
+    UNITS,
+    WCSPHModel,
+    cells_per_support,
+    observables_for,
+    sound_speed,
+)
+from sphcli.models.wcsph.params import SPH, Reference
+from sphcli.models.wcsph.walls import wall_layers, wall_particles
+from sphcli.numerics.grid import grid_shape
+from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR
+from sphcli.scenario.checks import total_errors
+from sphcli.scenario.geometry import inside_obstacles, lattice_shape
+from sphcli.scenario.limits import FLOAT_MAX, fmt
+from sphcli.scenario.schema import MAX_PARTICLES, F, Scenario
+
+FIELDS = ("velocity", "density", "pressure")
+DENSITY_MARGIN = 2.0  # stored density up to 2 rho0 (far beyond weak compression)
+# Rate table, seconds per fluid particle-step = T0 + T1 x neighbours at 1 thread: a 2e4
+# tank with Wendland (20 neighbours) 2.34e-7 s, the dam break at dx = 0.02 2.69e-7
+# (benchmarks/bench_wcsph.py, 2026-12-13); the table takes 2.5e-7 at 20 neighbours, split
+# into T0 and T1 in the earlier measured ratio. The Gaussian (44 neighbours, an exp() per
+# pair, summed one candidate at a time) 1.55e-6 s: KERNEL_FACTOR on top of the neighbour
+# term.
+RATE_T0, RATE_T1 = 7.2e-8, 9.0e-9
+KERNEL_FACTOR = {"gaussian": 3.3}
+DENSITY_RANGE = 0.05  # live colour range of density: rho0 (1 -+ this)
+
+
+def geometry(sc: Scenario) -> tuple[float, float, float, int]:
+    """(h, support, pad, wall layers) of a wcsph scenario."""
+    dx = sc.simulation.spacing
+    h = sc.sph.h_factor * dx
+    support = SUPPORT_FACTOR[KERNEL_IDS[sc.sph.kernel]] * h
+    layers = wall_layers(sc)
+    return h, support, (layers + 1) * dx, layers
+
+
+def time_step(sc: Scenario) -> float:
+    """The time step the adaptive scheme takes at the expected speed (or sph.dt)."""
+    p = sc.sph
+    if p.dt is not None:
+        return p.dt
+    h, _, _, _ = geometry(sc)
+    c0, v_max = sound_speed(sc)
+    dt = p.cfl * h / (c0 + v_max)
+    g = math.hypot(*p.gravity)
+    if g > 0:
+        dt = min(dt, p.cfl * math.sqrt(h / g))
+    if p.alpha > 0:
+        dt = min(dt, h / (p.alpha * c0))
+    return dt
+
+
+def site_errors(sc: Scenario, chunk: int = 1_000_000) -> list[tuple[str, str]]:
+    """A block whose every lattice site lies in an obstacle (the model drops the sites
+    within dx/2 of one) would start with no particle."""
+    if not sc.obstacles:
+        return []
+    dx = sc.simulation.spacing
+    out = []
+    for i, b in enumerate(sc.fluid):
+        x0, y0, _, _ = b.region
+        nx, ny = lattice_shape(b.region, dx)
+        kept = 0
+        for start in range(0, nx * ny, chunk):
+            k = np.arange(start, min(nx * ny, start + chunk))
+            pts = np.stack([x0 + (k % nx + 0.5) * dx, y0 + (k // nx + 0.5) * dx], axis=1)
+            kept += int(np.count_nonzero(~inside_obstacles(sc, pts, 0.5 * dx)))
+            if kept:
+                break
+        if nx * ny and not kept:
+            out.append((f"fluid.{i}.region", f"expected a block with lattice sites outside "
+                        f"the obstacles, but all {nx * ny} lie within simulation.spacing / 2 "
+                        f"of an obstacle"))
+    return out
+
+
+def _leak_fraction(tr, sc: Scenario, n0: int) -> float:
+    """The largest `leaks` observable (fluid centres deeper than dx/2 into a wall or an
+    obstacle) over the frames, as a fraction of the particles."""
+    leaks = np.asarray(tr.observable("leaks")[1], np.float64)
+    return float(leaks.max()) / max(1, n0)
+
+
+class WCSPHSpec(ModelSpec):
+    name = "wcsph"
+    summary = "weakly compressible SPH in SI units ([sph] table)"
+    sections = {
+        "sph": (SPH, F(SPH(), "WCSPH parameters (model = \"wcsph\").")),
+        "reference": (Reference | None, F(None, "Validation reference of the scene "
+                                                "([reference]).")),
+    }
+    owned_keys = (("sph", None), ("reference", None), ("simulation", "t_end"),
+                  ("simulation", "spacing"), ("output", "interval"))
+    output_fields = FIELDS
+    units = UNITS
+    knobs = {"sph.cfl": Knob("min", float, "cfl"), "sph.dt": Knob("min", float, "dt")}
+
+    # --- scenario ----------------------------------------------------------------------
+    def check(self, sc: Scenario) -> list[tuple[str, str]]:
+        out: list[tuple[str, str]] = []
+        sim = sc.simulation
+        w, h = sc.domain.size
+        dx = sim.spacing
+        if dx is None:
+            out.append(("simulation.spacing", "expected a particle spacing (m) for "
+                        "simulation.model = \"wcsph\""))
+        if sim.t_end is None and sim.steps is None:
+            out.append(("simulation.t_end", "expected t_end (s) or steps for "
+                        "simulation.model = \"wcsph\""))
+        if sim.precision != "float64":
+            out.append(("simulation.precision", "expected \"float64\" (the wcsph kernels "
+                        f"compute in float64), got \"{sim.precision}\""))
+        if "output_every" in sim.model_fields_set and sc.output.interval is not None:
+            out.append(("simulation.output_every", "expected either output.interval or "
+                        "simulation.output_every, not both"))
+        bad = [f for f in sc.output.fields if f not in FIELDS]
+        if bad:
+            out.append(("output.fields", f"expected fields of model \"wcsph\" "
+                        f"({', '.join(FIELDS)}), got {', '.join(bad)}"))
+        p = sc.sph
+        if p.dt is not None and "cfl" in p.model_fields_set:
+            out.append(("sph.dt", "expected either sph.dt (fixed) or sph.cfl (adaptive), "
+                        "not both"))
+        if math.hypot(*p.gravity) == 0 and p.max_velocity is None and p.sound_speed is None \
+                and all(math.hypot(*b.velocity) == 0 for b in sc.fluid):
+            out.append(("sph.sound_speed", "expected sph.sound_speed or sph.max_velocity: "
+                        "without gravity or an initial velocity there is no speed to derive "
+                        "it from"))
+        total = 0
+        for i, b in enumerate(sc.fluid):
+            x0, y0, x1, y1 = b.region
+            for key in ("count", "spacing"):
+                if getattr(b, key) is not None:
+                    out.append((f"fluid.{i}.{key}", "expected no per-block count or spacing "
+                                "with simulation.model = \"wcsph\" (simulation.spacing sets "
+                                "the lattice)"))
+            if not (x1 > x0 and y1 > y0):
+                out.append((f"fluid.{i}.region", f"expected x1 > x0 and y1 > y0, got {b.region}"))
+                continue
+            if w > 0 and h > 0 and not (0 <= x0 and x1 <= w and 0 <= y0 and y1 <= h):
+                out.append((f"fluid.{i}.region", f"expected a region inside the domain "
+                            f"[0, 0, {w:g}, {h:g}], got {b.region}"))
+            if dx is not None:
+                nx, ny = lattice_shape(b.region, dx)
+                if nx * ny < 1:
+                    out.append((f"fluid.{i}.region", f"expected a region that holds at least "
+                                f"one particle at simulation.spacing = {dx:g}, got {b.region}"))
+                total += nx * ny
+        out += total_errors(total)
+        if dx is not None and w > 0 and h > 0 and (w / dx) * (h / dx) > 4 * MAX_PARTICLES:
+            out.append(("simulation.spacing", f"expected a spacing that gives at most "
+                        f"{4 * MAX_PARTICLES} lattice sites in the domain, got {dx:g}"))
+        if sc.reference is not None and len(sc.fluid) != 1:
+            out.append(("reference", "expected exactly one [[fluid]] block (the reference "
+                        "case takes its column from it)"))
+        return out
+
+    def check_values(self, sc: Scenario) -> list[tuple[str, str]]:
+        """A pressure scale or stored values beyond their precision; blocks inside
+        obstacles."""
+        outp = sc.output
+        fields = set(outp.fields)
+        out = []
+
+        def limit(field: str) -> float:
+            lim = FLOAT_MAX[sc.simulation.precision]
+            return min(lim, FLOAT_MAX[outp.precision]) if field in fields else lim
+
+        p = sc.sph
+        c0, v_max = sound_speed(sc)
+        scale = p.rest_density * c0 * c0 / p.gamma
+        driver = ("sph.sound_speed" if p.sound_speed is not None else
+                  "sph.max_velocity" if p.max_velocity is not None else
+                  "sph.rest_density" if p.rest_density > 1e150 else "sph.gravity")
+        if not math.isfinite(scale):
+            out.append((driver, f"expected a pressure scale rho0 c0^2 / gamma within float64 "
+                        f"range, got {fmt(p.rest_density)} x {fmt(c0)}^2 / {fmt(p.gamma)}"))
+            return out
+        if "density" in fields and DENSITY_MARGIN * p.rest_density > limit("density"):
+            out.append(("sph.rest_density", f"expected densities that fit output.precision = "
+                        f"\"{outp.precision}\" ({DENSITY_MARGIN:g} rho0 <= "
+                        f"{fmt(limit('density'))}), got rho0 = {fmt(p.rest_density)}"))
+        if "pressure" in fields and scale > limit("pressure"):
+            out.append((driver, f"expected pressures that fit output.precision = "
+                        f"\"{outp.precision}\" (rho0 c0^2 / gamma <= "
+                        f"{fmt(limit('pressure'))}), got {fmt(scale)}"))
+        if not out:
+            out.extend(site_errors(sc))
+        return out
+
+    def block_spacing(self, sc: Scenario, block) -> float | None:
+        return sc.simulation.spacing
+
+    # --- what it builds ----------------------------------------------------------------
+    def build(self, sc: Scenario) -> WCSPHModel:
+        return WCSPHModel(sc)
+
+    def lattices(self, sc: Scenario) -> list[Lattice]:
+        dx = float(sc.simulation.spacing)
+        out = []
+        for b in sc.fluid:
+            nx, ny = lattice_shape(b.region, dx)
+            out.append(Lattice(nx * ny, dx, nx, ny))
+        return out
+
+    def wall_count(self, sc: Scenario) -> int:
+        """Wall particles (built when few, else counted by formula)."""
+        dx = sc.simulation.spacing
+        w, h = sc.domain.size
+        layers = wall_layers(sc)
+        if (w + h) / dx * layers < 2e6 and not any(
+                o.shape == "rectangle" and (o.region[2] - o.region[0])
+                * (o.region[3] - o.region[1]) / dx**2 > 4e6 for o in sc.obstacles):
+            return int(wall_particles(sc).shape[0])
+        sides = set(sc.sph.walls)
+        nx, ny = max(1, round(w / dx)), max(1, round(h / dx))
+        row = nx + layers * (("left" in sides) + ("right" in sides))
+        n = layers * row * (("bottom" in sides) + ("top" in sides))
+        n += layers * ny * (("left" in sides) + ("right" in sides))
+        return int(n)
+
+    def reach(self, sc: Scenario) -> float:
+        return geometry(sc)[1]
+
+    def spacing(self, sc: Scenario) -> float:
+        return float(sc.simulation.spacing)
+
+    def observables(self, sc: Scenario) -> tuple[str, ...]:
+        return observables_for(sc)
+
+    def run_facts(self, sc: Scenario) -> dict:
+        return {"kernel": sc.sph.kernel, "spacing": sc.simulation.spacing}
+
+    def length_text(self, sc: Scenario) -> str:
+        sim = sc.simulation
+        return f"t_end {sim.t_end:g} s" if sim.t_end is not None else f"{sim.steps} steps"
+
+    # --- cost, rendering, export, studies ----------------------------------------------
+    def cost(self, sc: Scenario, n: int, n_walls: int) -> CostFacts:
+        sim = sc.simulation
+        dt = time_step(sc)
+        steps = math.inf
+        if sim.t_end is not None:
+            steps = math.ceil(sim.t_end / dt)
+        if sim.steps is not None:
+            steps = min(steps, sim.steps)
+        steps = int(steps)
+        if sc.output.interval is not None and sim.t_end is not None:
+            frames = int(math.floor(sim.t_end / sc.output.interval + 1e-9)) + 2
+        else:
+            frames = steps // sim.output_every + 2
+        frames = min(frames, steps + 1)
+        # obstacles are wall particles: counted per wall particle
+        doc = sc.model_dump(mode="python", exclude_none=True)
+        doc.pop("randomize", None)
+        doc["simulation"]["steps"] = 1
+        doc["obstacles"] = []
+        dx = sim.spacing
+        doc["domain"]["size"] = [30 * dx, 30 * dx]
+        doc["fluid"] = [{"region": [0.0, 0.0, 7 * dx, 13 * dx], "velocity": [0.0, 0.0]}]
+        doc.pop("reference", None)
+        key = ("wcsph", sc.sph.kernel, sc.sph.alpha > 0, sim.spacing, sc.sph.h_factor,
+               tuple(sc.sph.walls))
+        w, h = sc.domain.size
+        _, support, pad, _ = geometry(sc)
+        _, ncx, ncy, _ = grid_shape(w + 2 * pad, h + 2 * pad, support, n + n_walls,
+                                    cells_per_support(sc.sph.kernel), CELLS_PER_PARTICLE)
+        return CostFacts(t0=RATE_T0, t1=RATE_T1, factor=KERNEL_FACTOR.get(sc.sph.kernel, 1.0),
+                         steps=steps, substeps=1, frames=frames, dt=dt, open_lattice=True,
+                         reach_name="kernel support", calibration=doc, calibration_key=key,
+                         grid_bytes=2.0 * 8 * (ncx * ncy + 1),
+                         extra_bytes=2.0 * 8 * max(1, min(MAX_CHUNKS, n // 256)))
+
+    def field_range(self, sc: Scenario, field: str) -> tuple[float, float]:
+        """density: rho0 (1 -+ 5 %) (weak compression keeps it within about 1 %, a free
+        surface's summation density is lower); speed: 0 to the expected maximum speed;
+        pressure: 0 to the hydrostatic pressure rho0 |g| H at the floor (H the highest
+        fluid top), or rho0 v_max^2 without gravity."""
+        p = sc.sph
+        rho0 = p.rest_density
+        c0, v_max = sound_speed(sc)
+        if field == "density":
+            return rho0 * (1.0 - DENSITY_RANGE), rho0 * (1.0 + DENSITY_RANGE)
+        if field in ("speed", "velocity"):
+            return 0.0, max(1e-9, v_max)
+        if field == "pressure":
+            top = max(b.region[3] for b in sc.fluid)
+            hi = rho0 * math.hypot(*p.gravity) * top or rho0 * v_max * v_max
+            return 0.0, max(1e-9, hi)
+        return 0.0, 1.0
+
+    def export_facts(self, sc: Scenario) -> ExportFacts:
+        """dx = simulation.spacing, gravity = sph.gravity, no margin beyond its wall
+        particles (a centre deeper than dx/2 into a wall is a leak); frames land on a time
+        interval with an adaptive step."""
+        return ExportFacts(
+            "wcsph", float(sc.simulation.spacing), tuple(sc.sph.gravity), 0.0, 0.0,
+            f"sphcli wcsph: weakly compressible SPH ({sc.sph.kernel} kernel, artificial "
+            f"viscosity alpha = {sc.sph.alpha:g}), SI units", adaptive=True,
+            units="SI: m, s; the solver step is adaptive, so dt = the frame interval and "
+                  "write_every = 1",
+            gravity_note="[wcsph] gravity, in the model's length per time^2")
+
+    def stability_facts(self, sc: Scenario) -> StabilityFacts:
+        return StabilityFacts(length=geometry(sc)[1], leak_fraction=_leak_fraction,
+                              leak_limit=0.0, leak_reason="leaks {lf:.3g} of the particles")
+
+    def tradeoff_observable(self, sc: Scenario) -> str:
+        if sc.reference is not None and sc.reference.case == "hydrostatic":
+            return "hydrostatic_error"
+        return "surge_front"
+
+
+SPEC = WCSPHSpec()

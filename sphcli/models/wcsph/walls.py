@@ -1,0 +1,72 @@
+"""WCSPH boundaries: the layers of static wall particles behind the box sides and inside
+obstacles (Adami, Hu & Adams 2012: their pressure is extrapolated from the fluid each step,
+see kernels.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR
+from sphcli.scenario.schema import Scenario
+
+
+def wall_layers(sc: Scenario) -> int:
+    p = sc.sph
+    kid = KERNEL_IDS[p.kernel]
+    return int(math.ceil(SUPPORT_FACTOR[kid] * p.h_factor - 1e-9))
+
+
+def _along(a: float, b: float, dx: float) -> np.ndarray:
+    """Points at (i + 1/2) ds in [a, b], ds the spacing nearest dx that fits exactly."""
+    n = max(1, int(round((b - a) / dx)))
+    ds = (b - a) / n
+    return a + (np.arange(n) + 0.5) * ds
+
+
+def wall_particles(sc: Scenario) -> np.ndarray:
+    """Layers of static boundary particles behind the box sides in `sph.walls` (corners
+    filled) and inside obstacles (a band `layers` deep under their surface)."""
+    dx = sc.simulation.spacing
+    w, h = sc.domain.size
+    n_layers = wall_layers(sc)
+    sides = set(sc.sph.walls)
+    depth = (np.arange(n_layers) + 0.5) * dx
+    pts = []
+    xs = np.concatenate([-depth[::-1] if "left" in sides else [], _along(0.0, w, dx),
+                         w + depth if "right" in sides else []])
+    ys = _along(0.0, h, dx)
+    if "bottom" in sides:
+        pts.append(np.array([(x, -d) for d in depth for x in xs]))
+    if "top" in sides:
+        pts.append(np.array([(x, h + d) for d in depth for x in xs]))
+    if "left" in sides:
+        pts.append(np.array([(-d, y) for d in depth for y in ys]))
+    if "right" in sides:
+        pts.append(np.array([(w + d, y) for d in depth for y in ys]))
+    band = n_layers * dx
+    for o in sc.obstacles:
+        if o.shape == "rectangle":
+            x0, y0, x1, y1 = o.region
+            gx, gy = np.meshgrid(_along(x0, x1, dx), _along(y0, y1, dx))
+            inside = np.minimum.reduce([gx - x0, x1 - gx, gy - y0, y1 - gy])
+            keep = inside <= band
+            pts.append(np.stack([gx[keep], gy[keep]], 1))
+        else:
+            cx, cy = o.center
+            ring = []
+            for d in depth:
+                r = o.radius - d
+                if r <= 0:
+                    break
+                m = max(1, int(round(2 * math.pi * r / dx)))
+                ang = 2 * math.pi * (np.arange(m) + 0.5) / m
+                ring.append(np.stack([cx + r * np.cos(ang), cy + r * np.sin(ang)], 1))
+            if o.radius - n_layers * dx > 0.5 * dx and o.radius <= band:
+                ring.append(np.array([[cx, cy]]))
+            if not ring:
+                ring.append(np.array([[cx, cy]]))
+            pts.append(np.concatenate(ring))
+    pts = [p.reshape(-1, 2) for p in pts if len(p)]
+    return np.concatenate(pts) if pts else np.zeros((0, 2))

@@ -1,0 +1,59 @@
+"""The model-independent semantic checks of a scenario; the model's own are asked of its
+spec through the scenario type's catalog (sphcli/models/registry.py)."""
+
+from __future__ import annotations
+
+from sphcli.scenario import limits, randomize
+from sphcli.scenario.schema import MAX_PARTICLES, Scenario
+
+MANY = 10**12  # particle totals beyond this are only "more than"
+
+
+def semantic_errors(sc: Scenario) -> list[tuple[str, str]]:
+    """Cross-key checks pydantic cannot express per field: (key path, message)."""
+    spec = type(sc).catalog.spec(sc.simulation.model)
+    out: list[tuple[str, str]] = []
+    w, h = sc.domain.size
+    if w <= 0 or h <= 0:
+        out.append(("domain.size", f"expected positive width and height, got {sc.domain.size}"))
+    out += foreign_keys(sc)
+    out += spec.check(sc)
+    for i, o in enumerate(sc.obstacles):
+        if o.shape == "rectangle":
+            x0, y0, x1, y1 = o.region
+            if not (x1 > x0 and y1 > y0):
+                out.append((f"obstacles.{i}.region", f"expected x1 > x0 and y1 > y0, got {o.region}"))
+    if not out:
+        out.extend(limits.obstacle_errors(sc))
+    if not out:
+        out.extend(spec.check_values(sc))
+    if not out:
+        out.extend(randomize.range_errors(sc, lambda b: spec.block_spacing(sc, b)))
+    return out
+
+
+def foreign_keys(sc: Scenario) -> list[tuple[str, str]]:
+    """Keys that belong to another model: declaring them is an error, so a scene never
+    silently carries physics it does not run."""
+    model = sc.simulation.model
+    out = []
+    for owner in type(sc).catalog.specs():
+        if owner.name == model:
+            continue
+        for table, key in owner.owned_keys:
+            if key is None:
+                if table in sc.model_fields_set and getattr(sc, table) not in (None, []):
+                    out.append((table, f"expected no [{table}] with simulation.model = "
+                                f"\"{model}\" (it belongs to model \"{owner.name}\")"))
+            elif key in getattr(sc, table).model_fields_set:
+                out.append((f"{table}.{key}", f"expected no {table}.{key} with "
+                            f"simulation.model = \"{model}\" (it belongs to model "
+                            f"\"{owner.name}\")"))
+    return out
+
+
+def total_errors(total: int) -> list[tuple[str, str]]:
+    if total > MAX_PARTICLES:
+        got = str(total) if total <= MANY else f"more than {MANY:.0e}"
+        return [("fluid", f"expected at most {MAX_PARTICLES} particles in all, got {got}")]
+    return []
