@@ -34,7 +34,7 @@ bench: $(BIN)/.installed  ## benchmarks: figures printed and recorded in benchma
 
 regen: $(BIN)/.installed  ## rewrite the regression snapshots ON PURPOSE (say why in the commit)
 	$(BIN)/python -m tests.snapshots.regen
-	SPHCLI_REGEN=1 $(BIN)/python -m pytest -q tests/test_render.py
+	SPHCLI_REGEN=1 $(BIN)/python -m pytest -q tests/cli/test_render.py
 
 docs: $(BIN)/.installed  ## regenerate the key reference in docs/keys.md from the schema
 	$(BIN)/python -m sphcli.cli.keyref --update docs/keys.md

@@ -6,20 +6,20 @@ ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("NUMBA_CACHE_DIR", str(ROOT / "build" / "numba_cache"))
 
 import pytest  # noqa: E402
-from click.testing import CliRunner  # noqa: E402
 
-
-def run_cli(*args):
-    """Invoke the sphcli CLI in-process (click's CliRunner); arguments may be paths."""
-    from sphcli.cli import main
-
-    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+from tests.helpers import invoke, write_tiny  # noqa: E402
 
 
 @pytest.fixture
 def cli():
     """The CLI invoke helper: `cli("run", path, "-o", out)` -> click Result."""
-    return run_cli
+    return invoke
+
+
+@pytest.fixture
+def tiny(tmp_path) -> Path:
+    """tests/helpers.py TINY_DDR written to tmp_path/tiny.toml (a frame every 10 steps)."""
+    return write_tiny(tmp_path)
 
 
 @pytest.fixture

@@ -12,9 +12,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from sphcli.cli import main
 from sphcli.errors import InputError
 from sphcli.io import checkpoint
 from sphcli.io.compare import compare_files
@@ -23,16 +21,15 @@ from sphcli.models import load_scenario
 from sphcli.models.ddr.model import DDRModel
 from sphcli.run.driver import set_threads
 from sphcli.run.runner import partial_name, resume_file, run_to_file
+from tests.helpers import invoke
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "scenarios" / "thesis.toml"
 POINTER = ROOT / "scenarios" / "pointer.toml"
 # 100 particles: a run of a few hundred steps takes a fraction of a second on one thread
 SMALL = [("fluid.0.count", 100), ("simulation.output_every", 10)]
 
 
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
 
 
 def small(steps, scenario=THESIS, extra=()):
@@ -323,7 +320,7 @@ def test_a_model_without_the_protocol_runs_and_resumes_from_the_start(tmp_path, 
 def test_wcsph_stop_and_resume_is_identical(tmp_path):
     """The same contract for the WCSPH model (adaptive dt, frames at a time interval, wall
     particles): stopped mid-run, resumed on 2 threads, identical to the uninterrupted run."""
-    dam = Path(__file__).resolve().parents[1] / "scenarios" / "validation" / "dam_break.toml"
+    dam = Path(__file__).resolve().parents[2] / "scenarios" / "validation" / "dam_break.toml"
     sets = [("simulation.spacing", 0.1), ("simulation.t_end", 0.2), ("output.interval", 0.02)]
     ref, out = tmp_path / "ref.h5", tmp_path / "s.h5"
     run_to_file(load_scenario(dam, sets), ref, threads=1, xdmf=False)

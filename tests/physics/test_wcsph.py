@@ -16,7 +16,7 @@ from sphcli.numerics.sph_kernels import KERNEL_IDS, W
 from sphcli.run.driver import run, set_threads
 from tests.naive import summation_density
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
 TANK = ROOT / "scenarios" / "validation" / "hydrostatic.toml"
 

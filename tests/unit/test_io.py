@@ -16,7 +16,7 @@ from sphcli.io.reader import Trajectory
 from sphcli.models import load_scenario
 from sphcli.run.runner import run_to_file
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "scenarios" / "thesis.toml"
 
 
@@ -105,7 +105,7 @@ def test_existing_output_is_not_overwritten(small_run):
 
 KILL_SCENE = ["--steps", "3000", "--set", "fluid.0.count=100", "--set",
               "simulation.output_every=10", "--threads", "1"]
-DAM = Path(__file__).resolve().parents[1] / "scenarios" / "validation" / "dam_break.toml"
+DAM = Path(__file__).resolve().parents[2] / "scenarios" / "validation" / "dam_break.toml"
 # the WCSPH dam break, coarse: 200 fluid particles, about 11,000 adaptive steps, 301 frames
 WCSPH_KILL_SCENE = ["--set", "simulation.spacing=0.1", "--set", "simulation.t_end=6.0",
                     "--set", "output.interval=0.02", "--threads", "1"]
@@ -117,7 +117,7 @@ def test_killed_runs_open_and_resume_to_the_uninterrupted_file(tmp_path, model):
     """SIGKILL at 6 seeded random moments of a checkpointing run: the file opens with h5py
     (or `sphcli repair` makes it open), its frames are a prefix of the uninterrupted run's
     (steps increasing, values finite), and `sphcli resume` ends with a file identical to the
-    uninterrupted one. (tests/test_crash.py replays every write instead: kills at random
+    uninterrupted one. (tests/cli/test_crash.py replays every write instead: kills at random
     times almost never land inside a flush.)"""
     from click.testing import CliRunner
 

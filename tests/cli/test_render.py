@@ -7,8 +7,8 @@ and may move a few edge pixels between Pillow versions).
 
 Regenerate them ON PURPOSE (and say why in the commit) with either of
 
-    SPHCLI_REGEN=1 python -m pytest -q tests/test_render.py      (what `make regen` runs)
-    python -m tests.test_render --regen
+    SPHCLI_REGEN=1 python -m pytest -q tests/cli/test_render.py      (what `make regen` runs)
+    python -m tests.cli.test_render --regen
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ import h5py
 import imageio.v3 as iio
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from sphcli.core import Frame
 from sphcli.errors import InputError
@@ -32,8 +31,9 @@ from sphcli.io.reader import Trajectory
 from sphcli.render import api, colormaps, raster, text
 from sphcli.render import file as render_file_module
 from sphcli.render.writer import has_ffmpeg
+from tests.helpers import invoke_caught
 
-SNAPSHOTS = Path(__file__).resolve().parent / "snapshots"
+SNAPSHOTS = Path(__file__).resolve().parents[1] / "snapshots"
 REGEN = os.environ.get("SPHCLI_REGEN") == "1"
 
 
@@ -101,7 +101,7 @@ def cli():
 
 
 def invoke(*args):
-    return CliRunner().invoke(cli(), [str(a) for a in args])
+    return invoke_caught(*args, command=cli())
 
 
 def blank(h, w):

@@ -10,7 +10,7 @@ from sphcli.models import load_scenario, validate_document
 from sphcli.scenario.overrides import parse_set, parse_vary
 from sphcli.scenario.reading import dump_toml
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 
 

@@ -11,7 +11,7 @@ from sphcli.cli import main
 from sphcli.io.reader import Trajectory
 from sphcli.studies.experiments import surge_front_vs_martin_moyce
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def run_case(name: str, tmp_path) -> tuple[Trajectory, str]:

@@ -11,7 +11,7 @@ from sphcli.io.compare import compare_files
 from sphcli.models import load_scenario
 from sphcli.run.runner import run_to_file
 
-HERE = Path(__file__).resolve().parent / "snapshots"
+HERE = Path(__file__).resolve().parents[1] / "snapshots"
 SCENARIO = HERE / "ddr_small.toml"
 SNAPSHOT = HERE / "ddr_small.h5"
 RTOL = ATOL = 1e-9

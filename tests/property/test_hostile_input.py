@@ -26,7 +26,7 @@ from sphcli.run.runner import run_to_file
 # a numpy warning would be a second line on stderr: make it an error here
 pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 SECTIONS = ["simulation", "domain", "fluid", "ddr", "obstacles", "interactions", "output"]
 KEYS = ["model", "steps", "output_every", "seed", "substeps", "precision", "size", "region",

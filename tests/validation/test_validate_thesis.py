@@ -10,7 +10,7 @@ from click.testing import CliRunner
 from sphcli.cli import main
 from sphcli.sweep import read_summary
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.validate

@@ -14,13 +14,12 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from sphcli.cli import main
 from sphcli.errors import InputError
 from sphcli.export import Statistics, parse_split, seed_counts, split_by_seed
 from sphcli.io.reader import Trajectory
 from sphcli.sweep import expand, load_spec, read_manifest, run_sweep
+from tests.helpers import invoke
 
 # 60 particles, 40 steps, a frame every 10 steps: 5 frames, a few ms per member.
 TINY = """\
@@ -75,8 +74,6 @@ GRAVITY = 0.00981
 SPLITS = ("train", "valid", "test")
 
 
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
 
 
 @pytest.fixture(scope="module")
@@ -395,7 +392,7 @@ def test_wcsph_sweep_exports_with_its_wall_particles(tmp_path):
     """A real WCSPH sweep (the shipped dataset scenario, coarsened): wall particles from the
     file's particles/walls group are type 1 after the fluid, static in every frame; the
     adaptive step gives dt = the frame interval with write_every = 1; force.py has SI g."""
-    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "datasets" / "wcsph_dam_break.toml"
+    scenario = Path(__file__).resolve().parents[2] / "scenarios" / "datasets" / "wcsph_dam_break.toml"
     spec = load_spec(scenario, sets=[("simulation.spacing", 0.1), ("simulation.t_end", 0.06)],
                      seeds=3)
     out = tmp_path / "sweep"

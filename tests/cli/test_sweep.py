@@ -29,44 +29,21 @@ from sphcli.sweep import (
     run_sweep,
 )
 from sphcli.sweep.expand import scenario_hash
+from tests.helpers import write_tiny
 
 if "sweep" not in main.commands:
     main.add_command(sweep_command)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FIGURES = ROOT / "scenarios" / "sweeps" / "thesis_figures.toml"
 
 # 120 particles (12 x 10 lattice at the zero-pressure spacing), 60 steps: a few ms a member.
-TINY = """\
-[simulation]
-steps = 60
-output_every = 20
-seed = 1
-substeps = 4
-
-[domain]
-size = [40.0, 40.0]
-
-[[fluid]]
-region = [5.0, 0.0, 23.6, 15.5]
-spacing = 1.55
-jitter = 0.5
-
-[ddr]
-stiffness = 0.05
-near_stiffness = 0.05
-rest_density = 10.0
-
-[output]
-fields = ["velocity", "density"]
-"""
 
 
 @pytest.fixture
 def tiny(tmp_path) -> Path:
-    p = tmp_path / "tiny.toml"
-    p.write_text(TINY)
-    return p
+    """The shared tiny pool with a frame every 20 steps (4 frames)."""
+    return write_tiny(tmp_path, output_every=20)
 
 
 def sweep(*args):

@@ -15,7 +15,7 @@ from click.testing import CliRunner
 
 from sphcli.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "scenarios" / "thesis.toml"
 TIMEOUT_S = 60
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PKG = ROOT / "sphcli"
 # layer of each top-level part of sphcli (lower imports nothing higher)
 LAYER = {"core": 0, "errors": 0, "numerics": 0, "scenario": 1, "models": 2, "run": 4,

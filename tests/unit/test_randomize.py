@@ -18,7 +18,7 @@ from sphcli.scenario.randomize import block_region
 from sphcli.scenario.reading import dump_toml
 from sphcli.sweep import expand, load_spec
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SNAPSHOTS = ROOT / "tests" / "snapshots"
 POOL = ROOT / "scenarios" / "datasets" / "ddr_pool.toml"
 

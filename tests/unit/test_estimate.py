@@ -7,9 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from sphcli.cli import main
 from sphcli.cost.bench import model_bytes, pool_document
 from sphcli.cost.estimate import (
     TIME_LIMIT_S,
@@ -21,8 +19,9 @@ from sphcli.cost.estimate import (
 from sphcli.models import load_scenario, validate_document
 from sphcli.numerics.measures import neighbour_counts
 from sphcli.run import driver
+from tests.helpers import invoke_caught as invoke
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "scenarios" / "thesis.toml"
 POOL = ROOT / "scenarios" / "pool_100k.toml"
 TANK = ROOT / "scenarios" / "validation" / "hydrostatic.toml"
@@ -45,8 +44,6 @@ radius = 10000.0
 """
 
 
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def test_lattice_neighbours():

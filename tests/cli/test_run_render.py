@@ -9,7 +9,7 @@ import pytest
 from sphcli.io.reader import Trajectory
 from sphcli.render import api
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "scenarios" / "thesis.toml"
 DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
 

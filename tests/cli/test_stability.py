@@ -9,48 +9,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from sphcli.cli import main
 from sphcli.models import load_scenario, spec_of
 from sphcli.run import driver
 from sphcli.studies.stability import axis_values, classify, parse_axis, plan
 from sphcli.sweep.expand import member_scenario
+from tests.helpers import invoke_caught as invoke
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "scenarios" / "thesis.toml"
 DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
 
-TINY = """\
-[simulation]
-steps = 60
-output_every = 10
-seed = 1
-substeps = 4
-
-[domain]
-size = [40.0, 40.0]
-
-[[fluid]]
-region = [5.0, 0.0, 23.6, 15.5]
-spacing = 1.55
-jitter = 0.5
-
-[ddr]
-stiffness = 0.05
-near_stiffness = 0.05
-"""
 
 
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
-@pytest.fixture
-def tiny(tmp_path) -> Path:
-    p = tmp_path / "tiny.toml"
-    p.write_text(TINY)
-    return p
 
 
 def test_axis_values():

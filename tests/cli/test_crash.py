@@ -8,9 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from sphcli.cli import main
 from sphcli.errors import InputError
 from sphcli.io import h5md, superblock
 from sphcli.io.compare import compare_files
@@ -19,13 +17,12 @@ from sphcli.io.repair import repair_file
 from sphcli.models import load_scenario
 from sphcli.run.runner import partial_name, resume_file, run_to_file
 from tests.crashsim import record_appends
+from tests.helpers import invoke
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "scenarios" / "thesis.toml"
 
 
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
 
 
 def scene(steps, count=60, every=2, extra=()):

@@ -8,7 +8,7 @@ from sphcli.models import load_scenario
 from sphcli.models.ddr.model import DDRModel
 from sphcli.numerics.measures import mean_nearest_neighbour_distance
 
-THESIS = Path(__file__).resolve().parents[1] / "scenarios" / "thesis.toml"
+THESIS = Path(__file__).resolve().parents[2] / "scenarios" / "thesis.toml"
 
 
 def run_observed(overrides, steps, every=50):

@@ -9,7 +9,7 @@ from sphcli.io.compare import compare_files
 from sphcli.models import load_scenario
 from sphcli.run.runner import run_to_file
 
-THESIS = Path(__file__).resolve().parents[1] / "scenarios" / "thesis.toml"
+THESIS = Path(__file__).resolve().parents[2] / "scenarios" / "thesis.toml"
 SHORT = [("simulation.steps", 150), ("simulation.output_every", 25)]
 
 

@@ -1,0 +1,55 @@
+"""Helpers shared by the test layers (the fixtures over them are in conftest.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from click.testing import CliRunner
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+THESIS = SCENARIOS / "thesis.toml"
+DAM = SCENARIOS / "validation" / "dam_break.toml"
+TANK = SCENARIOS / "validation" / "hydrostatic.toml"
+
+# A small thesis-model pool: 120 particles at the lattice spacing 1.55 in a 40 x 40 box,
+# 60 steps of 4 sub-steps (a second or two).
+TINY_DDR = """\
+[simulation]
+steps = 60
+output_every = {output_every}
+seed = 1
+substeps = 4
+
+[domain]
+size = [40.0, 40.0]
+
+[[fluid]]
+region = [5.0, 0.0, 23.6, 15.5]
+spacing = 1.55
+jitter = 0.5
+
+[ddr]
+stiffness = 0.05
+near_stiffness = 0.05
+"""
+
+
+def write_tiny(tmp_path: Path, output_every: int = 10, name: str = "tiny.toml") -> Path:
+    p = Path(tmp_path) / name
+    p.write_text(TINY_DDR.format(output_every=output_every))
+    return p
+
+
+def invoke(*args, catch_exceptions: bool = False, command=None):
+    """Invoke the sphcli CLI in-process (click's CliRunner); arguments may be paths. With
+    catch_exceptions=False an unexpected exception fails the test with its traceback."""
+    if command is None:
+        from sphcli.cli import main as command
+    return CliRunner().invoke(command, [str(a) for a in args],
+                              catch_exceptions=catch_exceptions)
+
+
+def invoke_caught(*args, command=None):
+    """As `invoke`, with click catching exceptions (result.exception holds them)."""
+    return invoke(*args, catch_exceptions=True, command=command)
