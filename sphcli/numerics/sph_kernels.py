@@ -12,7 +12,8 @@ Every kernel is written with q = r / h and a support radius `support_factor * h`
   W = 4 / (pi R^8) (R^2 - r^2)^3 for density; the pressure gradient uses the spiky kernel,
   dW/dr = -30 / (pi R^5) (R - r)^2 (the 2D constant; 3D is -45 / (pi R^6)).
 
-`kernel_value(kid, r, h)` and `kernel_slope(kid, r, h)` (dW/dr) are the scalar forms used
+`kernel_value(kid, r, inv_h, sigma)` and `kernel_slope(kid, r, inv_h, sigma_d)` (dW/dr) are
+the scalar forms used
 inside the pair loops; `W` and `dW` are numpy conveniences for tests and set-up.
 """
 

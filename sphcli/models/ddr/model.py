@@ -1,6 +1,6 @@
 """The thesis model ("ddr"): state, set-up from a scenario, stepping, frames.
 
-See ddr_kernels.py for the equations. Time unit: one thesis step (dt = 1 per step);
+See kernels.py for the equations (docs/models/ddr.md). Time unit: one thesis step (dt = 1 per step);
 velocity is written as position change per step (v / dt with sub-steps).
 """
 

@@ -1,7 +1,8 @@
 """Weakly compressible SPH ("wcsph") in SI units: set-up from a scenario, stepping, frames.
 
-Equations in wcsph_kernels.py, kernels in sph_kernels.py. One key sets the resolution:
-`simulation.spacing` = dx; h = sph.h_factor dx; wall layers fill the kernel support;
+Equations in kernels.py, smoothing kernels in sphcli/numerics/sph_kernels.py
+(docs/models/wcsph.md). One key sets the resolution: `simulation.spacing` = dx;
+h = sph.h_factor dx; wall layers fill the kernel support;
 the particle mass m = rho0 / sum_j W_ij on the initial lattice, so the initial lattice
 is exactly at rest density in the interior (for every kernel and h).
 """
