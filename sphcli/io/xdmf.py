@@ -14,18 +14,20 @@ def sidecar_path(h5_path: str | os.PathLike) -> Path:
     return Path(h5_path).with_suffix(".xdmf")
 
 
-def _hyperslab(h5name: str, dataset: str, frame: int, n_frames: int, shape: tuple, dtype) -> str:
+def _frame_item(h5name: str, dataset: str, frame: int, shape: tuple, dtype) -> str:
+    """A DataItem holding frame `frame` of a [frames, ...] dataset, in Xdmf3's subset form
+    `file:/path|start:stride:count:dataspace` (what ParaView's default XDMF reader,
+    Xdmf3ReaderS/T, reads; its HyperSlab items came out empty: "Skipping unrecognized
+    array type [None]", measured with pvpython 5.11)."""
     rest = list(shape[1:])
-    dims_sel = " ".join(str(d) for d in [1] + rest)
     start = " ".join(str(v) for v in [frame] + [0] * len(rest))
-    stride = " ".join("1" for _ in range(len(shape)))
-    full = " ".join(str(d) for d in [n_frames] + rest)
-    prec = dtype.itemsize
+    stride = " ".join("1" for _ in shape)
+    count = " ".join(str(d) for d in [1] + rest)
+    space = " ".join(str(d) for d in shape)
     kind = "Float" if dtype.kind == "f" else "Int"
-    return (f'<DataItem ItemType="HyperSlab" Dimensions="{dims_sel}">'
-            f'<DataItem Dimensions="3 {len(shape)}" Format="XML">{start} {stride} {dims_sel}</DataItem>'
-            f'<DataItem Dimensions="{full}" NumberType="{kind}" Precision="{prec}" Format="HDF">'
-            f'{h5name}:{dataset}</DataItem></DataItem>')
+    dims = " ".join(str(d) for d in rest)
+    return (f'<DataItem Dimensions="{dims}" NumberType="{kind}" Precision="{dtype.itemsize}" '
+            f'Format="HDF">{h5name}:{dataset}|{start}:{stride}:{count}:{space}</DataItem>')
 
 
 def write_xdmf(h5_path: str | os.PathLike) -> Path:
@@ -57,19 +59,18 @@ def write_xdmf(h5_path: str | os.PathLike) -> Path:
                 n = pos.shape[1]
                 lines.append(f"<Grid Name={quoteattr(group)} GridType=\"Uniform\">")
                 lines.append(f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>')
-                lines.append('<Geometry GeometryType="XYZ">' + _hyperslab(
-                    h5_path.name, f"/particles/{group}/position/value", k, pos.shape[0],
-                    pos.shape, pos.dtype).replace(f'Dimensions="1 {n} 3"', f'Dimensions="{n} 3"', 1)
-                    + "</Geometry>")
+                lines.append('<Geometry GeometryType="XYZ">' + _frame_item(
+                    h5_path.name, f"/particles/{group}/position/value", k, pos.shape,
+                    pos.dtype) + "</Geometry>")
                 for name in tr.fields(group):
                     if name == "position":
                         continue
                     ds = g[name]["value"]
                     kind = "Vector" if ds.ndim == 3 else "Scalar"
                     lines.append(f'<Attribute Name={quoteattr(name)} AttributeType="{kind}" '
-                                 f'Center="Node">' + _hyperslab(
+                                 f'Center="Node">' + _frame_item(
                                      h5_path.name, f"/particles/{group}/{name}/value", k,
-                                     ds.shape[0], ds.shape, ds.dtype) + "</Attribute>")
+                                     ds.shape, ds.dtype) + "</Attribute>")
                 lines.append("</Grid>")
             lines.append("</Grid>")
         lines += ["</Grid>", "</Domain>", "</Xdmf>"]
