@@ -87,10 +87,16 @@ def test_xdmf_sidecar_parses_and_references_exist(small_run):
     refs = [d.text for d in root.iter("DataItem") if d.get("Format") == "HDF"]
     assert refs
     with h5py.File(small_run, "r") as f:
-        for ref in refs:
-            fname, dset = ref.split(":")
+        for ref in refs:  # file:/dataset, or file:/dataset|start:stride:count:dataspace
+            fname, rest = ref.split(":", 1)
+            dset, _, subset = rest.partition("|")
             assert (x.parent / fname).exists()
             assert dset in f
+            if subset:
+                start, stride, count, space = ([int(v) for v in part.split()]
+                                               for part in subset.split(":"))
+                assert space == list(f[dset].shape) and set(stride) == {1}
+                assert all(0 <= a and a + c <= d for a, c, d in zip(start, count, space))
     times = [float(g.find("Time").get("Value")) for g in grids]
     assert times == [0.0, 20.0, 40.0, 60.0]
 
