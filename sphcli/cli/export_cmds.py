@@ -1,4 +1,5 @@
-"""`sphcli export`: a sweep folder -> a LagrangeBench or GNS dataset."""
+"""`sphcli export`: a sweep folder -> a LagrangeBench or GNS dataset; a trajectory -> a VTU
+series for ParaView."""
 
 from __future__ import annotations
 
@@ -6,10 +7,13 @@ import click
 
 
 @click.command("export")
-@click.argument("sweep_dir", type=click.Path(file_okay=False))
-@click.option("--format", "fmt", type=click.Choice(["lagrangebench", "gns"]), required=True,
+@click.argument("sweep_dir", metavar="SOURCE", type=click.Path())
+@click.option("--format", "fmt", type=click.Choice(["lagrangebench", "gns", "vtu"]),
+              required=True,
               help="lagrangebench: <OUT>/2D_<CASE>_<N>_<T>every<W>/ with train/valid/test.h5, "
-                   "metadata.json, force.py; gns: <OUT>/ with train/valid/test.npz, metadata.json.")
+                   "metadata.json, force.py; gns: <OUT>/ with train/valid/test.npz, "
+                   "metadata.json (SOURCE a sweep folder); vtu: <OUT>/ with a .vtu per frame, "
+                   "the walls and a .pvd series (SOURCE a trajectory file).")
 @click.option("-o", "--output", type=click.Path(), required=True,
               help="Output folder (lagrangebench: the dataset folder is created inside it).")
 @click.option("--split", default="2:1:1", show_default=True, metavar="TRAIN:VALID:TEST",
@@ -21,7 +25,9 @@ import click
 @click.option("--quiet", "-q", is_flag=True, help="No summary line (excluded members are "
               "still listed on stderr).")
 def export_command(sweep_dir, fmt, output, split, case, force, quiet):
-    """Export the completed members of a sweep as a dataset for learned simulators.
+    """Export the completed members of a sweep as a dataset for learned simulators, or a
+    trajectory as a VTU series (--format vtu: one zlib-compressed .vtu per frame with every
+    field, one for the wall particles, a .pvd that ParaView opens as a time series).
 
     Members that diverged, failed or are incomplete are left out and listed (on stderr and
     in the dataset card README.md). Splits are by member seed. Every position is checked
@@ -33,7 +39,25 @@ def export_command(sweep_dir, fmt, output, split, case, force, quiet):
       sphcli sweep scenarios/datasets/ddr_pool.toml --seeds 40 -o out/pool
       sphcli export out/pool --format lagrangebench -o out/datasets
       sphcli export out/pool --format gns -o out/datasets_gns --split 8:1:1
+      sphcli export out/db.h5 --format vtu -o out/db_vtu
     """
+    if fmt == "vtu":
+        from pathlib import Path
+
+        from sphcli.errors import InputError
+        from sphcli.export.vtu import export_vtu
+
+        if Path(sweep_dir).is_dir():
+            raise InputError(f"{sweep_dir}: is a folder; --format vtu takes a trajectory file "
+                             f"(.h5)")
+        from sphcli.cost.estimate import human_bytes
+
+        res = export_vtu(sweep_dir, output, force=force)
+        if not quiet:
+            walls = f" + {res.walls} wall particles" if res.walls else ""
+            click.echo(f"wrote vtu series {res.path}: {res.frames} frames, {res.particles} "
+                       f"particles{walls}, {human_bytes(res.bytes)}")
+        return
     from sphcli.export import export_sweep
 
     result = export_sweep(sweep_dir, fmt, output, split=split, force=force, case=case)

@@ -79,3 +79,20 @@ def test_paraview_default_reader_shows_wcsph_fluid_and_walls(cli, tmp_path):
         assert np.array_equal(np.asarray(fluid["points"])[:, :2], tr.positions(-1))
         assert np.array_equal(np.asarray(walls["points"])[:, :2], tr.positions(0, "walls"))
         assert np.array_equal(fluid["arrays"]["pressure"], tr.read("pressure", -1))
+
+
+def test_paraview_opens_the_vtu_series_with_fluid_fields_and_walls(cli, tmp_path):
+    out = tmp_path / "d.h5"
+    r = cli("run", DAM, "-o", out, "-q", "--threads", 1, "--no-xdmf", "--set",
+            "simulation.spacing=0.1", "--set", "simulation.t_end=0.1")
+    assert r.exit_code == 0, r.output
+    r = cli("export", out, "--format", "vtu", "-o", tmp_path / "vtu")
+    assert r.exit_code == 0, r.output
+    seen = paraview_sees(tmp_path, tmp_path / "vtu" / "d.pvd")
+    assert seen["reader"] == "PVDReader"
+    with Trajectory(out) as tr:
+        assert np.allclose(seen["times"], tr.times())
+        fluid, walls = seen["blocks"]
+        assert np.array_equal(np.asarray(fluid["points"])[:, :2], tr.positions(-1))
+        assert np.array_equal(fluid["arrays"]["pressure"], tr.read("pressure", -1))
+        assert np.array_equal(np.asarray(walls["points"])[:, :2], tr.positions(0, "walls"))
