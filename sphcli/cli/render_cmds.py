@@ -79,22 +79,28 @@ def render_command(trajectory, output, fmt, frame, every, color_by, size, fps, v
 
 
 @click.command("plot")
-@click.argument("trajectory", type=click.Path(path_type=Path))
+@click.argument("trajectories", nargs=-1, required=True, type=click.Path(path_type=Path),
+                metavar="TRAJECTORY...")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Output PNG.")
 @click.option("--observable", "names", multiple=True,
               help="Plot only this observable (repeatable; default: all).")
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--quiet", "-q", is_flag=True, help="No summary line.")
-def plot_command(trajectory, output, names, force, quiet):
-    """Plot the observables of a trajectory (kinetic energy, density, ...) vs time.
+def plot_command(trajectories, output, names, force, quiet):
+    """Plot the observables of trajectories (kinetic energy, density, ...) vs time.
+
+    One panel per observable; several files are overlaid, one line per file, with a
+    legend of the file names. Axes carry the units the files record (time in s, or in
+    steps for screen units).
 
     \b
-    Example:
+    Examples:
       sphcli plot out/thesis.h5 -o out/thesis_observables.png
+      sphcli plot a.h5 b.h5 c.h5 -o out/compare.png --observable kinetic_energy
     """
     from sphcli.render.plot import plot_observables
 
-    out = plot_observables(trajectory, output, force=force, names=list(names) or None)
+    out = plot_observables(list(trajectories), output, force=force, names=list(names) or None)
     if not quiet:
         click.echo(f"wrote {out}")

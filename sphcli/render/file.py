@@ -15,7 +15,6 @@ from sphcli.render.options import (
     DEFAULT_SIZE,
     GIF_MAX_FRAMES,
     _finite_minmax,
-    _title,
     _widen,
     check_size,
     field_values,
@@ -25,8 +24,8 @@ from sphcli.render.options import (
     resolve_output,
 )
 from sphcli.render.scene import (
-    Scene,
     _Painter,
+    trajectory_scene,
 )
 from sphcli.render.writer import open_sink
 
@@ -141,11 +140,8 @@ def render_file(path, out, *, fmt: str | None = None, frame: int | None = None,
             if mode == "field" and value_range is None:
                 value_range = _scan_range(traj, frames, groups, per_fields, field_name,
                                           progress)
-            scene = Scene(size=size, domain_size=traj.domain_size, rectangles=traj.rectangles,
-                          circles=traj.circles,
-                          radius=traj.particle_radius if radius is None else radius,
-                          value_range=value_range if mode == "field" else None,
-                          colorbar_title=_title(mode, field_name))
+            scene = trajectory_scene(traj, size=size, mode=mode, field_name=field_name,
+                                     value_range=value_range, radius=radius)
             painter = _Painter(mode, field_name, groups)
             steps = traj.steps()
             times = traj.times()

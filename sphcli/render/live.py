@@ -22,6 +22,7 @@ from sphcli.render.options import (
     ordinal,
     resolve_color_by,
     resolve_output,
+    time_unit,
 )
 from sphcli.render.scene import (
     Scene,
@@ -42,6 +43,11 @@ class FrameRenderer(CloseOrAbort):
     ceil(expected / 300)-th frame (a note says so); without it, it keeps at most 300
     frames by dropping every other kept frame whenever the limit is passed (even spacing,
     stride doubling). `every` (>= 1) skips frames for all formats.
+
+    `units` ({quantity: H5MD unit} as the model declares them, {} for screen units; None:
+    not known) label the colour bar and the time; `extent` (world x0, y0, x1, y1) holds the
+    centres of particles outside the box to keep in view (e.g. static wall layers passed
+    through `groups`).
     """
 
     def __init__(self, out, *, domain_size, rectangles=None, circles=None,
@@ -49,7 +55,8 @@ class FrameRenderer(CloseOrAbort):
                  size=DEFAULT_SIZE, fps: float = 20, force: bool = False,
                  fmt: str | None = None, every: int | None = None,
                  expected_frames: int | None = None, fields: list[str] | None = None,
-                 max_gif_frames: int = GIF_MAX_FRAMES):
+                 max_gif_frames: int = GIF_MAX_FRAMES, units: dict | None = None,
+                 extent=None):
         self.size = check_size(size)
         _check_common(fps, every, particle_radius)
         self.kind, self.out = resolve_output(out, fmt)
@@ -60,8 +67,13 @@ class FrameRenderer(CloseOrAbort):
             self._mode, self._field = resolve_color_by(color_by, list(fields), str(self.out))
         self.value_range = (None if value_range is None
                             else _widen(float(value_range[0]), float(value_range[1])))
-        self._scene_args = dict(size=self.size, domain_size=domain_size, rectangles=rectangles,
-                                circles=circles, radius=float(particle_radius))
+        self.units = None if units is None else dict(units)
+        # as for a file: the box (and `extent`) plus a particle radius all round
+        lx, ly = (float(v) for v in domain_size)
+        self._scene_args = dict(size=self.size, domain_size=(lx, ly), rectangles=rectangles,
+                                circles=circles, radius=float(particle_radius),
+                                extent=(0.0, 0.0, lx, ly) if extent is None else extent,
+                                time_unit=time_unit(self.units))
         self.every = 1 if every is None else int(every)
         self.max_gif_frames = int(max_gif_frames)
         self._buffered = False
@@ -90,7 +102,7 @@ class FrameRenderer(CloseOrAbort):
             self.value_range = (0.0, 1.0) if mm is None else _widen(*mm)
         self._scene = Scene(**self._scene_args,
                             value_range=self.value_range if self._mode == "field" else None,
-                            colorbar_title=_title(self._mode, self._field))
+                            colorbar_title=_title(self._mode, self._field, self.units))
         self._painter = _Painter(self._mode, self._field, ["fluid"])
 
     def add(self, step: int, time: float, position: np.ndarray,

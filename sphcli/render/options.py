@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from sphcli.errors import InputError
+from sphcli.render.text import with_unit
 from sphcli.render.writer import FORMATS, has_ffmpeg
 
 DEFAULT_SIZE = (640, 480)
@@ -104,9 +105,49 @@ def _widen(lo: float, hi: float) -> tuple[float, float]:
     return lo - pad, hi + pad
 
 
+# --- units --------------------------------------------------------------------------------
+SCREEN_TIME_UNIT = "steps"
+
+
+def parse_units(text) -> dict[str, str] | None:
+    """The /parameters "units" text of a trajectory (io/h5md.py writes "time: s, position:
+    m, velocity: m s-1, ...", or "screen units: ..." for a model without physical units) ->
+    {quantity: H5MD unit}; {} for screen units (time in steps); None when not recorded."""
+    if text is None:
+        return None
+    s = str(text).strip()
+    if not s:
+        return None
+    if s.lower().startswith("screen units"):
+        return {}
+    out = {}
+    for part in s.split(","):
+        key, sep, unit = part.partition(":")
+        if sep and key.strip() and unit.strip():
+            out[key.strip()] = unit.strip()
+    return out or None
+
+
+def field_unit(name: str | None, units: dict[str, str] | None) -> str | None:
+    """Unit of a per-particle field (speed: the velocity's), None when unknown or screen."""
+    if not units or not name:
+        return None
+    return units.get("velocity" if name == "speed" else name)
+
+
+def time_unit(units: dict[str, str] | None) -> str | None:
+    """"s" etc. from the units, "steps" for screen units, None when the file does not say."""
+    if units is None:
+        return None
+    if not units:
+        return SCREEN_TIME_UNIT
+    return units.get("time")
+
+
 # --- layout and scene ---------------------------------------------------------------------
-def _title(mode: str, name: str | None) -> str | None:
-    return name if mode == "field" else None
+def _title(mode: str, name: str | None, units: dict[str, str] | None = None) -> str | None:
+    """Colour-bar title: the field and its unit ("pressure [Pa]"), markup as in text.py."""
+    return with_unit(name, field_unit(name, units)) if mode == "field" else None
 
 
 # --- output resolution --------------------------------------------------------------------

@@ -16,7 +16,6 @@ from sphcli.render.file import (
 )
 from sphcli.render.options import (
     _finite_minmax,
-    _title,
     _widen,
     check_size,
     note,
@@ -24,9 +23,9 @@ from sphcli.render.options import (
 from sphcli.render.scene import (
     SURROUND,
     TEXT_COLOR,
-    Scene,
     _Painter,
-    text_scale,
+    font_px,
+    trajectory_scene,
 )
 from sphcli.render.writer import PngSink
 
@@ -44,9 +43,8 @@ def render_last_frame_array(path, size=(320, 240), *, color_by: str = "uniform",
             allv = [d[2] for d in data if d[2] is not None]
             mm = _finite_minmax(np.concatenate(allv)) if allv else None
             vr = (0.0, 1.0) if mm is None else _widen(*mm)
-        scene = Scene(size=size, domain_size=traj.domain_size, rectangles=traj.rectangles,
-                      circles=traj.circles, radius=traj.particle_radius, value_range=vr,
-                      colorbar_title=_title(mode, field_name), show_label=show_label)
+        scene = trajectory_scene(traj, size=size, mode=mode, field_name=field_name,
+                                 value_range=vr, show_label=show_label)
         return scene.frame(int(traj.steps()[k]), float(traj.times()[k]),
                            _Painter(mode, field_name, groups).layers(scene, data))
 
@@ -79,12 +77,14 @@ def contact_sheet(paths: list, labels: list[str], out_png, tile=(200, 150), *,
     if not paths:
         raise InputError(f"{out_png}: no files for the contact sheet")
     tw, th = int(tile[0]), int(tile[1])
-    ts = text_scale((tw, th))
-    strip = text.GLYPH_H * ts + 4 * ts
+    # the tile label: the font of a frame this size (at least the smallest legible one)
+    px = max(text.MIN_PX, font_px((tw, th)))
+    pad = max(2, px // 4)
+    strip = text.line_height(px) + 2 * pad
     check_size((tw, th - strip))
     cols = columns or math.ceil(math.sqrt(len(paths)))
     rows = math.ceil(len(paths) / cols)
-    gap = 2 * ts
+    gap = pad
     sheet = np.empty((rows * th + (rows + 1) * gap, cols * tw + (cols + 1) * gap, 3),
                      dtype=np.float32)
     raster.fill_background(sheet, np.array([0.75, 0.75, 0.75]))
@@ -95,8 +95,8 @@ def contact_sheet(paths: list, labels: list[str], out_png, tile=(200, 150), *,
             x = gap + c * (tw + gap)
             y = gap + r * (th + gap)
             raster.fill_rect(sheet, x, y, x + tw, y + strip, np.array([1.0, 1.0, 1.0]), 1.0)
-            raster.blit_mask(sheet, text.text_mask(text.fit_text(label, tw - 4 * ts, ts)),
-                             x + 2 * ts, y + 2 * ts, ts, TEXT_COLOR, 1.0)
+            text.draw(sheet, text.text_mask(text.fit_text(label, tw - 2 * pad, px), px),
+                      x + pad, y + pad, TEXT_COLOR)
             try:
                 img = render_last_frame_array(p, (tw, th - strip), color_by=color_by)
                 sheet[y + strip:y + th, x:x + tw] = img.astype(np.float32) / 255.0
@@ -104,9 +104,9 @@ def contact_sheet(paths: list, labels: list[str], out_png, tile=(200, 150), *,
                 note(f"{str(exc).splitlines()[0]} (contact sheet tile left empty)")
                 raster.fill_rect(sheet, x, y + strip, x + tw, y + th, SURROUND, 1.0)
                 msg = "no data"
-                mw, mh = text.text_size(msg, ts)
-                raster.blit_mask(sheet, text.text_mask(msg), x + (tw - mw) // 2,
-                                 y + strip + (th - strip - mh) // 2, ts, TEXT_COLOR, 1.0)
+                mw, mh = text.text_size(msg, px)
+                text.draw(sheet, text.text_mask(msg, px), x + (tw - mw) // 2,
+                          y + strip + (th - strip - mh) // 2, TEXT_COLOR)
         out = np.empty(sheet.shape, dtype=np.uint8)
         raster.to_rgb8(sheet, out)
         sink.append(out)

@@ -72,7 +72,7 @@ def add_walls(path, m=12):
         g["time"] = fl["time"][()]
         xy = np.zeros((nf, m, 3), dtype=np.float32)
         xy[:, :, 0] = np.linspace(2.0, 62.0, m)
-        xy[:, :, 1] = 1.0
+        xy[:, :, 1] = 2.5  # a row above the box outline (drawn over particles)
         g["value"] = xy
 
 
@@ -212,11 +212,29 @@ def test_aspect_ratio_kept_letterbox():
     assert lay.drawn == pytest.approx((200.0, 0.0, 440.0, 480.0))
 
 
-def test_colormap_endpoints_and_lightness():
+def _srgb_lightness(rgb: np.ndarray) -> np.ndarray:
+    """CIE L* of sRGB colours in [0, 1] (D65)."""
+    rgb = np.asarray(rgb, dtype=np.float64)
+    lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    y = lin @ np.array([0.2126729, 0.7151522, 0.0721750])
+    f = np.where(y > (6 / 29) ** 3, np.cbrt(y), y / (3 * (6 / 29) ** 2) + 4 / 29)
+    return 116 * f - 16
+
+
+def test_colormap_is_viridis_from_the_library():
     lut = colormaps.lut()
-    assert lut.shape == (256, 3)
-    assert np.allclose(lut[0], colormaps.CONTROL_POINTS[0], atol=1e-6)
-    assert np.allclose(lut[-1], colormaps.CONTROL_POINTS[-1], atol=1e-6)
+    assert lut.shape == (256, 3) and lut.dtype == np.float32
+    # viridis: #440154 -> #21918c -> #fde725
+    assert colormaps.to_uint8(lut[0]).tolist() == [68, 1, 84]
+    assert colormaps.to_uint8(lut[128]).tolist() == [33, 145, 140]
+    assert colormaps.to_uint8(lut[-1]).tolist() == [253, 231, 37]
+    assert np.all(np.diff(_srgb_lightness(lut)) > 0)     # ordered in lightness
+    try:
+        from matplotlib import colormaps as mpl_maps
+    except ImportError:
+        pass
+    else:  # the same table as matplotlib's
+        assert np.abs(mpl_maps["viridis"](np.linspace(0, 1, 256))[:, :3] - lut).max() < 1e-4
     values = np.array([2.0, 6.0, -5.0, 99.0, np.nan, 4.0])
     out = np.empty((6, 3), dtype=np.float32)
     raster.map_scalar(values, 2.0, 6.0, lut, np.asarray(colormaps.NAN_COLOR, np.float32), out)
@@ -224,12 +242,6 @@ def test_colormap_endpoints_and_lightness():
     assert np.allclose(out[1], lut[-1]) and np.allclose(out[3], lut[-1])
     assert np.allclose(out[4], colormaps.NAN_COLOR)
     assert np.allclose(out[5], lut[128])
-    # dark purple -> yellow, lightness strictly increasing (perceptually ordered)
-    assert colormaps.to_uint8(lut[0]).tolist() == [79, 10, 85]
-    assert colormaps.to_uint8(lut[-1]).tolist() == [236, 240, 68]
-    lightness = colormaps.srgb_to_lab(lut.astype(float))[:, 0]
-    assert np.all(np.diff(lightness) > 0)
-    assert np.abs(colormaps.derive_control_points() - colormaps.CONTROL_POINTS).max() < 2e-3
 
 
 def test_colorbar_shows_range_colors():
@@ -238,7 +250,7 @@ def test_colorbar_shows_range_colors():
     img = scene.frame(0, 0.0, []).astype(int)
     lut8 = colormaps.to_uint8(colormaps.lut()).astype(int)
     # the bar is the column band right of the domain whose pixels are LUT colours
-    x = scene.layout.strip_x + 2 + 1
+    x = scene.layout.strip_x + scene.pad + 1
     col = img[:, x]
     top = next(i for i in range(120) if np.abs(col[i] - lut8[-1]).max() <= 2)
     bottom = max(i for i in range(120) if np.abs(col[i] - lut8[0]).max() <= 2)
@@ -246,14 +258,220 @@ def test_colorbar_shows_range_colors():
     assert scene.layout.drawn[2] <= scene.layout.strip_x
 
 
-def test_font_glyphs_and_format():
-    m = text.text_mask("t=1.5")
-    assert m.shape == (5, 19)
-    assert text.text_size("abc", 2) == (22, 10)
+# --- ticks, text and units ----------------------------------------------------------------
+def test_nice_ticks_are_round_1_2_5_steps():
+    assert text.nice_ticks(0.0, 1.0) == pytest.approx([0.0, 0.2, 0.4, 0.6, 0.8, 1.0])
+    assert text.nice_ticks(0.0, 22000.0) == pytest.approx([0, 5000, 10000, 15000, 20000])
+    assert text.nice_ticks(4.07, 9.09) == pytest.approx([5, 6, 7, 8, 9])
+    assert text.nice_ticks(-0.37, 0.41, 4) == pytest.approx([-0.2, 0.0, 0.2, 0.4])
+    assert text.nice_ticks(998.2, 1003.9) == pytest.approx([999, 1000, 1001, 1002, 1003])
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        lo = float(rng.normal(scale=10.0 ** rng.integers(-6, 7)))
+        hi = lo + float(10.0 ** rng.uniform(-6, 7))
+        n = int(rng.integers(2, 9))
+        ticks = text.nice_ticks(lo, hi, n)
+        assert 2 <= len(ticks) <= n, (lo, hi, n, ticks)
+        span = hi - lo
+        assert all(lo - 1e-9 * span <= t <= hi + 1e-9 * span for t in ticks)
+        if ticks != [lo, hi]:
+            step = (ticks[-1] - ticks[0]) / (len(ticks) - 1)
+            mant = step / 10.0 ** math.floor(math.log10(step) + 1e-3)
+            assert min(abs(mant - m) for m in (1, 2, 5)) < 1e-3, step
+    assert text.nice_ticks(3.0, 3.0) == [3.0]
+    assert text.tick_labels([0.0, 0.5, 1.0]) == ["0.0", "0.5", "1.0"]
+    assert text.tick_labels([0, 5000, 10000]) == ["0", "5000", "10000"]
+    assert text.tick_labels([0.0, 2e5, 4e5]) == ["0", "2e5", "4e5"]
+    assert text.tick_labels([1e-4, 1.5e-4, 2e-4]) == ["1.0e-4", "1.5e-4", "2.0e-4"]
+    assert text.tick_labels([-0.2, 0.0, 0.2]) == ["-0.2", "0.0", "0.2"]
+
+
+def test_text_is_drawn_with_the_library_font():
+    m = text.text_mask("t = 1.5 s", 14)
+    assert m.dtype == np.float32 and m.max() > 0.9 and 0.0 < m.mean() < 0.5
+    assert m.shape[0] == text.line_height(14) == text.text_mask("x", 14).shape[0]
+    assert m.shape[1] == text.text_size("t = 1.5 s", 14)[0] > text.text_size("t", 14)[0]
+    assert text.text_size("step 10", 28)[0] > 1.8 * text.text_size("step 10", 14)[0]
+    rot = text.text_mask("ab", 14, rotate=True)
+    assert rot.shape == text.text_mask("ab", 14).shape[::-1]
+    # superscripts: "m^{-3}" is narrower than "m-3" and carries ink above the x-height
+    assert text.text_size("m^{-3}", 14)[0] < text.text_size("m-3", 14)[0]
+    assert text.unit_markup("kg m-3") == "kg m^{-3}"
+    assert text.unit_markup("m s-1") == "m s^{-1}"
+    assert text.unit_markup("m2 s-2") == "m^{2} s^{-2}"
+    assert text.unit_markup("Pa") == "Pa"
+    assert text.plain("kg m^{-3}") == "kg m-3"
+    assert text.fit_text("density", 1000, 14) == "density"
+    cut = text.fit_text("density [kg m^{-3}]", 40, 14)
+    assert cut.endswith(".") and text.text_size(cut, 14)[0] <= 40
+    img = np.zeros((10, 10, 3), dtype=np.float32)
+    text.draw(img, np.ones((4, 4), np.float32), -2, 8, (1.0, 0.5, 0.0))   # clipped
+    assert img[8:10, 0:2].tolist() == [[[1.0, 0.5, 0.0]] * 2] * 2 and img.sum() == 6.0
     assert text.format_value(1234.0) == "1.23e3"
     assert text.format_value(-0.00045) == "-0.00045"
     assert text.format_value(1.2e-5) == "1.2e-5"
-    assert text.fit_text("density", 12) == "de."
+
+
+WCSPH_UNITS = {"time": "s", "position": "m", "velocity": "m s-1", "density": "kg m-3",
+               "pressure": "Pa"}
+
+
+def test_units_label_the_colorbar_and_the_time():
+    from sphcli.render import options, scene
+
+    si = options.parse_units("time: s, position: m, velocity: m s-1, density: kg m-3, "
+                             "pressure: Pa")
+    assert si == WCSPH_UNITS
+    assert options.parse_units("screen units: length as in the scenario, time in steps") == {}
+    assert options.parse_units(None) is None and options.parse_units("") is None
+    assert options._title("field", "pressure", si) == "pressure [Pa]"
+    assert options._title("field", "speed", si) == "speed [m s^{-1}]"
+    assert options._title("field", "density", si) == "density [kg m^{-3}]"
+    assert options._title("field", "density", {}) == "density"      # screen units
+    assert options._title("group", None, si) is None
+    assert options.time_unit(si) == "s" and options.time_unit({}) == "steps"
+    assert scene.time_label(1709, 0.5, "s")[0] == "step 1709  t = 0.5 s"
+    assert scene.time_label(1709, 0.5, "s")[-1] == "0.5 s"
+    assert scene.time_label(1000, 1000.0, "steps") == ["step 1000", "1000"]
+    assert scene.time_label(30, 7.5, "steps")[0] == "step 30  t = 7.5 steps"
+    assert scene.time_label(10, 0.5, None)[0] == "step 10  t = 0.5"
+
+
+def test_frame_renderer_takes_units_and_keeps_walls_in_view(tmp_path):
+    walls = np.array([[x, -0.25] for x in np.arange(-0.25, 4.3, 0.1)])
+    fr = api.FrameRenderer(tmp_path / "a.png", domain_size=(4.0, 3.0), particle_radius=0.05,
+                           color_by="pressure", value_range=(0.0, 2e4), units=WCSPH_UNITS,
+                           extent=(-0.25, -0.25, 4.25, 3.0), size=(320, 240))
+    fr.add(10, 0.5, np.array([[1.0, 1.0]]), {"pressure": np.array([1e4])},
+           groups={"walls": walls})
+    fr.close()
+    sc = fr._scene
+    assert sc.bar.title == "pressure [Pa]" and sc.time_unit == "s"
+    px, py = sc.layout.to_pixel(walls)
+    assert (px - sc.radius_px).min() >= -1e-6 and (py + sc.radius_px).max() <= 240 + 1e-6
+    assert (px + sc.radius_px).max() <= sc.layout.strip_x + 1e-6
+    fr = api.FrameRenderer(tmp_path / "b.png", domain_size=(4.0, 3.0), particle_radius=0.05,
+                           color_by="pressure", value_range=(0.0, 2e4))
+    fr.add(10, 0.5, np.array([[1.0, 1.0]]), {"pressure": np.array([1e4])})
+    fr.close()
+    assert fr._scene.bar.title == "pressure" and fr._scene.time_unit is None
+
+
+def make_wcsph_like(path, dx=0.1, domain=(4.0, 3.0), n_frames=3, escaped=True):
+    """A dam-break-like SI file: a fluid column, three wall layers outside the box on the
+    left, right and bottom (a static group, as wcsph writes it) and, with `escaped`, one
+    fluid particle far outside the box on the right (towards the legend)."""
+    lx, ly = domain
+    layers = (np.arange(3) + 0.5) * dx
+    xs = np.arange(-3, int(round(lx / dx)) + 3) * dx + 0.5 * dx
+    ys = np.arange(0, int(round(ly / dx))) * dx + 0.5 * dx
+    walls = np.concatenate(
+        [np.stack([xs, np.full_like(xs, -d)], 1) for d in layers]
+        + [np.stack([np.full_like(ys, -d), ys], 1) for d in layers]
+        + [np.stack([np.full_like(ys, lx + d), ys], 1) for d in layers])
+    gx, gy = np.meshgrid((np.arange(10) + 0.5) * dx, (np.arange(20) + 0.5) * dx)
+    fluid = np.stack([gx.ravel(), gy.ravel()], 1)
+    if escaped:
+        fluid[-1] = (lx + 25 * dx, 0.5 * ly)
+    info = RunInfo(model="wcsph", scenario_toml="[simulation]\n", seed=0, threads=1,
+                   domain_size=domain, particle_radius=0.5 * dx)
+    w = H5MDWriter(path, info, fluid.shape[0], ["velocity", "density", "pressure"],
+                   ["kinetic_energy"], compression="none", force=True, units=WCSPH_UNITS,
+                   static_groups={"walls": walls})
+    rng = np.random.default_rng(0)
+    for k in range(n_frames):
+        vel = rng.normal(scale=0.3, size=fluid.shape)
+        w.write(Frame(step=100 * k, time=0.02 * k, position=fluid,
+                      fields={"velocity": vel, "density": 1000 + rng.random(len(fluid)),
+                              "pressure": 2e4 * (2.0 - fluid[:, 1]) / 2.0},
+                      observables={"kinetic_energy": 500.0 * k * k}))
+    w.finish("completed")
+    return Path(path), walls
+
+
+def _trajectory_frame(path, color_by, size=(640, 480)):
+    """(scene, image with particles, image without) of the last frame of a file."""
+    from sphcli.render.file import _colouring, _read_frame
+    from sphcli.render.scene import _Painter, trajectory_scene
+
+    with Trajectory(path) as tr:
+        n, groups, per, mode, name = _colouring(tr, color_by)
+        data = _read_frame(tr, n - 1, groups, per, name)
+        vr = (0.0, 2e4) if mode == "field" else None
+        sc = trajectory_scene(tr, size=size, mode=mode, field_name=name, value_range=vr)
+        img = sc.frame(int(tr.steps()[-1]), float(tr.times()[-1]),
+                       _Painter(mode, name, groups).layers(sc, data))
+        empty = sc.frame(int(tr.steps()[-1]), float(tr.times()[-1]), [])
+    return sc, img, empty
+
+
+def test_wcsph_walls_inside_the_frame_and_never_over_the_legend(tmp_path):
+    path, walls = make_wcsph_like(tmp_path / "db.h5")
+    sc, img, empty = _trajectory_frame(path, "pressure")
+    lay = sc.layout
+    assert sc.bar.title == "pressure [Pa]" and sc.time_unit == "s"
+    # every wall disc lies wholly inside the image and left of the legend strip
+    px, py = lay.to_pixel(walls)
+    r = sc.radius_px
+    eps = 1e-6
+    assert (px - r).min() >= -eps and (py + r).max() <= lay.height + eps
+    assert (px + r).max() <= lay.strip_x + eps and (py - r).min() >= lay.top - eps
+    grey = colormaps.to_uint8(colormaps.OTHER_GROUP_GREY).astype(int)
+    is_grey = np.abs(img.astype(int) - grey).max(axis=-1) <= 3
+    assert is_grey[int(py.max()) - 1:, :].any()          # the outer bottom layer is drawn
+    assert is_grey[:, :int(px.min()) + 2].any()           # and the outer left layer
+    # the legend strip and the header band hold no particle pixel: they are the same
+    # with and without particles (the escaped particle is cut at the view's edge)
+    assert np.array_equal(img[:, lay.strip_x:], empty[:, lay.strip_x:])
+    assert np.array_equal(img[:lay.top], empty[:lay.top])
+    assert not np.array_equal(img[:, :lay.strip_x], empty[:, :lay.strip_x])
+    # and the same through the command line
+    out = tmp_path / "db.png"
+    r = invoke("render", path, "-o", out, "--frame", "-1", "--color-by", "pressure",
+               "--range", "0,20000")
+    assert r.exit_code == 0, r.output
+    assert np.array_equal(iio.imread(out)[:, lay.strip_x:], empty[:, lay.strip_x:])
+
+
+def test_colorbar_has_round_ticks_with_labels(tmp_path):
+    path, _ = make_wcsph_like(tmp_path / "db.h5", escaped=False)
+    sc, img, _ = _trajectory_frame(path, "pressure")
+    bar = sc.bar
+    assert len(bar.ticks) > 2 and bar.ticks == pytest.approx([0, 5000, 10000, 15000, 20000])
+    assert bar.labels == ["0", "5000", "10000", "15000", "20000"]
+    # tick marks: the column just right of the bar is dark exactly at one run of rows per
+    # tick, at the tick's value (0 at the bottom edge of the bar, 2e4 at 2e4 / 2e4 of it)
+    bx1 = sc.layout.strip_x + sc.pad + bar.bar_w
+    col = img[:, bx1 + bar.tick_len // 2].astype(int).sum(axis=-1)
+    dark = col < 3 * 120
+    runs = np.flatnonzero(np.diff(np.r_[0, dark.astype(int), 0]) == 1)
+    assert len(runs) == len(bar.ticks) > 2
+    by0, by1 = sc._span
+    want = [by1 - v / 2e4 * (by1 - by0) for v in bar.ticks]
+    got = sorted(np.flatnonzero(dark)[np.abs(np.flatnonzero(dark)[:, None]
+                                             - np.array(want)[None]).argmin(0)])
+    assert np.allclose(sorted(got), sorted(want), atol=2)
+    # a tick label (ink) beside every tick
+    lx = bx1 + bar.tick_len + 2
+    for y in want:
+        patch = img[int(y) - 4:int(y) + 4, lx:lx + bar.label_w].astype(int).sum(axis=-1)
+        assert (patch < 3 * 100).sum() >= 4, y
+    # fewer ticks in a short bar, still more than two
+    small = api.Scene(size=(320, 240), domain_size=(4.0, 3.0), radius=0.05,
+                      value_range=(0.0, 2e4), colorbar_title="pressure [Pa]")
+    assert 2 < len(small.bar.ticks) <= len(bar.ticks)
+    # a tiny image keeps tick marks but has no room for text
+    tiny = api.Scene(size=(64, 48), domain_size=(4.0, 3.0), radius=0.05,
+                     value_range=(0.0, 2e4), colorbar_title="pressure [Pa]")
+    assert tiny.px == 0 and tiny.bar.labels == [] and len(tiny.bar.ticks) >= 2
+
+
+def test_thesis_like_file_has_screen_units(traj):
+    sc, img, empty = _trajectory_frame(traj, "density")
+    assert sc.bar.title == "density" and sc.time_unit == "steps"
+    # the view holds the box plus a particle radius: no disc is cut at the image edge
+    x0, y0, x1, y1 = sc.layout.drawn
+    assert x0 > 0 and y0 > sc.layout.top and y1 < sc.layout.height
 
 
 # --- golden images ------------------------------------------------------------------------
@@ -448,6 +666,49 @@ def test_plot_without_matplotlib(traj, tmp_path, monkeypatch):
     r = invoke("plot", traj, "-o", tmp_path / "obs.png")
     assert r.exit_code == 2
     assert r.stderr == "error: plot needs matplotlib (pip install 'sphcli[plot]')\n"
+
+
+def test_plot_overlays_several_runs_with_units(tmp_path):
+    pytest.importorskip("matplotlib")
+    from sphcli.render import plot
+
+    a = make_trajectory(tmp_path / "a" / "run.h5")
+    b = make_trajectory(tmp_path / "b" / "run.h5", seed=4)
+    runs, order = plot.read_runs([a, b])
+    assert order == ["kinetic_energy", "mean_density"]
+    assert [r.label for r in runs] == ["a/run.h5", "b/run.h5"]       # names made distinct
+    fig = plot.observables_figure(runs, order)
+    axes = fig.get_axes()
+    assert len(axes) == 2
+    for ax, name in zip(axes, order):
+        lines = ax.get_lines()
+        assert len(lines) == 2 and [ln.get_label() for ln in lines] == ["a/run.h5", "b/run.h5"]
+        with Trajectory(b) as tr:
+            assert np.array_equal(lines[1].get_ydata(), tr.observable(name)[1])
+    assert axes[-1].get_xlabel() == "time [steps]"                  # screen units
+    assert axes[0].get_ylabel() == "kinetic energy"
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["a/run.h5", "b/run.h5"]
+    # SI files: the time axis in seconds; two files through the command line
+    s1, _ = make_wcsph_like(tmp_path / "s1.h5", n_frames=4)
+    s2, _ = make_wcsph_like(tmp_path / "s2.h5", n_frames=3)
+    runs, order = plot.read_runs([s1, s2], ["kinetic_energy"])
+    fig = plot.observables_figure(runs, order)
+    assert fig.get_axes()[0].get_xlabel() == "time [s]"
+    assert [len(ln.get_xdata()) for ln in fig.get_axes()[0].get_lines()] == [4, 3]
+    out = tmp_path / "both.png"
+    r = invoke("plot", s1, s2, "-o", out, "--observable", "kinetic_energy")
+    assert r.exit_code == 0, r.output
+    assert r.stdout == f"wrote {out}\n" and iio.imread(out).ndim == 3
+    # files that measure time differently are not overlaid; a missing observable names
+    # its file
+    r = invoke("plot", a, s1, "-o", tmp_path / "mixed.png")
+    assert r.exit_code == 2
+    assert r.stderr == ("error: plot: the files measure time in different units (run.h5: "
+                        "steps, s1.h5: s); plot them separately\n")
+    r = invoke("plot", s1, a, "-o", tmp_path / "x.png", "--observable", "mean_density")
+    assert r.exit_code == 2
+    assert r.stderr == (f"error: {s1}: no observable 'mean_density' "
+                        "(has: kinetic_energy)\n")
 
 
 # --- streaming ----------------------------------------------------------------------------
