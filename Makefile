@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # One numba cache for tests, CI and runs, inside the build tree (numba compiles per process).
 export NUMBA_CACHE_DIR := $(CURDIR)/build/numba_cache
 
-.PHONY: run test validate bench regen docs lint clean
+.PHONY: run test validate bench fuzz regen docs lint clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,10 +27,14 @@ validate: $(BIN)/.installed  ## long physics validation runs
 
 bench: $(BIN)/.installed  ## benchmarks: figures printed and recorded in benchmarks/results/
 	mkdir -p benchmarks/results
-	$(BIN)/sphcli bench --json benchmarks/results/bench_ddr.json
+	$(BIN)/sphcli bench -o benchmarks/results/bench_ddr.json
 	$(BIN)/python -m benchmarks.bench_terms --json benchmarks/results/bench_terms.json
 	$(BIN)/python -m benchmarks.bench_wcsph --json benchmarks/results/bench_wcsph.json
 	$(BIN)/python benchmarks/bench_render.py
+
+FUZZ_MINUTES ?= 10
+fuzz: $(BIN)/.installed  ## random fuzzing of every input for FUZZ_MINUTES; failures saved in tests/corpus/
+	$(BIN)/python -m tests.property.fuzz --minutes $(FUZZ_MINUTES)
 
 regen: $(BIN)/.installed  ## rewrite the regression snapshots ON PURPOSE (say why in the commit)
 	$(BIN)/python -m tests.snapshots.regen

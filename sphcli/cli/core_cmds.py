@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import signal
 import sys
 from pathlib import Path
 
 import click
 
+from sphcli.cli import StopFlag as _StopFlag  # SIGINT/SIGTERM during a run
 from sphcli.cli import main
 from sphcli.cli.options import no_guard_option
 from sphcli.errors import EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED, InputError
@@ -102,35 +102,13 @@ class _ProgressFactory:
             self.bar.close()
 
 
-class _StopFlag:
-    """SIGINT/SIGTERM request a stop after the current chunk of steps."""
-
-    def __init__(self):
-        self.stop = False
-        self._old = {}
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum, frame):
-        self.stop = True
-
-    def __exit__(self, *exc):
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-
-    def __call__(self) -> bool:
-        return self.stop
-
-
-def guard_or_report(loaded, threads, dry_run: bool, no_guard: bool) -> bool:
-    """The cost guard before a run, or the --dry-run report (True: nothing to run)."""
-    from sphcli.cost.estimate import CostError, estimate, guard_problem
+def guard_or_report(loaded, threads, dry_run: bool, no_guard: bool, out=None) -> bool:
+    """The cost guard before a run, or the --dry-run report (True: nothing to run).
+    `out`: the output file (the free space of its file system is checked)."""
+    from sphcli.cost.estimate import CostError, estimate, free_space, guard_problem
 
     est = estimate(loaded.scenario, threads)
-    problem = guard_problem(est)
+    problem = guard_problem(est, free=free_space(out) if out is not None else None)
     if dry_run:
         click.echo(f"{loaded.source}: estimate (nothing run)")
         for line in est.lines():
@@ -190,10 +168,10 @@ def run(scenario, output, steps, sets, threads, force, quiet, render_path, value
     from sphcli.run.runner import run_to_file
 
     loaded = load(scenario, sets, steps)
-    if dry_run or not no_guard:
-        if guard_or_report(loaded, threads, dry_run, no_guard):
-            return
     out = Path(output) if output else Path("out") / (Path(scenario).stem + ".h5")
+    if dry_run or not no_guard:
+        if guard_or_report(loaded, threads, dry_run, no_guard, out):
+            return
     progress = _ProgressFactory(quiet)
 
     try:
@@ -235,7 +213,8 @@ def report(result, quiet: bool) -> None:
               help="Numba threads (default: all cores). Results do not depend on it.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no summary line.")
 @click.option("--no-xdmf", is_flag=True, help="Do not write the ParaView .xdmf sidecar.")
-def resume(path, threads, quiet, no_xdmf):
+@no_guard_option
+def resume(path, threads, quiet, no_xdmf, no_guard):
     """Continue a killed or stopped run to its end, in its file.
 
     Starts from the newest valid checkpoint in the file (from the start when there is
@@ -250,6 +229,10 @@ def resume(path, threads, quiet, no_xdmf):
     """
     from sphcli.run.runner import resume_file
 
+    if not no_guard:  # the rest of the run: peak memory, time, disk (exit 2, one line)
+        from sphcli.cost.estimate import check_resume
+
+        check_resume(path, threads)
     progress = _ProgressFactory(quiet)
 
     try:
@@ -406,26 +389,33 @@ def keys():
               help="Comma-separated particle counts.")
 @click.option("--threads", "thread_list", default="1,2", show_default=True,
               help="Comma-separated thread counts.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None,
+@click.option("-o", "--output", "json_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the table as JSON to this file.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print the table as JSON instead of text (as inspect --json).")
 @click.option("--quick", is_flag=True, help="Fewer repetitions (a smoke run).")
-def bench(sizes, thread_list, json_path, quick):
+def bench(sizes, thread_list, json_path, as_json, quick):
     """Measure throughput (particle-steps/s) of the thesis model and compile times.
 
     \b
     Example:
-      sphcli bench --sizes 1000,100000 --threads 1,2 --json out/bench.json
+      sphcli bench --sizes 1000,100000 --threads 1,2 -o out/bench.json
+      sphcli bench --sizes 1000 --threads 1 --quick --json
     """
-    from sphcli.cost.bench import run_bench
+    from sphcli.cli.options import parse_int_list
+    from sphcli.cost.bench import MAX_SIZE, MAX_THREADS, MIN_SIZE, run_bench
 
-    try:
-        ns = [int(float(s)) for s in sizes.split(",") if s]
-        ts = [int(t) for t in thread_list.split(",") if t]
-    except ValueError:
-        raise InputError(f"--sizes/--threads: expected comma-separated integers, got "
-                         f"'{sizes}' / '{thread_list}'") from None
-    report = run_bench(ns, ts, quick=quick, echo=click.echo)
+    ns = parse_int_list(sizes, "--sizes", "particle counts", MIN_SIZE, MAX_SIZE)
+    ts = parse_int_list(thread_list, "--threads", "thread counts", 1, MAX_THREADS)
+    report = run_bench(ns, ts, quick=quick, echo=(lambda *a, **k: None) if as_json
+                       else click.echo)
+    if as_json:
+        click.echo(json.dumps(report, indent=2))
     if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(report, indent=2))
-        click.echo(f"wrote {json_path}")
+        try:
+            Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+            Path(json_path).write_text(json.dumps(report, indent=2))
+        except OSError as exc:
+            raise InputError(f"{json_path}: cannot write it ({exc.strerror or exc})") from None
+        if not as_json:
+            click.echo(f"wrote {json_path}")

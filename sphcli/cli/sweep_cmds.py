@@ -7,9 +7,15 @@ from pathlib import Path
 
 import click
 
-from sphcli.cli.core_cmds import _StopFlag, set_option
-from sphcli.cli.options import jobs_option, member_threads_option, no_guard_option, vary_option
-from sphcli.errors import EXIT_FAILED, EXIT_INTERRUPTED
+from sphcli.cli import StopFlag
+from sphcli.cli.core_cmds import set_option
+from sphcli.cli.options import (
+    member_threads_option,
+    no_guard_option,
+    sweep_jobs_option,
+    vary_option,
+)
+from sphcli.errors import EXIT_FAILED, EXIT_INTERRUPTED, OutputError
 
 
 class _SweepProgress:
@@ -48,6 +54,46 @@ class _SweepProgress:
             self.bar.close()
 
 
+def sampled_costs(spec, threads, jobs) -> list:
+    """(estimate, members it stands for) of the first member of each series, each through
+    the member guard (CostError naming it); [] when one of them is invalid (expand then
+    reports every problem of every member)."""
+    from sphcli.cost.estimate import check_cost
+    from sphcli.errors import ScenarioError
+    from sphcli.sweep import default_threads
+    from sphcli.sweep.expand import member_scenario, sample_members
+
+    try:
+        samples = sample_members(spec)
+    except ScenarioError:
+        return []
+    return [(check_cost(member_scenario(m).scenario, f"{m.source} ({m.label})",
+                        threads or default_threads(jobs)), count) for m, count in samples]
+
+
+def held_bytes(out: Path, members) -> float:
+    """Bytes of the member files already in the sweep folder (reused, or replaced)."""
+    from sphcli.sweep.manifest import run_path
+
+    total = 0.0
+    for m in members:
+        try:
+            total += run_path(out, m.run_id).stat().st_size
+        except OSError:
+            pass
+    return total
+
+
+def guard_sweep(source: str, costs: list, jobs: int, out: Path, held: float = 0.0) -> None:
+    """The cost guard of a sweep as a whole (its total time at `jobs` members at once, 0:
+    not checked; its output against the folder's free space): CostError, one line."""
+    from sphcli.cost.estimate import CostError, sweep_problem
+
+    problem = sweep_problem(costs, jobs, out, held)
+    if problem:
+        raise CostError(f"{source}: {problem}")
+
+
 @click.command("sweep")
 @click.argument("source", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", type=click.Path(file_okay=False), default=None,
@@ -60,7 +106,7 @@ class _SweepProgress:
 @click.option("--seeds", type=click.IntRange(min=1), default=None,
               help="Replicate every point N times with simulation.seed = base seed + k, "
                    "k = 0..N-1.")
-@jobs_option
+@sweep_jobs_option
 @member_threads_option
 @click.option("--dask", "dask", default=None, metavar="ADDRESS",
               help="Run on Dask: 'local' starts a LocalCluster of --jobs worker processes; "
@@ -92,28 +138,37 @@ def sweep_command(source, output, sets, varies, zip_, seeds, jobs, threads, dask
       sphcli sweep scenarios/thesis.toml --vary ddr.stiffness=0.05,0.5 --dask local --jobs 2
     """
     from sphcli.scenario.overrides import parse_set, parse_vary
-    from sphcli.sweep import default_threads, expand, load_spec, run_sweep
+    from sphcli.sweep import expand, load_spec, run_sweep
+    from sphcli.sweep.expand import check_size
 
     parsed_sets = [parse_set(s) for s in sets]
     parsed_varies = [parse_vary(v) for v in varies]
     spec = load_spec(source, parsed_sets, parsed_varies, zip_=zip_, seeds=seeds)
+    out = Path(output) if output else Path("out") / Path(source).stem
+    check_size(spec)  # the member limit, before any member is validated
+    at_once = 0 if prepare else jobs  # --prepare: the members run elsewhere, later
+    if not no_guard:  # the whole sweep from the first member of each series, first
+        guard_sweep(spec.source, sampled_costs(spec, threads, jobs), at_once, out)
     members = expand(spec)
     if not no_guard:
         from sphcli.cost.estimate import check_cost
+        from sphcli.sweep import default_threads
         from sphcli.sweep.expand import member_scenario
 
-        for m in members:
-            check_cost(member_scenario(m).scenario, f"{m.source} ({m.label})",
-                       threads or default_threads(jobs))
-    out = Path(output) if output else Path("out") / Path(source).stem
+        costs = [(check_cost(member_scenario(m).scenario, f"{m.source} ({m.label})",
+                             threads or default_threads(jobs)), 1) for m in members]
+        guard_sweep(spec.source, costs, at_once, out, held=held_bytes(out, members))
     if dry_run:
         for m in members:
             click.echo(m.run_id)
         click.echo(f"{len(members)} members; nothing run (--dry-run)")
         return
     if prepare:
-        outcome = run_sweep(members, out, source=spec.source, description=spec.description,
-                            run=False)
+        try:
+            outcome = run_sweep(members, out, source=spec.source,
+                                description=spec.description, run=False)
+        except OSError as exc:  # the folder checks passed, then a write failed (a full disk)
+            raise OutputError(f"{out}: cannot write ({exc.strerror or exc})") from None
         if not quiet:
             click.echo(f"{len(members)} members prepared in {out} ({outcome.reused} already "
                        f"complete); run each with: sphcli run {out}/scenarios/<run id>.toml "
@@ -126,11 +181,13 @@ def sweep_command(source, output, sets, varies, zip_, seeds, jobs, threads, dask
             click.echo(msg, err=True)
 
     try:
-        with _StopFlag() as stop:
+        with StopFlag() as stop:
             outcome = run_sweep(members, out, source=spec.source, description=spec.description,
                                 jobs=jobs, threads=threads, dask=dask, should_stop=stop,
                                 on_start=progress.start, on_result=progress.result, note=note,
                                 contact_sheet=not no_contact_sheet)
+    except OSError as exc:  # the folder checks passed, then a write failed (a full disk)
+        raise OutputError(f"{out}: cannot write ({exc.strerror or exc})") from None
     finally:
         progress.close()
     n = len(members)

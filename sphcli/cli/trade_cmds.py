@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from sphcli.cli.core_cmds import _StopFlag, parse_sets, set_option
+from sphcli.cli import StopFlag
+from sphcli.cli.core_cmds import parse_sets, set_option
 from sphcli.cli.options import jobs_option, member_threads_option, no_guard_option, vary_option
 from sphcli.errors import EXIT_INTERRUPTED
 
@@ -118,13 +119,21 @@ def stability_command(scenario, x_axis, y_axis, steps, sets, jobs, threads, no_g
 
 
 def _run_study(study, plan, out: Path, threads, jobs, quiet: bool, no_guard: bool) -> None:
-    """The shared tail of tradeoff and stability: cost guard, run as a sweep with a progress
-    bar and Ctrl-C handling, report."""
+    """The shared tail of tradeoff and stability: cost guard (each member, and the study
+    as a whole), run as a sweep with a progress bar and Ctrl-C handling, report."""
     if not no_guard:
-        study.check_costs(plan, threads, jobs)
+        from sphcli.cli.sweep_cmds import guard_sweep, held_bytes
+        from sphcli.cost.estimate import estimate
+        from sphcli.sweep import default_threads
+        from sphcli.sweep.expand import member_scenario
+
+        study.check_costs(plan, threads, jobs)  # each configuration
+        costs = [(estimate(member_scenario(m).scenario, threads or default_threads(jobs)), 1)
+                 for m in plan.members]  # and all of them: total time, disk at `out`
+        guard_sweep(plan.source, costs, jobs, out, held=held_bytes(out, plan.members))
     progress = _progress(quiet)
     try:
-        with _StopFlag() as stop:
+        with StopFlag() as stop:
             res = study.run(plan, out, jobs=jobs, threads=threads, should_stop=stop,
                             on_start=progress.start, on_result=progress.result,
                             note=_note(quiet))

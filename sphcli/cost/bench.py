@@ -18,7 +18,22 @@ import time
 
 import numpy as np
 
+from sphcli.errors import EXIT_FAILED, SphcliError
 from sphcli.models import REGISTRY, spec_of, validate_document
+from sphcli.scenario import bundled
+from sphcli.scenario.schema import MAX_PARTICLES
+
+# `sphcli bench --sizes/--threads` bounds: a one-particle pool falls to the floor and
+# diverges (measured), a scene is at most MAX_PARTICLES; threads beyond the cores are
+# clamped by driver.set_threads, 1024 only refuses nonsense
+MIN_SIZE, MAX_SIZE = 2, MAX_PARTICLES
+MAX_THREADS = 1024
+
+
+class BenchError(SphcliError):
+    """A benchmark that could not be measured (its pool diverged): exit 1, one line."""
+
+    exit_code = EXIT_FAILED
 
 
 def bench_spec():
@@ -52,7 +67,8 @@ def time_model(n: int, threads: int, repeats: int, target_work: float = 2e7,
         div = model.advance(steps)
         dt = time.perf_counter() - t0
         if div is not None:
-            raise RuntimeError(f"benchmark pool diverged: {div.message}")
+            raise BenchError(f"bench: the pool of {model.n} particles diverged "
+                             f"({div.message.splitlines()[0]})")
         rates.append(model.n * steps / dt)
     nbr = neighbour_counts(model.frame([]).position, spec_of(sc).reach(sc))
     return {"n": model.n, "threads": threads, "precision": precision,
@@ -89,12 +105,11 @@ def compile_times() -> dict:
 def small_scene_rate(repeats: int = 5) -> dict:
     """The thesis scenario (500 particles, 4 sub-steps) in sub-steps per second with the
     default thread count, including the per-call Python overhead of a run."""
-    from pathlib import Path
 
     from sphcli.models import load_scenario
     from sphcli.run import driver
 
-    path = Path(__file__).resolve().parents[1] / "scenarios" / "thesis.toml"
+    path = bundled.resolve("thesis")
     sc = load_scenario(path, [("simulation.steps", 500)]).scenario
     threads = driver.set_threads(None)
     rates = []
@@ -160,12 +175,11 @@ def output_cost(n: int = 100_000, steps: int = 40, repeats: int = 11) -> dict:
 
 def float32_deviation(steps: int = 200) -> dict:
     """float32 vs float64 on the thesis scenario: position difference after `steps`."""
-    from pathlib import Path
 
     from sphcli.models import load_scenario
     from sphcli.run import driver
 
-    path = Path(__file__).resolve().parents[1] / "scenarios" / "thesis.toml"
+    path = bundled.resolve("thesis")
     out = {}
     for prec in ("float64", "float32"):
         m = driver.build_model(load_scenario(path, [("simulation.precision", prec)]).scenario)
@@ -222,3 +236,24 @@ def run_bench(sizes: list[int], threads: list[int], quick: bool = False, echo=pr
             "cpu_count": os.cpu_count(), "rows": rows, "thread_scaling": scaling,
             "precision": prec_rows, "float32_over_float64": ratio32, "float32_deviation": dev,
             "small_scene": small, "output_cost": oc, "compile": ct}
+
+
+_RSS_LAUNCHER = """
+import os, subprocess, sys
+p = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+_, status, usage = os.wait4(p.pid, 0)
+print(os.waitstatus_to_exitcode(status), usage.ru_maxrss)
+"""
+
+
+def peak_rss(argv: list[str], env: dict | None = None, timeout: float = 600.0) -> tuple[int, int]:
+    """(exit code, peak resident set size in bytes) of a command run to its end in a fresh
+    process: the kernel's ru_maxrss of that child (os.wait4), what `sphcli run` really
+    holds at its peak (interpreter, numpy, numba and its compiled code, h5py, the model,
+    frame copies, writer and compression buffers). The command is started by a small
+    launcher process: a child's ru_maxrss starts from the RSS of the process it was forked
+    from, which must not be this (maybe large) one."""
+    res = subprocess.run([sys.executable, "-c", _RSS_LAUNCHER, *argv], env=env,
+                         capture_output=True, text=True, timeout=timeout, check=True)
+    code, kb = res.stdout.split()
+    return int(code), int(kb) * 1024  # Linux: ru_maxrss in kilobytes

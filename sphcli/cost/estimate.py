@@ -3,7 +3,8 @@
 
 Nothing here steps a simulation of the scenario itself:
 
-- particles: the lattice count of every fluid block (what the model will build);
+- particles: the lattice count of every fluid block and the wall particles (what the
+  model will build);
 - neighbours per particle: lattice sites within the interaction radius (ddr) or the kernel
   support (wcsph) of a site of the block's lattice, capped by N - 1: the count at the start,
   before the liquid compresses or spreads;
@@ -11,25 +12,41 @@ Nothing here steps a simulation of the scenario itself:
   them (`bench.model_bytes`) on a small calibration model of the same model, precision and
   declared terms: each array is attributed per particle, per wall particle, per grid cell
   or fixed by its shape, and scaled to the scenario (the grid from `grid_shape` of the
-  scenario's box);
-- time: particle-steps x the cost of one particle-step, t0 + t1 x neighbours, from the rate
-  table below (measured on this project's machine, 1 thread), divided by the thread speed-up;
-  wcsph steps = t_end / dt with the CFL, force and viscous limits at the expected speed;
+  scenario's box); and the peak resident memory of the whole run: the model arrays plus
+  what a run holds besides them (the interpreter with numpy, numba and its compiled
+  kernels, h5py: RSS_BASELINE; a frame's float64 copies and the writer's output-precision,
+  shuffled and compressed copies of it; wall particles while they are built), measured as
+  the peak RSS of real runs (docs/cost.md);
+- time: particle-steps x the cost of one particle-step, t0 + t1 x neighbours, plus the
+  work of a step besides the fluid (wall particles, grid cells), from the rate table of
+  the model's spec (measured on this project's machine, 1 thread), divided by the thread
+  speed-up, plus the frames' writing (FRAME_S, FRAME_VALUE_S); wcsph steps = t_end / dt
+  with the CFL, force and viscous limits at the expected speed, and at least one step per
+  output interval (the step is shortened to land on it);
 - disk: frames x (position + fields) x N x bytes of output.precision, uncompressed (an upper
-  bound), and the compressed size with the ratio measured on the 1e5 pool.
+  bound), the compressed size with the ratio measured on the 1e5 pool, and the two
+  checkpoint slots (the model state, uncompressed; written on a stop or with
+  --checkpoint-every).
 
-The guard refuses (exit 2, one line) a scenario whose model arrays need more than
-`MEMORY_FRACTION` of the physical memory or whose estimated time exceeds `TIME_LIMIT_S`
-at the threads it would use; `--no-guard` runs it anyway.
+The guard refuses (exit 2, one line) a scenario whose estimated peak memory exceeds
+`MEMORY_FRACTION` of the physical memory, whose estimated time exceeds `TIME_LIMIT_S` at
+the threads it would use, or whose output (`Estimate.disk_needed`: the compressed estimate
+with a margin, the checkpoints) exceeds the free space of the file system it writes to;
+`--no-guard` runs it anyway. `resume` is guarded on the rest of its run
+(`resume_estimate`), a sweep also as a whole (`sweep_problem`). docs/cost.md has the
+measurements behind every constant.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import os
+import shutil
 import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import tomli_w
@@ -37,11 +54,36 @@ import tomli_w
 from sphcli.errors import InputError
 from sphcli.models import build_model, scenario_type, spec_of
 from sphcli.models.base import Lattice
+from sphcli.scenario.reading import parse_toml_text
 from sphcli.scenario.schema import Scenario
 
 # --- the guard's limits ---------------------------------------------------------------------
-MEMORY_FRACTION = 0.8       # of physical RAM (model arrays alone)
-TIME_LIMIT_S = 24 * 3600.0  # estimated wall time at the threads the run uses
+MEMORY_FRACTION = 0.8       # of physical RAM: the run's estimated peak resident memory
+TIME_LIMIT_S = 24 * 3600.0  # estimated wall time at the threads the run uses (a sweep: all
+                            # its members at its jobs)
+# Disk: min(DISK_MARGIN x compressed, DISK_CAP x uncompressed) + checkpoints + DISK_FIXED
+# must fit the free space of the output's file system. The compression ratio is one scene's;
+# measured files of 13 scenes were 1.00-1.41 x the compressed estimate (small frames and
+# float64 compress worse) and 0.61-1.04 x the uncompressed one (docs/cost.md)
+DISK_MARGIN = 1.5
+DISK_CAP = 1.1
+DISK_FIXED = 1e6            # HDF5 metadata, observables, the stored scenario
+
+# --- what a run holds besides the model arrays (peak RSS of real runs, docs/cost.md) -------
+RSS_BASELINE = 215e6        # the interpreter, numpy, numba and the compiled kernels, h5py,
+                            # pydantic, click (measured 207-212 MB with 100-800 particles)
+FRAME_FIXED = 64            # bytes per particle in a frame besides its float64 values
+                            # (the id-order gather index, the model's temporaries)
+WRITER_COPIES = 1.7         # x the output bytes of a particle: the output-precision copy,
+                            # its shuffled copy and the compressed payload
+WALL_TRANSIENT = 48         # bytes per wall particle while they are built and written
+MAX_COUNT = 2**62           # a step or frame count beyond anything that can be run
+
+# --- writing a frame (model.frame, the H5MD writer, its flush), s: FRAME_S + FRAME_VALUE_S x
+# particles x values. Extra frames of the thesis scene (500 particles, every step: 3.3 ms
+# each), the 1e5 pool (every step: 23 ms) and the dam break at dx 0.04 (2,500 frames: 3.4 ms)
+FRAME_S = 3.2e-3
+FRAME_VALUE_S = 3.3e-8
 
 # --- rates: each model's spec holds its rate table (ModelSpec.cost: t0, t1, factor) ------
 THREAD_EFFICIENCY = 0.9     # 2 threads measured 1.74-1.85x at 1e5 (bench_ddr, bench_wcsph; 2026-12-13)
@@ -64,9 +106,10 @@ class Estimate:
     spacing: float               # lattice spacing of the (first) block
     reach: float                 # interaction radius (ddr) or kernel support (wcsph)
     memory_bytes: float          # model arrays
+    peak_bytes: float            # the run's peak resident memory (model arrays and the rest)
     steps: int
     substeps: int
-    seconds_1: float             # estimated wall time at 1 thread
+    seconds_1: float             # estimated stepping time at 1 thread
     threads: int
     frames: int
     values_per_particle: int     # per frame: position (3) + fields
@@ -74,10 +117,15 @@ class Estimate:
     disk_bytes_compressed: float
     dt: float | None = None      # an adaptive model's estimated time step
     reach_name: str = "radius"   # what `reach` is, for the report
+    checkpoint_bytes: float = 0.0  # the file's two checkpoint slots (uncompressed)
+    step_seconds: float = 0.0    # of a sub-step besides the fluid's, at 1 thread
+    output_seconds: float = 0.0  # writing the frames (any thread count)
+    start_step: int = 0          # a resumed run's first step (remaining(): the rest)
 
     @property
     def bytes_per_particle(self) -> float:
-        return self.memory_bytes / max(1, self.n)
+        """Model arrays per particle built (fluid and wall particles)."""
+        return self.memory_bytes / max(1, self.n + self.n_walls)
 
     @property
     def particle_steps(self) -> float:
@@ -85,8 +133,25 @@ class Estimate:
 
     @property
     def seconds(self) -> float:
-        """Estimated wall time at `threads` threads."""
-        return self.seconds_1 / speedup(self.threads)
+        """Estimated wall time at `threads` threads: stepping and writing the frames."""
+        return self.seconds_1 / speedup(self.threads) + self.output_seconds
+
+    @property
+    def disk_needed(self) -> float:
+        """What the guard asks of the output's file system (see DISK_MARGIN)."""
+        frames = min(DISK_MARGIN * self.disk_bytes_compressed, DISK_CAP * self.disk_bytes)
+        return frames + self.checkpoint_bytes + DISK_FIXED
+
+    def remaining(self, fraction: float, start_step: int) -> "Estimate":
+        """The part of the run after `start_step` (a resume): `fraction` of its steps,
+        frames, time and output; the memory is the whole run's."""
+        f = min(1.0, max(0.0, fraction))
+        return dataclasses.replace(
+            self, steps=min(MAX_COUNT, math.ceil(self.steps * f)),
+            frames=min(MAX_COUNT, math.ceil(self.frames * f)), seconds_1=self.seconds_1 * f,
+            output_seconds=self.output_seconds * f,
+            disk_bytes=self.disk_bytes * f, disk_bytes_compressed=self.disk_bytes_compressed * f,
+            start_step=int(start_step))
 
     def lines(self) -> list[str]:
         """The dry-run report, one fact a line."""
@@ -99,15 +164,27 @@ class Estimate:
             f"{self.spacing:.4g}, {self.reach_name} "
             f"{self.reach:.4g})",
             f"memory: {human_bytes(self.memory_bytes)} ({self.bytes_per_particle:.0f} bytes per "
-            f"particle, model arrays besides output)",
+            f"particle, model arrays besides output); peak about "
+            f"{human_bytes(self.peak_bytes)} resident (with the interpreter and libraries, "
+            f"frame and writer copies)",
             f"time: {human_seconds(self.seconds)} at {self.threads} thread"
             f"{'s' if self.threads != 1 else ''} ("
-            + (f"{human_seconds(self.seconds_1)} at 1; " if self.threads != 1 else "")
-            + f"{self.particle_steps:.3g} particle-steps, rate table in the model's spec)",
-            f"disk: {self.frames} frames x {self.n} particles x {self.values_per_particle} values"
-            f" = {human_bytes(self.disk_bytes)} uncompressed, about "
-            f"{human_bytes(self.disk_bytes_compressed)} compressed",
+            + (f"{human_seconds(self.seconds_1 + self.output_seconds)} at 1; "
+               if self.threads != 1 else "")
+            + f"{self.particle_steps:.3g} particle-steps"
+            + (" and the wall particles' and grid's work" if self.step_seconds else "")
+            + f", rate table in the model's spec; {human_seconds(self.output_seconds)} of it "
+              f"writing {_count(self.frames)} frames)",
+            f"disk: {_count(self.frames)} frames x {self.n} particles x "
+            f"{self.values_per_particle} values"
+            + (f" + {self.n_walls} wall positions" if self.n_walls else "")
+            + f" = {human_bytes(self.disk_bytes)} uncompressed, "
+            f"about {human_bytes(self.disk_bytes_compressed)} compressed"
+            + (f", and up to {human_bytes(self.checkpoint_bytes)} of checkpoints"
+               if self.checkpoint_bytes else ""),
         ]
+        if self.start_step:
+            out.insert(0, f"the rest of the run, from step {self.start_step}:")
         return out
 
 
@@ -203,19 +280,14 @@ def _count_axis(shape: tuple, count: int) -> int:
     return next((d for d in shape if count < d <= count + PAD_LIMIT), 0)
 
 
-@functools.lru_cache(maxsize=32)
-def _measured_layout(key: tuple, doc_text: str) -> tuple[float, float, float]:
-    """(bytes per particle, bytes per wall particle, fixed bytes) of the calibration model,
-    attributing each array by its shape; grid arrays are left out (recomputed per scene).
-    An array padded past the particle (or wall) count (the lanes scratch: n + LANES
-    columns) is per-particle for n of its columns and fixed for the padding."""
-    doc = tomllib.loads(doc_text)
-    model = build_model(scenario_type().model_validate(doc))
-    n = model.n
-    nw = sum(len(v) for v in model.static_groups().values())
+def _layout(arrays, n: int, nw: int, skip=()) -> tuple[float, float, float]:
+    """(bytes per particle, bytes per wall particle, fixed bytes) of named arrays,
+    attributing each by its shape. An array padded past the particle (or wall) count (the
+    lanes scratch: n + LANES columns) is per-particle for n of its columns and fixed for
+    the padding."""
     per_p = per_w = fixed = 0.0
-    for name, v in vars(model).items():
-        if not isinstance(v, np.ndarray) or name in GRID_ARRAYS:
+    for name, v in arrays:
+        if not isinstance(v, np.ndarray) or name in skip:
             continue
         p_axis, w_axis = _count_axis(v.shape, n), _count_axis(v.shape, nw)
         if p_axis or w_axis:
@@ -231,12 +303,46 @@ def _measured_layout(key: tuple, doc_text: str) -> tuple[float, float, float]:
     return per_p, per_w, fixed
 
 
+@functools.lru_cache(maxsize=32)
+def _measured_layout(key: tuple, doc_text: str) -> tuple[tuple, tuple]:
+    """The calibration model's array layout (per particle, per wall particle, fixed; grid
+    arrays left out, recomputed per scene) and its checkpoint state's layout."""
+    doc = tomllib.loads(doc_text)
+    model = build_model(scenario_type().model_validate(doc))
+    n = model.n
+    nw = sum(len(v) for v in model.static_groups().values())
+    arrays = _layout(vars(model).items(), n, nw, GRID_ARRAYS)
+    state = model.checkpoint_state().items() if model.can_checkpoint else ()
+    return arrays, _layout(state, n, nw)
+
+
+def _calibration(sc: Scenario, facts) -> tuple[tuple, tuple]:
+    return _measured_layout(facts.calibration_key, tomli_w.dumps(facts.calibration))
+
+
 def model_memory(sc: Scenario, n: int, n_walls: int) -> float:
     """Bytes of the model arrays of `sc` (measured layout, scaled to n and n_walls)."""
     facts = spec_of(sc).cost(sc, n, n_walls)
-    per_p, per_w, fixed = _measured_layout(facts.calibration_key,
-                                           tomli_w.dumps(facts.calibration))
+    (per_p, per_w, fixed), _ = _calibration(sc, facts)
     return per_p * n + per_w * n_walls + fixed + facts.grid_bytes + facts.extra_bytes
+
+
+def checkpoint_bytes(sc: Scenario, n: int, n_walls: int) -> float:
+    """Bytes of the file's two checkpoint slots (each the model state, uncompressed)."""
+    facts = spec_of(sc).cost(sc, n, n_walls)
+    _, (per_p, per_w, fixed) = _calibration(sc, facts)
+    return 2.0 * (per_p * n + per_w * n_walls + fixed)
+
+
+def peak_memory(sc: Scenario, n: int, n_walls: int, model_bytes: float) -> float:
+    """The run's peak resident memory: the model arrays, RSS_BASELINE, a frame's float64
+    copies with their fixed share and the writer's copies of the frame, and the wall
+    particles while they are built (the constants' measurements: docs/cost.md)."""
+    vectors = {"velocity", "displacement"}
+    frame_values = 2 + sum(2 if f in vectors else 1 for f in sc.output.fields)
+    out_bytes = _output_values(sc) * np.dtype(sc.output.precision).itemsize
+    per_particle = FRAME_FIXED + 8 * frame_values + WRITER_COPIES * out_bytes
+    return RSS_BASELINE + model_bytes + n * per_particle + n_walls * WALL_TRANSIENT
 
 
 # --- time ---------------------------------------------------------------------------------
@@ -263,19 +369,25 @@ def estimate(sc: Scenario, threads: int | None = None) -> Estimate:
         nbr = 0.0
     nbr = float(min(nbr, max(0, n - 1)))
     per_step = (facts.t0 + facts.t1 * nbr) * facts.factor
-    seconds_1 = float(n) * facts.steps * facts.substeps * per_step
+    sub_steps = float(facts.steps) * facts.substeps
+    seconds_1 = sub_steps * (float(n) * per_step + facts.step_seconds)
     values = _output_values(sc)
     item = np.dtype(sc.output.precision).itemsize
-    disk = float(facts.frames) * n * values * item + n_walls * 3 * item
-    comp = disk * COMPRESSION_RATIO[sc.output.compression]
+    walls = n_walls * 3 * item  # written once, uncompressed
+    disk = float(facts.frames) * n * values * item + walls
+    comp = (disk - walls) * COMPRESSION_RATIO[sc.output.compression] + walls
     if threads is None:
         threads = available_cores()
+    memory = model_memory(sc, n, n_walls)
     return Estimate(model=sc.simulation.model, n=n, n_walls=n_walls, neighbours=nbr,
-                    spacing=blocks[0].spacing, reach=reach,
-                    memory_bytes=model_memory(sc, n, n_walls), steps=facts.steps,
+                    spacing=blocks[0].spacing, reach=reach, memory_bytes=memory,
+                    peak_bytes=peak_memory(sc, n, n_walls, memory), steps=facts.steps,
                     substeps=facts.substeps, seconds_1=seconds_1, threads=threads,
                     frames=facts.frames, values_per_particle=values, disk_bytes=disk,
-                    disk_bytes_compressed=comp, dt=facts.dt, reach_name=facts.reach_name)
+                    disk_bytes_compressed=comp, dt=facts.dt, reach_name=facts.reach_name,
+                    checkpoint_bytes=checkpoint_bytes(sc, n, n_walls),
+                    step_seconds=facts.step_seconds,
+                    output_seconds=float(facts.frames) * (FRAME_S + FRAME_VALUE_S * n * values))
 
 
 # --- the guard ----------------------------------------------------------------------------
@@ -284,27 +396,136 @@ class CostError(InputError):
     """A scenario refused by the cost guard (exit 2)."""
 
 
-def guard_problem(est: Estimate, ram: float | None = None) -> str | None:
-    """Why `est` is refused (one line), or None."""
+def free_space(path: str | Path) -> tuple[float, Path] | None:
+    """(free bytes, folder measured) of the file system that `path` (a file or folder to
+    be written, maybe not there yet) would be written on: its nearest existing ancestor's;
+    None when that cannot be found out (the write itself then reports)."""
+    p = Path(os.path.abspath(path))
+    for q in (p, *p.parents):
+        try:
+            if q.exists():
+                return float(shutil.disk_usage(q).free), q
+        except OSError:
+            return None
+    return None
+
+
+def _threads(n: int) -> str:
+    return f"{n} thread{'s' if n != 1 else ''}"
+
+
+def _disk_over(need: float, free: tuple[float, Path] | None) -> str | None:
+    if free is None or need <= free[0]:
+        return None
+    return (f"disk {human_bytes(need)} (output with margin, checkpoints) > "
+            f"{human_bytes(free[0])} free at {free[1]}")
+
+
+def guard_problem(est: Estimate, ram: float | None = None,
+                  free: tuple[float, Path] | None = None) -> str | None:
+    """Why `est` is refused (one line), or None. `free`: the output file system's free
+    space (`free_space`); None: disk not checked."""
     ram = physical_memory() if ram is None else ram
     over = []
-    if est.memory_bytes > MEMORY_FRACTION * ram:
-        over.append(f"memory {human_bytes(est.memory_bytes)} > {MEMORY_FRACTION:.0%} of "
+    if est.peak_bytes > MEMORY_FRACTION * ram:
+        over.append(f"peak memory {human_bytes(est.peak_bytes)} > {MEMORY_FRACTION:.0%} of "
                     f"{human_bytes(ram)} RAM")
     if est.seconds > TIME_LIMIT_S:
         over.append(f"time {human_seconds(est.seconds)} > {human_seconds(TIME_LIMIT_S)} at "
-                    f"{est.threads} thread{'s' if est.threads != 1 else ''}")
+                    f"{_threads(est.threads)}")
+    disk = _disk_over(est.disk_needed, free)
+    if disk:
+        over.append(disk)
     if not over:
         return None
-    return (f"estimated cost too high ({est.n} particles x {est.neighbours:.3g} neighbours x "
-            f"{_count(est.steps)} steps x {est.substeps} sub-steps: {', '.join(over)}); "
-            f"pass --no-guard to run it anyway")
+    walls = f" + {_count(est.n_walls)} wall particles" if est.n_walls else ""
+    return (f"estimated cost too high ({est.n} particles{walls} x {est.neighbours:.3g} "
+            f"neighbours x {_count(est.steps)} steps x {est.substeps} sub-steps: "
+            f"{', '.join(over)}); pass --no-guard to run it anyway")
 
 
-def check_cost(sc: Scenario, source: str, threads: int | None = None) -> Estimate:
-    """Raise CostError (one line naming the source) when `sc` is refused; else its estimate."""
+def check_cost(sc: Scenario, source: str, threads: int | None = None,
+               out: str | Path | None = None) -> Estimate:
+    """Raise CostError (one line naming the source) when `sc` is refused; else its estimate.
+    `out`: the file it will write (its file system's free space is checked)."""
     est = estimate(sc, threads)
-    problem = guard_problem(est)
+    problem = guard_problem(est, free=free_space(out) if out is not None else None)
     if problem:
         raise CostError(f"{source}: {problem}")
     return est
+
+
+# --- resume and sweeps ----------------------------------------------------------------------
+
+def resume_estimate(path: str | Path, threads: int | None = None) -> Estimate | None:
+    """The rest of the run `sphcli resume PATH` would do: from the file's newest usable
+    checkpoint (as the runner picks it; from step 0 without one) to the stored scenario's
+    end. None when there is nothing to estimate: a complete or diverged run, or a file
+    resume cannot continue (resume itself then says why)."""
+    from sphcli.io.reader import Trajectory
+    from sphcli.models import validate_document
+
+    try:
+        with Trajectory(path) as tr:
+            if tr.status in ("completed", "diverged"):
+                return None
+            toml_text = tr.scenario_toml
+            steps = tr.steps()
+            usable = [c for c in tr.checkpoints()
+                      if c.frames == 0 or int(steps[c.frames - 1]) <= c.step]
+        sc = validate_document(parse_toml_text(toml_text, str(path)), str(path)).scenario
+    except (InputError, tomllib.TOMLDecodeError, ValueError, TypeError, KeyError, IndexError,
+            OSError):
+        return None
+    est = estimate(sc, threads)
+    if not usable:
+        return est
+    start, t = usable[0].step, usable[0].time
+    t_end = getattr(sc.simulation, "t_end", None)
+    cap = getattr(sc.simulation, "steps", None)
+    fractions = []
+    if t_end:  # simulated time left (adaptive steps: their count is the estimate's)
+        fractions.append((t_end - t) / t_end)
+    if cap is not None or not t_end:  # steps left of the estimate's steps
+        fractions.append((est.steps - start) / est.steps if est.steps else 0.0)
+    return est.remaining(min(fractions), start)
+
+
+def check_resume(path: str | Path, threads: int | None = None) -> Estimate | None:
+    """The guard before `sphcli resume`: CostError (one line) when the rest of the run is
+    refused (peak memory, time, disk at the file's file system)."""
+    est = resume_estimate(path, threads)
+    if est is None:
+        return None
+    problem = guard_problem(est, free=free_space(path))
+    if problem:
+        raise CostError(f"{path}: resuming at step {est.start_step}: {problem}")
+    return est
+
+
+def sweep_problem(costs: list[tuple[Estimate, int]], jobs: int, out: str | Path | None,
+                  held: float = 0.0) -> str | None:
+    """Why a sweep is refused as a whole (one line), or None. `costs`: (estimate, members
+    it stands for) - every member once, or the first member of each series standing for
+    the series (`sweep.expand.sample_members`). Refused: the total time at `jobs` members
+    at once over TIME_LIMIT_S (jobs 0: not checked), or the output over the free space at
+    `out` plus `held` (bytes of member files already there, reused or replaced)."""
+    if not costs:
+        return None
+    n = sum(k for _, k in costs)
+    over = []
+    if jobs:
+        seconds = sum(e.seconds * k for e, k in costs) / jobs
+        if seconds > TIME_LIMIT_S:
+            over.append(f"time {human_seconds(seconds)} > {human_seconds(TIME_LIMIT_S)} at "
+                        f"{jobs} member{'s' if jobs != 1 else ''} at once")
+    free = free_space(out) if out is not None else None
+    if free is not None:
+        free = (free[0] + held, free[1])
+    disk = _disk_over(sum(e.disk_needed * k for e, k in costs), free)
+    if disk:
+        over.append(disk)
+    if not over:
+        return None
+    return (f"estimated cost of the sweep too high ({n} members: {', '.join(over)}); "
+            f"pass --no-guard to run it anyway")

@@ -146,6 +146,80 @@ def _check_target(target: Path, force: bool) -> None:
                              f"--force replaces only sphcli exports, choose another -o")
 
 
+def _claim_target(target: Path, force: bool):
+    """Claim the dataset folder's name for the whole export (io/h5md.py `claim_output`:
+    refused while another live process holds it, with or without `force`), then check
+    it (_check_target)."""
+    from sphcli.io.h5md import OutputInUse, claim_output
+
+    try:
+        claim = claim_output(target)
+    except OutputInUse:
+        raise
+    except InputError:
+        _check_target(target, force)
+        raise
+    try:
+        _check_target(target, force)
+    except BaseException:
+        claim.release()
+        raise
+    return claim
+
+
+class _LagrangeBenchSplitOnDisk(LagrangeBenchSplit):
+    """A LagrangeBench split written through io/h5md.py's file-object driver, which stops
+    passing writes to the disk after the first failure and keeps it: on a full disk HDF5
+    still closes the file, and the failure is one error line. (HDF5 writing to a full disk
+    by itself keeps a metadata cache it can never flush: the file never closes, every later
+    h5py call prints a traceback and the process crashes at exit.)"""
+
+    def __init__(self, path: Path):
+        from sphcli.io.h5md import create_empty, open_rw
+
+        self.path = Path(path)
+        self.count = 0
+        create_empty(self.path, 0)
+        self.file, self._raw = open_rw(self.path)
+
+    def add(self, positions: np.ndarray, n_fluid: int, n_walls: int) -> str:
+        try:
+            key = super().add(positions, n_fluid, n_walls)
+        except (OSError, RuntimeError):
+            self._raise_first()
+            raise
+        self._raise_first()
+        return key
+
+    def close(self) -> None:
+        try:
+            super().close()
+        except (OSError, RuntimeError):
+            self._raise_first()
+            raise
+        finally:
+            self._raw.close()
+        self._raise_first()
+
+    def _raise_first(self) -> None:
+        """The first write that failed (a full disk), if any."""
+        if self._raw.error is not None:
+            raise self._raw.error
+
+
+def _write_reason(exc: BaseException) -> str:
+    """One line: the operating system's reason (HDF5's messages hold a ctime() date, with
+    its newline, and the whole buffer description)."""
+    from sphcli.io.h5md import os_reason
+
+    text = str(exc)
+    if "error message = " in text or "errno = " in text:  # HDF5's: the OS reason inside
+        reason = os_reason(exc)
+    else:
+        reason = getattr(exc, "strerror", None) or os_reason(exc)
+    return reason.strip().splitlines()[0] if reason and reason.strip() else type(exc).__name__
+
+
 def _swap_in(tmp: Path, target: Path) -> None:
     old = None
     if target.exists():
@@ -187,7 +261,7 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
         target = out / f"2D_{case}_{n_max}_{frames['train']}every{ref.write_every}"
     else:
         target = out
-    _check_target(target, force)
+    claim = _claim_target(target, force)
     tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -195,13 +269,14 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
             shutil.rmtree(tmp)
         tmp.mkdir()
     except OSError as exc:
+        claim.release()
         raise InputError(f"{target}: cannot write output ({exc.strerror or exc})") from None
     try:
         stats = Statistics(dim=2)
         keys: dict[str, list[tuple[str, Member]]] = {}
         for name in SPLITS:
             if fmt == "lagrangebench":
-                writer = LagrangeBenchSplit(tmp / f"{name}.h5")
+                writer = _LagrangeBenchSplitOnDisk(tmp / f"{name}.h5")
             else:
                 writer = GNSSplit(tmp / f"{name}.npz")
             keys[name] = []
@@ -226,12 +301,15 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
         (tmp / "README.md").write_text(text, encoding="utf-8")
         size = sum(p.stat().st_size for p in tmp.iterdir() if p.is_file())
         _swap_in(tmp, target)
-    except OSError as exc:  # reading member files is checked in read_positions: a write failed
+    except (OSError, RuntimeError) as exc:  # reading member files is checked in
+        # read_positions: a write failed (h5py raises RuntimeError for some of them)
         shutil.rmtree(tmp, ignore_errors=True)
-        raise InputError(f"{target}: cannot write output ({exc.strerror or exc})") from None
+        raise InputError(f"{target}: cannot write output ({_write_reason(exc)})") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    finally:
+        claim.release()
     return ExportResult(target, fmt, splits, found.excluded, meta, size)
 
 

@@ -45,6 +45,7 @@ import io
 import json
 import os
 import re
+import socket
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -263,6 +264,185 @@ def creating_name(path: Path) -> Path:
     return path.with_name(f".{path.name}.creating-{os.getpid()}")
 
 
+# --- one owner per output name --------------------------------------------------------------
+#
+# A command that writes an output (run, resume, a sweep member, render, export) first claims
+# its name: `.NAME.lock` beside it, created with O_CREAT|O_EXCL and held with an exclusive
+# flock(2) until the command has put its result under NAME. The lock is on the claim file,
+# which is never renamed over (os.replace of the output swaps NAME's inode, not the claim's),
+# and its holder removes it, still locked, when it is done. A killed holder's lock goes with
+# its process, so its leftover claim file is unlocked: the next claimant takes it over (and
+# removes the dead holder's `.NAME.creating-PID`). A claimant that opened a claim file just
+# before its holder removed it sees that the name now points elsewhere and starts again. On a
+# file system without flock the O_EXCL create decides, and a claim whose process is gone
+# (same host, no such pid) is removed and made again.
+
+IN_USE = "in use (another sphcli process is writing it)"
+
+
+class OutputInUse(OutputError):
+    """Another live process holds the claim of an output name."""
+
+
+def claim_name(path: Path) -> Path:
+    """The claim file of the output name `path` (same directory)."""
+    return path.with_name(f".{path.name}.lock")
+
+
+class Claim:
+    """This process's claim of an output name (see `claim_output`). `release()` gives it up
+    (also on leaving a `with` block); it never raises."""
+
+    def __init__(self, path: Path, lock: Path, fd: int):
+        self.path = path
+        self.lock = lock
+        self._fd: int | None = fd
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def release(self) -> None:
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        try:
+            if _same_file(fd, self.lock):  # remove only our own claim file, still locked
+                os.unlink(self.lock)
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
+
+    def __enter__(self) -> "Claim":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _same_file(fd: int, path: Path) -> bool:
+    try:
+        a, b = os.fstat(fd), os.stat(path)
+    except FileNotFoundError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def _try_lock(fd: int) -> bool | None:
+    """An exclusive lock without waiting: True got it, False another process holds it,
+    None the file system has no locks."""
+    if fcntl is None:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return True
+    except BlockingIOError:
+        return False
+    except OSError:
+        return None
+
+
+def _holder(fd: int) -> tuple[int, str]:
+    """(pid, host) written in a claim file; (0, "") if it names none."""
+    try:
+        words = os.pread(fd, 256, 0).decode("utf-8", "replace").split()
+        return int(words[0]), (words[1] if len(words) > 1 else "")
+    except (OSError, ValueError, IndexError):
+        return 0, ""
+
+
+def _may_be_alive(pid: int, host: str) -> bool:
+    if host and host != socket.gethostname():
+        return True  # cannot tell: another machine's process
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: it exists
+        return True
+    return True
+
+
+def _drop_leftovers(path: Path, pid: int) -> None:
+    """What a dead holder of the claim of `path` may have left: its `.NAME.creating-PID`."""
+    if pid > 0 and pid != os.getpid():
+        try:
+            path.with_name(f".{path.name}.creating-{pid}").unlink(missing_ok=True)
+        except OSError:
+            pass
+
+
+def claim_output(path: str | os.PathLike, mkdir: bool = True) -> Claim:
+    """Claim the output name `path` for this process until `Claim.release()`: the one
+    owner of that name for a whole command. Creates the parent directories (`mkdir`).
+    Raises OutputInUse if a live process holds the claim, OutputError if the directory
+    cannot be written."""
+    path = Path(path)
+    lock = claim_name(path)
+
+    def cannot(exc: OSError) -> OutputError:
+        return OutputError(f"{path}: cannot write output ({exc.strerror or exc})")
+
+    try:
+        if mkdir:
+            path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise cannot(exc) from None
+    for _ in range(100):
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+            fresh = True
+        except FileExistsError:
+            fresh = False
+            try:
+                fd = os.open(lock, os.O_RDWR)
+            except FileNotFoundError:  # released in between: try again
+                continue
+            except PermissionError:  # another user's claim file: a lock needs no writing
+                try:
+                    fd = os.open(lock, os.O_RDONLY)
+                except OSError as exc:
+                    raise cannot(exc) from None
+            except OSError as exc:
+                raise cannot(exc) from None
+        except OSError as exc:
+            raise cannot(exc) from None
+        locked = _try_lock(fd)
+        if locked is False:
+            os.close(fd)
+            raise OutputInUse(f"{path}: {IN_USE}")
+        if locked is None and not fresh:  # no locks here: the holder's pid decides
+            pid, host = _holder(fd)
+            os.close(fd)
+            if _may_be_alive(pid, host):  # the lock file is all there is to tell
+                raise OutputInUse(f"{path}: in use (claimed by pid {pid} on {host or '?'}; "
+                                  f"if no sphcli process writes it, delete {lock})")
+            try:
+                os.unlink(lock)
+            except FileNotFoundError:
+                pass
+            except OSError as exc:
+                raise cannot(exc) from None
+            _drop_leftovers(path, pid)
+            continue
+        if locked and not _same_file(fd, lock):  # its holder removed it after our open
+            os.close(fd)
+            continue
+        if not fresh:  # an unlocked claim file: its holder died; take it over
+            _drop_leftovers(path, _holder(fd)[0])
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
+        except OSError:  # a read-only claim file still locks
+            pass
+        return Claim(path, lock, fd)
+    raise OutputError(f"{path}: cannot write output (its claim file {lock.name} keeps "
+                      "changing)")
+
+
 class H5MDWriter:
     """Appends frames to an H5MD file, committing each one (see the module docstring)."""
 
@@ -273,11 +453,17 @@ class H5MDWriter:
                  static_groups: dict[str, np.ndarray] | None = None, force: bool = False,
                  expected_frames: int = 0,
                  checkpoint_template: dict[str, np.ndarray] | None = None,
-                 checkpoint_every: int = 0):
+                 checkpoint_every: int = 0, publish: bool = True):
+        """The file is built under `creating_name(path)` and put under `path` when its
+        skeleton is on disk, or with publish=False when `publish()` is called (after the
+        first frame and a checkpoint of a run's start: `run --from`). It never replaces an
+        existing `path` unless `force` (the caller holds the name's claim)."""
         self.path = Path(path)
         if self.path.exists() and not force:
             raise InputError(f"{self.path}: output exists; pass --force to overwrite it")
         tmp = creating_name(self.path)
+        self._force = force
+        self._tmp: Path | None = None
         self.n = n_particles
         self.dtype = np.dtype(precision)
         self.units = dict(DDR_UNITS if units is None else units)
@@ -286,6 +472,7 @@ class H5MDWriter:
             if compression == "gzip" else {"compression": compression})
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+            tmp.unlink(missing_ok=True)  # a leftover may be a hard link to a placed file
             create_empty(tmp, expected_frames)
             self.file, self._raw = open_rw(tmp)
             self._write_skeleton(info, fields, observables, expected_frames, static_groups)
@@ -296,11 +483,75 @@ class H5MDWriter:
             self.close()
             if error is not None:
                 raise error
-            os.replace(tmp, self.path)
+            if publish:
+                self._place(tmp)
         except _WRITE_ERRORS as exc:
             self._drop(tmp)
             raise OutputError(f"{self.path}: cannot write output ({os_reason(exc)})") from None
+        except InputError:
+            self._drop(tmp)
+            raise
+        if publish:
+            self._open_existing()
+        else:
+            self._tmp = tmp
+            self._open_existing(at=tmp)
+
+    def _place(self, tmp: Path) -> None:
+        """Put the built file `tmp` under its name. Without `force`, link(2): it fails if
+        the name exists, so a file that appeared meanwhile is never replaced; then the
+        temporary name is removed (a kill in between leaves a second name of the same
+        file, which a later build unlinks before it creates its own)."""
+        if self._force:
+            os.replace(tmp, self.path)
+            return
+        try:
+            os.link(tmp, self.path)
+        except FileExistsError:
+            raise InputError(f"{self.path}: output exists; pass --force to overwrite it") \
+                from None
+        except OSError as exc:
+            if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.ENOSYS, errno.EMLINK):
+                raise
+            if self.path.exists():  # no hard links on this file system: check, then rename
+                raise InputError(f"{self.path}: output exists; pass --force to overwrite "
+                                 "it") from None
+            os.replace(tmp, self.path)
+            return
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+
+    @property
+    def published(self) -> bool:
+        """The file is under its name (False: built with publish=False, not yet put)."""
+        return self._tmp is None
+
+    def publish(self) -> None:
+        """Put a file built with publish=False under its name, with everything written
+        to it so far; it stays open for appending."""
+        if self._tmp is None:
+            return
+        tmp = self._tmp
+        self.flush()
+        self.close()
+        try:
+            self._place(tmp)
+        except _WRITE_ERRORS as exc:
+            self._drop(tmp)
+            raise OutputError(f"{self.path}: cannot write output ({os_reason(exc)})") from None
+        except InputError:
+            self._drop(tmp)
+            raise
+        self._tmp = None
         self._open_existing()
+
+    def discard(self) -> None:
+        """Close and remove a file that was never put under its name (publish=False)."""
+        if self._tmp is not None:
+            self._drop(self._tmp)
+            self._tmp = None
 
     def _write_skeleton(self, info: RunInfo, fields: list[str], observables: list[str],
                         expected_frames: int, static_groups: dict | None = None) -> None:
@@ -347,12 +598,14 @@ class H5MDWriter:
         committed ones."""
         self = cls.__new__(cls)
         self.path = Path(path)
+        self._force = False
+        self._tmp = None
         self._open_existing(fix_eoa=True)
         return self
 
-    def _open_existing(self, fix_eoa: bool = False) -> None:
+    def _open_existing(self, fix_eoa: bool = False, at: Path | None = None) -> None:
         try:
-            self.file, self._raw = open_rw(self.path, fix_eoa)
+            self.file, self._raw = open_rw(self.path if at is None else at, fix_eoa)
         except _WRITE_ERRORS as exc:
             raise OutputError(f"{self.path}: cannot open for writing ({os_reason(exc)})") from None
         f = self.file
@@ -398,6 +651,10 @@ class H5MDWriter:
             raise self._write_failed(self._raw.error)
 
     def _write_failed(self, exc: BaseException) -> OutputError:
+        if not self.published:  # nothing is under the name yet (discard() removes it)
+            err = OutputError(f"{self.path}: cannot write output ({os_reason(exc)})")
+            err.disk_full = is_disk_full(exc)
+            return err
         err = OutputError(f"{self.path}: cannot write ({os_reason(exc)}); the "
                           f"{self.frames} frames committed before are safe in the file")
         err.disk_full = is_disk_full(exc)
@@ -478,6 +735,8 @@ class H5MDWriter:
                 raise self._raw.error
             return slot
         except _WRITE_ERRORS as exc:
+            if not self.published:
+                raise self._write_failed(exc) from None
             err = OutputError(f"{self.path}: cannot write a checkpoint at step {step} "
                               f"({os_reason(exc)}); the {self.frames} frames committed "
                               "before are safe in the file")

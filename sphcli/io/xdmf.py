@@ -3,10 +3,13 @@ grids, each pointing at one frame (a hyperslab) of the HDF5 datasets."""
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from sphcli.errors import OutputError
 from sphcli.io.reader import Trajectory
 
 
@@ -74,5 +77,25 @@ def write_xdmf(h5_path: str | os.PathLike) -> Path:
                 lines.append("</Grid>")
             lines.append("</Grid>")
         lines += ["</Grid>", "</Domain>", "</Xdmf>"]
-    out.write_text("\n".join(lines) + "\n")
+    _write_atomically(out, "\n".join(lines) + "\n", h5_path)
     return out
+
+
+def _write_atomically(out: Path, text: str, h5_path: Path) -> None:
+    """Write the sidecar under a temporary name, then rename it into place: a full disk or
+    an unwritable folder leaves no truncated sidecar (and no stale one, which would
+    describe another state of the file), and is one OutputError line; the trajectory
+    itself is not touched."""
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, out)
+    except OSError as exc:
+        for stale in (tmp, out):
+            with contextlib.suppress(OSError):
+                stale.unlink(missing_ok=True)
+        err = OutputError(f"{out}: cannot write the ParaView sidecar ({exc.strerror or exc}); "
+                          f"{h5_path} itself is unaffected (`--no-xdmf` skips the sidecar)")
+        err.disk_full = exc.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+        raise err from None

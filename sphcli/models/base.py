@@ -114,7 +114,8 @@ class CostFacts:
     """What the cost estimate needs of a scenario (sphcli/cost/estimate.py).
 
     Time per particle-step is t0 + t1 x neighbours, times `factor` (kernel, optional
-    terms), from a rate table measured on this project's machine at 1 thread."""
+    terms), plus `step_seconds` per sub-step for the rest of what the model builds, from a
+    rate table measured on this project's machine at 1 thread."""
 
     t0: float
     t1: float
@@ -130,6 +131,8 @@ class CostFacts:
     calibration_key: tuple            # what the calibration depends on (cache key)
     grid_bytes: float                 # the scene's cell grid
     extra_bytes: float = 0.0          # other arrays sized by the scene, not by particles
+    step_seconds: float = 0.0         # work of one sub-step besides the fluid particles'
+                                      # (wall particles, grid cells), s at 1 thread
 
 
 @dataclass(frozen=True)

@@ -48,22 +48,44 @@ def _check_ancestors(path: Path) -> None:
             return
 
 
-def _prepare_file(path: Path, force: bool) -> Path:
-    """Check the target, create its directory, and probe a temporary file beside it."""
+def _claim(path: Path, force: bool):
+    """Claim the output name for this sink until it commits or aborts (io/h5md.py
+    `claim_output`): a name another live process holds is refused ("in use"), with or
+    without `force`; then an existing output is refused unless `force`."""
+    from sphcli.io.h5md import OutputInUse, claim_output
+
+    exists = f"{path}: output exists; pass --force to overwrite it"
+    try:
+        claim = claim_output(path)
+    except OutputInUse:
+        raise
+    except InputError:
+        if path.exists() and not force:
+            raise InputError(exists) from None
+        raise
+    if path.exists() and not force:
+        claim.release()
+        raise InputError(exists)
+    return claim
+
+
+def _prepare_file(path: Path, force: bool):
+    """Check the target, claim its name, create its directory, and probe a temporary
+    file beside it. Returns (temporary file, claim)."""
     _check_ancestors(path)
     if path.is_dir():
         raise InputError(f"{path}: is a directory (give a file name, or --format png "
                          "for a directory of frames)")
-    if path.exists() and not force:
-        raise InputError(f"{path}: output exists; pass --force to overwrite it")
+    claim = _claim(path, force)
     tmp = path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(tmp, "wb"):
             pass
     except OSError as exc:
+        claim.release()
         raise _cannot_write(path, exc) from None
-    return tmp
+    return tmp, claim
 
 
 class CloseOrAbort:
@@ -82,7 +104,7 @@ class CloseOrAbort:
 class _FileSink(CloseOrAbort):
     def __init__(self, path: Path, force: bool):
         self.path = Path(path)
-        self.tmp = _prepare_file(self.path, force)
+        self.tmp, self._claim = _prepare_file(self.path, force)
         self.frames = 0
         self.files = [self.path]
 
@@ -91,12 +113,15 @@ class _FileSink(CloseOrAbort):
             os.replace(self.tmp, self.path)
         except OSError as exc:
             raise _cannot_write(self.path, exc) from None
+        finally:
+            self._claim.release()
 
     def abort(self) -> None:
         try:
             self.tmp.unlink()
         except OSError:
             pass
+        self._claim.release()
 
 
 
@@ -206,8 +231,10 @@ class PngDirSink:
         _check_ancestors(self.path)
         if self.path.exists() and not self.path.is_dir():
             raise InputError(f"{self.path}: exists and is not a directory")
+        self._claim = _claim(self.path, force=True)  # the directory's name; released on close
         old = sorted(self.path.glob("frame_*.png")) if self.path.is_dir() else []
         if old and not force:
+            self._claim.release()
             raise InputError(f"{self.path}: output exists (holds {old[0].name} ...); "
                              "pass --force to overwrite it")
         try:
@@ -219,6 +246,7 @@ class PngDirSink:
             for f in old:  # --force: no stale frames from a longer earlier render
                 f.unlink()
         except OSError as exc:
+            self._claim.release()
             raise _cannot_write(self.path, exc) from None
         self.frames = 0
         self.files: list[Path] = []
@@ -233,10 +261,10 @@ class PngDirSink:
         self.frames += 1
 
     def close(self) -> None:
-        pass
+        self._claim.release()
 
     def abort(self) -> None:
-        pass
+        self._claim.release()
 
     def __enter__(self):
         return self

@@ -10,9 +10,11 @@ from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 import numba
+import numpy as np
 
 from sphcli.core import Divergence, Frame
-from sphcli.models import Model, build_model, spec_of
+from sphcli.models import Model, spec_of
+from sphcli.models import build_model as _build_model
 from sphcli.scenario.schema import Scenario
 
 # Work per compiled call between progress/interrupt checks (particle-sub-steps):
@@ -63,11 +65,82 @@ def set_threads(threads: int | None) -> int:
     return numba.get_num_threads()
 
 
-__all__ = ["Observer", "RunResult", "build_model", "observable_names", "run", "set_threads"]
+__all__ = ["Observer", "RunResult", "build_model", "frame_divergence", "observable_names", "run",
+           "set_threads"]
+
+
+def build_model(sc: Scenario) -> Model:
+    """The scenario's model. numpy's floating-point warnings are captured: validation
+    bounded what set-up computes, so stderr holds only sphcli's lines."""
+    with np.errstate(all="ignore"):
+        return _build_model(sc)
 
 
 def observable_names(sc: Scenario) -> list[str]:
     return list(spec_of(sc).observables(sc))
+
+
+FLOAT_MAX = {"float32": float(np.finfo(np.float32).max), "float64": float(np.finfo(np.float64).max)}
+
+
+def knob_advice(sc: Scenario) -> str:
+    """What to change when a run blows up: the model's accuracy knobs (its spec's `knobs`:
+    raise a "max" knob, lower a "min" one)."""
+    knobs = spec_of(sc).knobs
+    lower = [k for k, v in knobs.items() if v.best == "min"]
+    raise_ = [k for k, v in knobs.items() if v.best == "max"]
+    other = [k for k, v in knobs.items() if v.best not in ("min", "max")]
+    parts = []
+    if lower:
+        parts.append("lower " + " or ".join(lower))
+    if raise_:
+        parts.append("raise " + " or ".join(raise_))
+    if other:
+        parts.append("change " + " or ".join(other))
+    return ", or ".join(parts) or "check the scenario's parameters"
+
+
+def frame_divergence(sc: Scenario, frame: Frame, start: bool = False) -> Divergence | None:
+    """A Divergence when the frame holds a value that is not finite, or that its file
+    could not hold (positions and fields are stored in output.precision), or an infinite
+    observable; None when it can be written. Particles are in id order. `start`: the
+    run's first frame (nothing stepped yet: the advice is the scenario's values, not an
+    accuracy knob)."""
+    storage = sc.output.precision
+    knobs = ("nothing was stepped yet: check the scenario's extreme values" if start
+             else knob_advice(sc))
+    limit = FLOAT_MAX.get(storage, FLOAT_MAX["float64"])
+    with np.errstate(all="ignore"):
+        for name, values in (("position", frame.position), *frame.fields.items()):
+            a = np.asarray(values, dtype=np.float64)
+            if a.size == 0 or np.abs(a).max() <= limit:  # NaN compares False
+                continue
+            mag = np.abs(a).reshape(a.shape[0], -1).max(axis=1)
+            bad = ~(mag <= limit)  # NaN compares False
+            if not bad.any():
+                continue
+            ids = np.nonzero(bad)[0]
+            value = float(mag[ids[0]])
+            if np.isfinite(mag[ids]).all():
+                what = (f"{name} of particle {int(ids[0])} is {value:.3g}, beyond "
+                        f"output.precision = \"{storage}\" ({limit:.3g})")
+                advice = f"{knobs}; or set output.precision = \"float64\""
+                criterion = f"{name} beyond output.precision"
+            else:
+                first = int(ids[~np.isfinite(mag[ids])][0])
+                what = f"non-finite {name} of particle {first}"
+                advice = knobs
+                criterion = f"non-finite {name}"
+                value = float(mag[first])
+            return Divergence(frame.step, criterion, value, limit, ids[:1000].tolist(),
+                              f"diverged at step {frame.step}: {what} - {advice}")
+        for name, v in frame.observables.items():
+            if np.isinf(v):
+                return Divergence(frame.step, f"non-finite {name}", float(v),
+                                  FLOAT_MAX["float64"], [],
+                                  f"diverged at step {frame.step}: the observable {name} is "
+                                  f"{v} - {knobs}")
+    return None
 
 
 def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = lambda: False,
@@ -92,24 +165,33 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
     peak: dict[str, float] = {}
     start_step = model.step
 
-    def emit():
+    def emit() -> Divergence | None:
+        """Hand the current frame to the observers, unless it cannot be written (then
+        the run stops as diverged: a frame with non-finite values is never written)."""
         nonlocal frames
-        fr = model.frame(fields)
+        with np.errstate(all="ignore"):  # an overflow shows as inf, checked next
+            fr = model.frame(fields)
+        bad = frame_divergence(sc, fr, start=model.step == start_step)
+        if bad is not None:
+            return bad
         for ob in observers:
             ob.on_frame(fr)
         frames += 1
         last.update(fr.observables)
         for k, v in fr.observables.items():
             peak[k] = max(peak.get(k, v), v)
+        return None
 
+    status, divergence = "completed", None
     if frames_done is None:
-        emit()
+        divergence = emit()
+        if divergence is not None:
+            status = "diverged"
     else:
         frames = frames_done
     chunk_cap = max(1, CHUNK_WORK // max(1, model.n * model.substeps))
     step_time = 0.0
-    status, divergence = "completed", None
-    while not model.done():
+    while divergence is None and not model.done():
         if should_stop():
             status = "interrupted"
             break
@@ -124,7 +206,10 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
             status = "diverged"
             break
         if model.frame_due():
-            emit()
+            divergence = emit()
+            if divergence is not None:
+                status = "diverged"
+                break
         if on_step is not None:
             on_step(model, frames)
     return RunResult(status, model.step, frames, time.perf_counter() - t0, model.n,

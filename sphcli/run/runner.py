@@ -6,19 +6,19 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-import tomllib
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from sphcli.errors import InputError, OutputError
-from sphcli.io.h5md import H5MDWriter, RunInfo
+from sphcli.io.h5md import H5MDWriter, OutputInUse, RunInfo, claim_output
 from sphcli.io.reader import Trajectory
 from sphcli.io.xdmf import write_xdmf
 from sphcli.models import spec_of, validate_document
 from sphcli.run import driver
 from sphcli.scenario.loader import LoadedScenario
+from sphcli.scenario.reading import parse_toml_text
 
 
 class _WriterObserver:
@@ -33,14 +33,25 @@ class _WriterObserver:
 
 
 class _RenderObserver:
-    def __init__(self, renderer):
+    def __init__(self, renderer, groups: dict | None = None):
         self.renderer = renderer
+        self.groups = groups or None  # static particle groups (walls), drawn every frame
 
     def on_frame(self, frame):
-        self.renderer.add(frame.step, frame.time, frame.position, frame.fields)
+        self.renderer.add(frame.step, frame.time, frame.position, frame.fields, self.groups)
 
     def on_progress(self, step, total):
         pass
+
+
+def _extent(domain_size, groups: dict) -> tuple[float, float, float, float]:
+    """The box grown to hold every static particle (wall layers outside the box)."""
+    x0, y0, x1, y1 = 0.0, 0.0, float(domain_size[0]), float(domain_size[1])
+    for pts in groups.values():
+        if len(pts):
+            x0, y0 = min(x0, float(pts[:, 0].min())), min(y0, float(pts[:, 1].min()))
+            x1, y1 = max(x1, float(pts[:, 0].max())), max(y1, float(pts[:, 1].max()))
+    return x0, y0, x1, y1
 
 
 def parse_range(text: str | None) -> tuple[float, float] | None:
@@ -89,21 +100,55 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
                 start_frame: int = -1):
     """Run `loaded` and write `out`; returns driver.RunResult (extra["path"]: the file).
 
-    Existing output is refused unless `force` (checked before any computation); with
-    `force` the run writes `<out>.partial` and replaces `out` when it ends by itself or on
-    request (completed, diverged, interrupted), so a killed run or a failed write (a full
+    The name `out` is claimed first (io/h5md.py `claim_output`, held until the run has
+    settled): another process that holds it is refused ("in use", OutputInUse), with or
+    without `force`, before anything is built. Existing output is refused unless `force`;
+    with `force` the run writes `<out>.partial` and replaces `out` when it ends by itself or
+    on request (completed, diverged, interrupted), so a killed run or a failed write (a full
     disk) leaves `out` as it was.
     checkpoint_every: save the model state every this many steps and at the end (0: only
     when interrupted). start_from/start_frame: begin at a frame of an existing file
-    (`start_state`)."""
-    sc = loaded.scenario
+    (`start_state`); the model's state there is saved as a checkpoint with the first frame,
+    before the file appears under its name, so `resume` continues from it."""
     out = Path(out)
-    if out.exists() and not force:
-        raise InputError(f"{out}: output exists; pass --force to overwrite it")
     if out.suffix.lower() not in (".h5", ".hdf5", ".h5md"):
         raise InputError(f"{out}: expected an output file ending in .h5 (or .hdf5, .h5md)")
     if out.is_dir():
         raise InputError(f"{out}: is a directory, expected an output file")
+    claim = _claim(out, force)
+    try:
+        return _run_claimed(loaded, out, threads=threads, force=force,
+                            should_stop=should_stop, progress_factory=progress_factory,
+                            xdmf=xdmf, render=render, render_range=render_range,
+                            render_color_by=render_color_by,
+                            checkpoint_every=checkpoint_every, start_from=start_from,
+                            start_frame=start_frame)
+    finally:
+        claim.release()
+
+
+def _claim(out: Path, force: bool):
+    """Claim `out` for this run; an existing `out` without `force` is refused (after the
+    claim, so a name another run holds is reported as in use, whatever the timing)."""
+    exists = f"{out}: output exists; pass --force to overwrite it"
+    try:
+        claim = claim_output(out)
+    except OutputInUse:
+        raise
+    except OutputError:
+        if out.exists() and not force:
+            raise InputError(exists) from None
+        raise
+    if out.exists() and not force:
+        claim.release()
+        raise InputError(exists)
+    return claim
+
+
+def _run_claimed(loaded: LoadedScenario, out: Path, *, threads, force, should_stop,
+                 progress_factory, xdmf, render, render_range, render_color_by,
+                 checkpoint_every, start_from, start_frame):
+    sc = loaded.scenario
     rng = parse_range(render_range)
     used_threads = driver.set_threads(threads)
     model = driver.build_model(sc)
@@ -123,28 +168,55 @@ def run_to_file(loaded: LoadedScenario, out: str | Path, *, threads: int | None 
                                  circles=info.circles, particle_radius=info.particle_radius,
                                  color_by=color, value_range=rng, force=force,
                                  fields=list(sc.output.fields),
-                                 expected_frames=model.frames_remaining())
+                                 expected_frames=model.frames_remaining(),
+                                 units=dict(spec_of(sc).units),
+                                 extent=_extent(info.domain_size, model.static_groups()))
     static = model.static_groups()
-    path = partial_name(out) if out.exists() else out
-    writer = H5MDWriter(path, info, model.n, list(sc.output.fields),
-                        driver.observable_names(sc), precision=sc.output.precision,
-                        compression=sc.output.compression,
-                        compression_level=sc.output.compression_level, force=True,
-                        units=dict(spec_of(sc).units), static_groups=static,
-                        expected_frames=model.frames_remaining(),
-                        checkpoint_template=model.checkpoint_state()
-                        if model.can_checkpoint else None,
-                        checkpoint_every=checkpoint_every)
-    if origin:
-        writer.set_attrs(started_from=origin)
+    # --from: the file appears under its name with its first frame and a checkpoint of the
+    # start state (see _StartSaved), so a killed run resumes from there, never from step 0
+    at_start = bool(origin) and model.can_checkpoint
+
+    def writer_for(path: Path) -> H5MDWriter:
+        return H5MDWriter(path, info, model.n, list(sc.output.fields),
+                          driver.observable_names(sc), precision=sc.output.precision,
+                          compression=sc.output.compression,
+                          compression_level=sc.output.compression_level, force=path != out,
+                          units=dict(spec_of(sc).units), static_groups=static,
+                          expected_frames=model.frames_remaining(),
+                          checkpoint_template=model.checkpoint_state()
+                          if model.can_checkpoint else None,
+                          checkpoint_every=checkpoint_every, publish=not at_start)
+
+    path = partial_name(out) if force and out.exists() else out
+    writer = None
+    try:
+        try:
+            writer = writer_for(path)
+        except InputError:
+            if not (force and path == out and out.exists()):
+                raise
+            path = partial_name(out)  # out appeared meanwhile (not an sphcli run: the claim)
+            writer = writer_for(path)
+        if origin:
+            writer.set_attrs(started_from=origin)
+    except BaseException:
+        if writer is not None:
+            writer.close()
+            writer.discard()
+        if renderer is not None:
+            renderer.abort()
+        raise
     observers = [_WriterObserver(writer)]
     if renderer is not None:
-        observers.append(_RenderObserver(renderer))
+        observers.append(_RenderObserver(renderer, static))
     if progress_factory is not None:
         observers.append(progress_factory(model))
     try:
-        result = _drive(sc, model, writer, observers, should_stop, checkpoint_every, None)
+        result = _drive(sc, model, writer, observers, should_stop, checkpoint_every, None,
+                        save_start=at_start)
     except OutputError as exc:
+        if not writer.published:
+            raise
         if path != out:
             path.unlink(missing_ok=True)
             raise OutputError(f"{str(exc).splitlines()[0]}; {out} is unchanged (the new "
@@ -192,12 +264,32 @@ class _Checkpointer:
         self.last = model.step
 
 
+class _StartSaved:
+    """After the first frame of a run that starts from another file's frame: save the
+    model's state there as a checkpoint, then put the file under its name (H5MDWriter
+    publish). Placed right after the writer's observer."""
+
+    def __init__(self, ckpt: _Checkpointer, model, writer: H5MDWriter):
+        self.ckpt, self.model, self.writer = ckpt, model, writer
+
+    def on_frame(self, frame):
+        if not self.writer.published:
+            self.ckpt.save(self.model)
+            self.writer.publish()
+
+    def on_progress(self, step, total):
+        pass
+
+
 def _drive(sc, model, writer: H5MDWriter, observers, should_stop, every: int,
-           frames_done: int | None):
+           frames_done: int | None, save_start: bool = False):
     """driver.run with checkpoints, then record the outcome in the file. A final checkpoint
     is saved when the run stops on request (always) or completes (with --checkpoint-every):
-    never for a diverged state."""
+    never for a diverged state. save_start: a checkpoint with the first frame (--from).
+    A file that never got under its name (publish=False) is removed on any failure."""
     ckpt = _Checkpointer(writer, every, model.step)
+    if save_start:
+        observers = [observers[0], _StartSaved(ckpt, model, writer), *observers[1:]]
     result = None
     try:
         result = driver.run(sc, observers, should_stop=should_stop, model=model,
@@ -206,10 +298,14 @@ def _drive(sc, model, writer: H5MDWriter, observers, should_stop, every: int,
             ckpt.save(model)
     except OutputError:
         writer.close()
+        writer.discard()
         raise
     except BaseException:
-        with contextlib.suppress(OutputError):
-            writer.finish("interrupted")
+        if writer.published:
+            with contextlib.suppress(OutputError):
+                writer.finish("interrupted")
+        else:
+            writer.discard()
         raise
     result.extra.update(checkpoints=ckpt.count, checkpoint_time=ckpt.seconds, scenario=sc)
     writer.finish(result.status, divergence=result.divergence.as_dict()
@@ -284,13 +380,27 @@ def resume_file(path: str | Path, *, threads: int | None = None,
     """Continue a killed or stopped run in its file from its newest valid checkpoint (or
     from the start when there is none), dropping the frames written after it; the
     result is identical to an uninterrupted run (any thread count). Returns RunResult, or
-    None when the run is already complete."""
+    None when the run is already complete. The name the file ends under (a .partial
+    file's target) is claimed first: a file another process writes is refused (in use).
+    A run started from another file's frame (`run --from`) continues from a checkpoint at
+    or after its start, never from step 0 of its scenario."""
     path = Path(path)
+    claim = claim_output(final_name(path), mkdir=False) if path.exists() else None
+    try:
+        return _resume_claimed(path, threads=threads, should_stop=should_stop,
+                               progress_factory=progress_factory, xdmf=xdmf)
+    finally:
+        if claim is not None:
+            claim.release()
+
+
+def _resume_claimed(path: Path, *, threads, should_stop, progress_factory, xdmf):
     with Trajectory(path) as tr:
         status = tr.status
         toml_text = tr.scenario_toml
         steps = tr.steps()
         resumes = int(tr.attrs.get("resumes", 0))
+        started_from = str(tr.attrs.get("started_from", "") or "")
         every = tr.checkpoint_every
         candidates = [c for c in tr.checkpoints()
                       if c.frames == 0 or int(steps[c.frames - 1]) <= c.step]
@@ -302,13 +412,16 @@ def resume_file(path: str | Path, *, threads: int | None = None,
         raise InputError(f"{path}: the run diverged ({msg}); resuming would diverge again")
     if not toml_text:
         raise InputError(f"{path}: no stored scenario (parameters/scenario): cannot resume")
-    try:
-        loaded = validate_document(tomllib.loads(toml_text), str(path))
-    except tomllib.TOMLDecodeError:
-        raise InputError(f"{path}: the stored scenario is not valid TOML") from None
+    doc = parse_toml_text(toml_text, f"{path} parameters/scenario")
+    loaded = validate_document(doc, str(path))
     sc = loaded.scenario
     driver.set_threads(threads)
     model = driver.build_model(sc)
+    if started_from and not (candidates and model.can_checkpoint):
+        source = started_from.rsplit(": ", 1)[0]
+        raise InputError(f"{path}: the run started from {source} and the file holds no "
+                         "valid checkpoint to continue from (resuming would restart its "
+                         "scenario from step 0); run it again with `sphcli run --from`")
     frames_done, start = None, 0
     if candidates and model.can_checkpoint:
         cp = candidates[0]

@@ -17,6 +17,10 @@ def semantic_errors(sc: Scenario) -> list[tuple[str, str]]:
     if w <= 0 or h <= 0:
         out.append(("domain.size", f"expected positive width and height, got {sc.domain.size}"))
     out += foreign_keys(sc)
+    twice = sorted({f for f in sc.output.fields if sc.output.fields.count(f) > 1})
+    if twice:
+        out.append(("output.fields", f"expected each field once, got {', '.join(twice)} "
+                    "more than once"))
     out += spec.check(sc)
     for i, o in enumerate(sc.obstacles):
         if o.shape == "rectangle":

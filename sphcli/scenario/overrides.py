@@ -12,31 +12,50 @@ import tomllib
 from typing import Any
 
 from sphcli.errors import InputError
+from sphcli.scenario.reading import MAX_DEPTH, depth_problem, too_deep, too_long_integer
 
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.([A-Za-z_][A-Za-z0-9_]*|[0-9]+))*$")
 
 
+def _shown(text: str) -> str:
+    """A value as an error message quotes it: one line, at most 60 characters."""
+    text = " ".join(text.split())
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def parse_literal(text: str, where: str) -> Any:
-    """One TOML literal; a bare identifier-like word becomes a string."""
+    """One TOML literal; a bare identifier-like word becomes a string. Nesting deeper than
+    a scenario can (reading.MAX_DEPTH) and integers beyond the interpreter's digit limit
+    are refused."""
     text = text.strip()
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         if _BARE_WORD.match(text) and text not in ("true", "false", "inf", "nan"):
             return text
-        raise InputError(f"{where}: '{text}' is not a TOML literal "
+        raise InputError(f"{where}: '{_shown(text)}' is not a TOML literal "
                          f"(examples: 0.05, 12, true, \"text\", [1.0, 2.0])") from None
+    except RecursionError:
+        raise InputError(f"{where}: {too_deep()}") from None
+    except ValueError:  # an integer beyond the interpreter's digit limit
+        raise InputError(f"{where}: {too_long_integer()}") from None
+    if depth_problem({"v": value}) is not None:
+        raise InputError(f"{where}: {too_deep()}")
+    return value
 
 
 def split_key_value(item: str, option: str) -> tuple[str, str]:
     if "=" not in item:
-        raise InputError(f"{option} {item}: expected KEY=VALUE")
+        raise InputError(f"{option} {_shown(item)}: expected KEY=VALUE")
     key, value = item.split("=", 1)
     key = key.strip()
+    if key.count(".") >= MAX_DEPTH:
+        raise InputError(f"{option} {_shown(key)}: expected a key of at most {MAX_DEPTH} "
+                         f"dotted segments, got {key.count('.') + 1}")
     if not _KEY.match(key):
-        raise InputError(f"{option} {item}: '{key}' is not a dotted key such as ddr.stiffness "
-                         f"or fluid.0.count")
+        raise InputError(f"{option} {_shown(item)}: '{_shown(key)}' is not a dotted key such "
+                         "as ddr.stiffness or fluid.0.count")
     return key, value
 
 
@@ -73,7 +92,11 @@ def split_top_level(text: str) -> list[str]:
 def parse_vary(item: str) -> tuple[str, list[Any]]:
     """`KEY=V1,V2,...` -> (key, [values]); list values in brackets."""
     key, value = split_key_value(item, "--vary")
-    values = [parse_literal(v, f"--vary {key}") for v in split_top_level(value) if v != ""]
+    items = split_top_level(value)
+    if any(v.strip() == "" for v in items):
+        raise InputError(f"--vary {item}: expected a value between every two commas "
+                         f"(an empty value: write \"\" for an empty string)")
+    values = [parse_literal(v, f"--vary {key}") for v in items]
     if not values:
         raise InputError(f"--vary {key}: expected at least one value")
     return key, values

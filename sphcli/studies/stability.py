@@ -32,7 +32,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sphcli.errors import InputError
+from sphcli.errors import InputError, OutputError
 from sphcli.models import scenario_type, spec_of
 
 # --- classification thresholds (dimensionless) ----------------------------------------------
@@ -367,21 +367,31 @@ def measure(p: Plan, out_dir: Path, manifest) -> list[dict]:
     return rows
 
 
+def _writing(out_dir: Path, fn, *args, **kwargs):
+    """fn(*args, **kwargs), with a failure to write the output folder (read-only, permission
+    denied, a full disk) as one OutputError line instead of a traceback."""
+    try:
+        return fn(*args, **kwargs)
+    except OSError as exc:
+        raise OutputError(f"{out_dir}: cannot write ({exc.strerror or exc})") from None
+
+
 def run(p: Plan, out_dir, *, jobs: int = 1, threads: int | None = None,
         should_stop: Callable[[], bool] = lambda: False, on_start=None, on_result=None,
         note: Callable[[str], None] = lambda s: None) -> Result:
     from sphcli.sweep import run_sweep
 
     out_dir = Path(out_dir)
-    outcome = run_sweep(p.members, out_dir, source=p.source, description="sphcli stability",
-                        jobs=jobs, threads=threads, should_stop=should_stop,
-                        on_start=on_start, on_result=on_result, note=note,
-                        contact_sheet=False)
+    outcome = _writing(out_dir, run_sweep, p.members, out_dir, source=p.source,
+                       description="sphcli stability",
+                       jobs=jobs, threads=threads, should_stop=should_stop,
+                       on_start=on_start, on_result=on_result, note=note,
+                       contact_sheet=False)
     if outcome.interrupted:
         return Result(p, [], [], interrupted=True)
     rows = measure(p, out_dir, outcome.manifest)
     notes: list[str] = []
-    written = write_outputs(p, rows, out_dir, notes)
+    written = _writing(out_dir, write_outputs, p, rows, out_dir, notes)
     return Result(p, rows, written, notes=notes)
 
 

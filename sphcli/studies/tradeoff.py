@@ -42,7 +42,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sphcli.errors import EXIT_FAILED, InputError, SphcliError
+from sphcli.errors import EXIT_FAILED, InputError, OutputError, SphcliError
 from sphcli.models import REGISTRY, spec_of
 from sphcli.models.base import Knob
 
@@ -398,6 +398,15 @@ def analyse(p: Plan, rows: list[dict]) -> tuple[list[int], list[dict]]:
     return front, orders(rows, p.keys, p.analytic, p.reference_params)
 
 
+def _writing(out_dir: Path, fn, *args, **kwargs):
+    """fn(*args, **kwargs), with a failure to write the output folder (read-only, permission
+    denied, a full disk) as one OutputError line instead of a traceback."""
+    try:
+        return fn(*args, **kwargs)
+    except OSError as exc:
+        raise OutputError(f"{out_dir}: cannot write ({exc.strerror or exc})") from None
+
+
 def run(p: Plan, out_dir: str | Path, *, jobs: int = 1, threads: int | None = None,
         should_stop: Callable[[], bool] = lambda: False,
         on_start=None, on_result=None, note: Callable[[str], None] = lambda s: None) -> Result:
@@ -406,10 +415,11 @@ def run(p: Plan, out_dir: str | Path, *, jobs: int = 1, threads: int | None = No
     from sphcli.sweep import run_sweep
 
     out_dir = Path(out_dir)
-    outcome = run_sweep(p.members, out_dir, source=p.source, description="sphcli tradeoff",
-                        jobs=jobs, threads=threads, should_stop=should_stop,
-                        on_start=on_start, on_result=on_result, note=note,
-                        contact_sheet=False)
+    outcome = _writing(out_dir, run_sweep, p.members, out_dir, source=p.source,
+                       description="sphcli tradeoff",
+                       jobs=jobs, threads=threads, should_stop=should_stop,
+                       on_start=on_start, on_result=on_result, note=note,
+                       contact_sheet=False)
     if outcome.interrupted:
         return Result(p, [], [], [], [], interrupted=True)
     rows = measure(p, out_dir, outcome.manifest)
@@ -421,7 +431,7 @@ def run(p: Plan, out_dir: str | Path, *, jobs: int = 1, threads: int | None = No
                              f"{ref['status']} ({ref['error_message'] or 'no file'}); "
                              f"nothing to measure the errors against")
     front, ords = analyse(p, rows)
-    written = write_outputs(p, rows, front, ords, out_dir, notes)
+    written = _writing(out_dir, write_outputs, p, rows, front, ords, out_dir, notes)
     return Result(p, rows, front, ords, written, notes=notes)
 
 

@@ -17,7 +17,6 @@ import os
 import socket
 import threading
 import time
-import tomllib
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Callable
@@ -54,7 +53,12 @@ def _one_line(exc: BaseException) -> str:
 def run_member(toml: str, path: str, source: str = "<sweep member>", threads: int | None = None,
                should_stop: Callable[[], bool] | None = None) -> dict:
     """Run one resolved scenario to `path` (overwriting a partial file of a previous
-    attempt). Never raises for a failing member: the outcome is in the returned dict."""
+    attempt). Never raises for a failing member: the outcome is in the returned dict.
+    Raises OutputInUse (exit 2, before anything is computed) when another process holds
+    the member file's claim (another sweep of the folder, or `sphcli run -o` of it): the
+    member is not failed, someone else is writing it."""
+    from sphcli.io.h5md import OutputInUse
+
     t0 = time.perf_counter()
     out = {"status": "failed", "error": "", "wall_time_s": 0.0, "particle_steps_per_s": 0.0,
            "steps_done": 0, "frames": 0, "n_particles": 0, "pid": os.getpid(),
@@ -62,8 +66,9 @@ def run_member(toml: str, path: str, source: str = "<sweep member>", threads: in
     try:
         from sphcli.models import validate_document
         from sphcli.run.runner import run_to_file
+        from sphcli.scenario.reading import parse_toml_text
 
-        loaded = validate_document(tomllib.loads(toml), source)
+        loaded = validate_document(parse_toml_text(toml, source), source)
         stop = should_stop or _STOP_CHECK or (lambda: False)
         os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
         result = run_to_file(loaded, path, threads=threads, force=True, should_stop=stop)
@@ -78,6 +83,8 @@ def run_member(toml: str, path: str, source: str = "<sweep member>", threads: in
             out["error"] = result.divergence.message.splitlines()[0]
         elif result.status == "interrupted":
             out["error"] = f"interrupted at step {result.steps_done}"
+    except OutputInUse:
+        raise
     except Exception as exc:  # a failing member must not stop the sweep
         out.update(status="failed", error=_one_line(exc),
                    wall_time_s=round(time.perf_counter() - t0, 4))
@@ -121,6 +128,8 @@ def run_pool(tasks: list[Task], jobs: int, threads: int | None,
              on_result: Callable[[Task, dict], None], should_stop: Callable[[], bool]) -> None:
     import multiprocessing as mp
 
+    from sphcli.io.h5md import OutputInUse
+
     ctx = mp.get_context("spawn")
     stop_event = ctx.Event()
     with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_pool_worker,
@@ -139,6 +148,11 @@ def run_pool(tasks: list[Task], jobs: int, threads: int | None,
                 t = pending.pop(f)
                 try:
                     res = f.result()
+                except OutputInUse:  # another process writes this member: stop, exit 2
+                    stop_event.set()
+                    for g in pending:
+                        g.cancel()
+                    raise
                 except Exception as exc:  # the worker process died
                     res = {"status": "failed", "error": f"worker process died ({_one_line(exc)})",
                            "pid": None, "host": socket.gethostname()}

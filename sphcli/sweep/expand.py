@@ -25,7 +25,6 @@ import itertools
 import math
 import os
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -34,7 +33,7 @@ from sphcli.errors import InputError, ScenarioError
 from sphcli.models import validate_document
 from sphcli.scenario.messages import describe_value
 from sphcli.scenario.overrides import apply_override
-from sphcli.scenario.reading import read_toml
+from sphcli.scenario.reading import parse_toml_text, read_toml
 from sphcli.scenario.schema import Simulation
 
 MODES = ("product", "zip")
@@ -347,21 +346,79 @@ def _base_seed(doc: dict) -> int | None:
     return seed if isinstance(seed, int) and not isinstance(seed, bool) else None
 
 
+def series_sizes(spec: SweepSpec) -> list[int]:
+    """Members of each series, counted without resolving or validating any (a zip of
+    unequal axes counts its shortest; expand reports it)."""
+    seeds = spec.seeds if spec.seeds is not None else 1
+    out = []
+    for series in spec.series:
+        lengths = [len(v) for _, v in series.axes]
+        if not lengths:
+            points = 1
+        elif series.mode == "zip":
+            points = min(lengths)
+        else:
+            points = math.prod(lengths)
+        out.append(points * seeds)
+    return out
+
+
+def member_count(spec: SweepSpec) -> int:
+    """How many members `expand` would resolve (nothing validated)."""
+    return sum(series_sizes(spec))
+
+
+def check_size(spec: SweepSpec) -> int:
+    """The member count, or ScenarioError (one line) beyond MAX_MEMBERS: checked before any
+    member is resolved or validated (~20 ms each)."""
+    if spec.seeds is not None and (spec.seeds < 1 or spec.seeds > MAX_MEMBERS):
+        raise ScenarioError([f"--seeds {spec.seeds}: expected 1..{MAX_MEMBERS}"])
+    sizes = series_sizes(spec)
+    for series, n in zip(spec.series, sizes):
+        if n > MAX_MEMBERS:
+            what = f"{series.origin}: " if series.axes else ""
+            seeds = (f" ({n // spec.seeds} points x {spec.seeds} seeds)"
+                     if spec.seeds is not None else "")
+            raise ScenarioError([f"{what}{n} members{seeds}; at most {MAX_MEMBERS} "
+                                 f"allowed"])
+    if sum(sizes) > MAX_MEMBERS:
+        raise ScenarioError([f"{sum(sizes)} members in {len(sizes)} series; at most "
+                             f"{MAX_MEMBERS} allowed"])
+    return sum(sizes)
+
+
+def sample_members(spec: SweepSpec) -> list[tuple[Member, int]]:
+    """The first member of every series, resolved and validated, with the number of
+    members it stands for: what a sweep's total cost is estimated from before all its
+    members are validated. Raises as `expand` does for the problems it meets."""
+    check_size(spec)
+    return _expand(spec, sample=True)
+
+
 def expand(spec: SweepSpec) -> list[Member]:
     """Every member, resolved and validated. Raises ScenarioError listing every problem of
-    every member (duplicates collapsed) so that nothing runs unless all are valid."""
+    every member (duplicates collapsed) so that nothing runs unless all are valid; a sweep
+    of more than MAX_MEMBERS members is refused before any is resolved."""
+    check_size(spec)
+    return _expand(spec)
+
+
+def _expand(spec: SweepSpec, sample: bool = False):
+    """expand; `sample`: only the first member of each series, as (member, series size)."""
     problems: list[str] = []
-    if spec.seeds is not None and (spec.seeds < 1 or spec.seeds > MAX_MEMBERS):
-        problems.append(f"--seeds {spec.seeds}: expected 1..{MAX_MEMBERS}")
+    sizes = series_sizes(spec)
+    samples: list[tuple[Member, int]] = []
     all_keys = list(dict.fromkeys(k for s in spec.series for k, _ in s.axes))
     names = short_names(all_keys)
     fallback = spec.base.stem if spec.base else "member"
     members: list[Member] = []
     seen: dict[str, int] = {}
     base_source = str(spec.base)
-    for series in spec.series:
+    for series, size in zip(spec.series, sizes):
         points, p = _points(series)
         problems.extend(p)
+        if sample:
+            points = points[:1]
         varied = [k for k, _ in series.axes]
         for st in list(series.sets) + list(spec.sets):
             clash = next((k for k in varied if _related(k, st.key)), None)
@@ -392,7 +449,7 @@ def expand(spec: SweepSpec) -> list[Member]:
                     problems.append(f"{base_source}: simulation.seed: expected an integer "
                                     f"to replicate from (--seeds)")
                     continue
-                seeds = [base_seed + k for k in range(spec.seeds)]
+                seeds = [base_seed + k for k in range(1 if sample else spec.seeds)]
                 settings = settings + [Setting("simulation.seed", 0, "--seeds")]
             for seed in seeds:
                 mdoc = doc
@@ -417,12 +474,14 @@ def expand(spec: SweepSpec) -> list[Member]:
                 members.append(Member(run_id=run_id, series=series.name, params=dict(point),
                                       seed=loaded.scenario.simulation.seed, toml=toml,
                                       label=slug, source=base_source))
+                if sample:
+                    samples.append((members[-1], size))
                 if len(members) > MAX_MEMBERS:
                     problems.append(f"more than {MAX_MEMBERS} members")
                     raise ScenarioError(_dedupe(problems))
     if problems:
         raise ScenarioError(_dedupe(problems))
-    return members
+    return samples if sample else members
 
 
 def _mark_origins(lines: list[str], source: str, settings: list[Setting]) -> list[str]:
@@ -450,4 +509,4 @@ def _dedupe(lines: list[str]) -> list[str]:
 
 def member_scenario(member: Member):
     """The member's LoadedScenario (re-validated from its TOML text)."""
-    return validate_document(tomllib.loads(member.toml), member.source)
+    return validate_document(parse_toml_text(member.toml, member.source), member.source)

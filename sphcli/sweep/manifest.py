@@ -17,7 +17,9 @@ exists, says status "completed" and holds the member's resolved scenario; anythi
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import io
 import json
 import os
@@ -26,7 +28,7 @@ import time
 from pathlib import Path
 
 from sphcli import __version__
-from sphcli.errors import InputError
+from sphcli.errors import InputError, OutputError
 from sphcli.sweep.expand import Member
 
 MANIFEST_JSON = "manifest.json"
@@ -40,14 +42,44 @@ def run_path(out_dir: Path, run_id: str) -> Path:
     return Path(out_dir) / RUNS_DIR / f"{run_id}.h5"
 
 
+PROBE_BYTES = 64 * 1024  # written and removed by check_out_dir: room for the manifest
+
+
 def check_out_dir(out_dir: Path) -> None:
-    """Refuse a file, or a non-empty folder that is not a sweep folder (no manifest)."""
+    """Refuse a file, a non-empty folder that is not a sweep folder (no manifest), and a
+    folder that cannot be written (read-only, permission denied, full disk or quota:
+    creating it and writing a small probe file must succeed), before anything runs."""
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"{out_dir}: exists and is not a folder; -o names the sweep folder")
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / MANIFEST_JSON).exists():
-        raise InputError(f"{out_dir}: folder exists, is not empty and holds no "
-                         f"{MANIFEST_JSON}; choose another -o")
+    try:
+        if out_dir.exists() and not out_dir.is_dir():
+            raise InputError(f"{out_dir}: exists and is not a folder; -o names the sweep "
+                             "folder")
+        if out_dir.is_dir() and any(out_dir.iterdir()) \
+                and not (out_dir / MANIFEST_JSON).exists():
+            raise InputError(f"{out_dir}: folder exists, is not empty and holds no "
+                             f"{MANIFEST_JSON}; choose another -o")
+    except OSError as exc:  # e.g. a folder we may not list
+        raise OutputError(f"{out_dir}: cannot use the folder ({exc.strerror or exc})") from None
+    probe = out_dir / f".sphcli-write-probe-{os.getpid()}"
+    created = not out_dir.exists()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        with open(probe, "wb") as fh:
+            fh.write(bytes(PROBE_BYTES))
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            probe.unlink(missing_ok=True)
+            if created:
+                out_dir.rmdir()
+        err = OutputError(f"{out_dir}: cannot write the sweep folder ({exc.strerror or exc}); "
+                          "nothing was run")
+        err.disk_full = exc.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+        raise err from None
+    finally:
+        with contextlib.suppress(OSError):
+            probe.unlink(missing_ok=True)
 
 
 def file_status(path: Path, toml: str) -> tuple[str, str]:
@@ -74,9 +106,18 @@ def file_status(path: Path, toml: str) -> tuple[str, str]:
 
 
 def _atomic_write(path: Path, text: str) -> None:
+    """Write `path` under a temporary name, then rename it into place: a failed write
+    (a full disk) leaves the previous version, and is one OutputError line."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        err = OutputError(f"{path}: cannot write ({exc.strerror or exc})")
+        err.disk_full = exc.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+        raise err from None
 
 
 class Manifest:
@@ -125,7 +166,11 @@ class Manifest:
         return buf.getvalue()
 
     def write(self) -> None:
-        self.out_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{self.out_dir}: cannot write the sweep folder "
+                              f"({exc.strerror or exc})") from None
         _atomic_write(self.out_dir / MANIFEST_JSON, json.dumps(self.as_dict(), indent=2) + "\n")
         _atomic_write(self.out_dir / MANIFEST_CSV, self.csv_text())
 
@@ -138,11 +183,57 @@ def _cell(v) -> str:
     return str(v)
 
 
+MAX_MANIFEST_BYTES = 256 * 2**20  # a manifest of a million members is ~400 MB less
+
+
 def read_manifest(out_dir: Path) -> dict:
+    """manifest.json of a sweep folder, checked: an object whose members are objects with
+    a string run_id and status, an integer seed and a relative path inside the folder
+    (what export and the studies read); anything else is one InputError line."""
     path = Path(out_dir) / MANIFEST_JSON
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        if not path.is_file():
+            if not path.exists():
+                raise FileNotFoundError
+            raise InputError(f"{path}: not a regular file")
+        if path.stat().st_size > MAX_MANIFEST_BYTES:
+            raise InputError(f"{path}: larger than {MAX_MANIFEST_BYTES // 2**20} MiB; not a "
+                             "sweep manifest")
+        man = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{path}: not a readable sweep manifest ({exc})") from None
+    except (OSError, ValueError, RecursionError) as exc:
+        reason = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        raise InputError(f"{path}: not a readable sweep manifest ({reason})") from None
+    problem = _manifest_problem(man)
+    if problem:
+        raise InputError(f"{path}: not a sweep manifest ({problem})")
+    return man
+
+
+def _manifest_problem(man) -> str | None:
+    if not isinstance(man, dict):
+        return f"expected a JSON object, got {type(man).__name__}"
+    members = man.get("members", [])
+    if not isinstance(members, list):
+        return "members: expected a list"
+    for key in ("source", "description"):
+        if not isinstance(man.get(key, ""), str):
+            return f"{key}: expected a string"
+    for i, row in enumerate(members):
+        where = f"members[{i}]"
+        if not isinstance(row, dict):
+            return f"{where}: expected an object"
+        if not isinstance(row.get("run_id"), str) or not row["run_id"]:
+            return f"{where}.run_id: expected a non-empty string"
+        seed = row.get("seed")
+        if not isinstance(seed, int) or isinstance(seed, bool):
+            return f"{where}.seed: expected an integer, got {json.dumps(seed)[:40]}"
+        for key in ("status", "error"):
+            if not isinstance(row.get(key, ""), str):
+                return f"{where}.{key}: expected a string"
+        rel = row.get("path", f"{RUNS_DIR}/{row['run_id']}.h5")
+        if not isinstance(rel, str) or not rel or Path(rel).is_absolute() \
+                or ".." in Path(rel).parts or "\0" in rel:
+            return f"{where}.path: expected a relative path inside the folder"
+    return None

@@ -22,7 +22,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +29,7 @@ import numpy as np
 from sphcli.errors import InputError
 from sphcli.models import spec_of, validate_document
 from sphcli.numerics.measures import height_percentile, mean_nearest_neighbour_distance
+from sphcli.scenario.reading import parse_toml_text
 
 METRICS = ("kinetic_energy", "mean_density", "max_density", "mean_nn_distance",
            "occupied_area", "height_p98", "outside_box", "ke_cv", "height_p98_mean",
@@ -49,7 +49,8 @@ def occupied_area(x: np.ndarray, cell: float) -> float:
 def search_radius(scenario_toml: str) -> float:
     """The model's interaction radius (ModelSpec.reach: ddr.radius, the wcsph kernel
     support), from a stored resolved scenario."""
-    sc = validate_document(tomllib.loads(scenario_toml), "parameters/scenario").scenario
+    source = "parameters/scenario"
+    sc = validate_document(parse_toml_text(scenario_toml, source), source).scenario
     return spec_of(sc).reach(sc)
 
 

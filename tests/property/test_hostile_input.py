@@ -192,7 +192,7 @@ def test_corrupted_bytes_of_shipped_scenarios(tmp_path_factory, case):
 @pytest.mark.parametrize("data, expected", [
     (b"", ["fluid: missing required key"]),
     (b"# only a comment\n", ["fluid: missing required key"]),
-    (b"\xef\xbb\xbf[[fluid]]\n", ["line 1, column 1: TOML syntax error: Invalid statement"]),
+    (b"\xef\xbb\xbf[[fluid]]\n", ["fluid.0.region: missing required key"]),  # BOM skipped
     (b"\xff\xfe\x00", ["not valid UTF-8 (byte 0)"]),
     (b"a = 1\na = 2\n", ["line 2, column 6: TOML syntax error: Cannot overwrite a value"]),
     (b"[[fluid]]\nregion = [0.0,", ["line 2, column 15: TOML syntax error: Invalid value (at "

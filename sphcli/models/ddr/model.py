@@ -6,6 +6,9 @@ velocity is written as position change per step (v / dt with sub-steps).
 
 from __future__ import annotations
 
+import math
+import sys
+
 import numpy as np
 
 from sphcli.core import Divergence, Frame
@@ -15,6 +18,7 @@ from sphcli.models.state import check_state
 from sphcli.numerics.grid import grid_shape
 from sphcli.numerics.lanes import padded_rows
 from sphcli.scenario.geometry import lattice_shape
+from sphcli.scenario.limits import frame_value_problem
 from sphcli.scenario.schema import Scenario
 
 CELLS_PER_RADIUS = 3  # grid cell = radius / 3: 1.7 candidates per neighbour instead of 2.9
@@ -77,6 +81,46 @@ def block_spacing(sc: Scenario, block) -> float | None:
     return block.spacing
 
 
+MAX_SHRINK = 10_000  # spacing reductions by 0.1 % in count_lattice (~700 suffice)
+MIN_SPACING = sys.float_info.min  # a normal float64: subnormal spacings lose their digits
+
+
+def count_lattice(region: list[float], count: int) -> tuple[float, int, int]:
+    """(spacing, columns, rows) of `count` particles filling `region` row by row: the
+    spacing starts at sqrt(area / count) and shrinks by 0.1 % until the columns and rows
+    hold them. ValueError when no normal spacing does (a region too small or too large for
+    float64: the check of a scenario asks this same function, so a validated block builds).
+    Bounded: at most MAX_SHRINK reductions."""
+    x0, y0, x1, y1 = region
+    w, h = x1 - x0, y1 - y0
+    if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0 and count >= 1):
+        raise ValueError(f"expected a region of finite positive width and height, got "
+                         f"{w:g} x {h:g}")
+    s = float(np.sqrt((x1 - x0) * (y1 - y0) / count))
+    if not (math.isfinite(s) and s >= MIN_SPACING):  # the area over- or underflowed
+        s = math.sqrt(w) * math.sqrt(h) / math.sqrt(count)
+    if not (math.isfinite(s) and s >= MIN_SPACING):
+        raise ValueError(f"expected a region that holds {count} particles at a spacing "
+                         f">= {MIN_SPACING:.3g}, got {w:.3g} x {h:.3g}")
+
+    def columns(s: float) -> int:
+        return max(1, int(min(np.floor(w / s), 2.0**53)))
+
+    nx = columns(s)
+    for _ in range(MAX_SHRINK):
+        if nx * max(1, int(min(np.floor(h / s), 2.0**53))) >= count:
+            break
+        s *= 0.999
+        nx = columns(s)
+    else:
+        raise ValueError(f"expected a region that holds {count} particles on a square "
+                         f"lattice, got {w:.3g} x {h:.3g}")
+    if s < MIN_SPACING:
+        raise ValueError(f"expected a region that holds {count} particles at a spacing "
+                         f">= {MIN_SPACING:.3g}, got {w:.3g} x {h:.3g}")
+    return s, nx, int(np.ceil(count / nx))
+
+
 def initial_positions(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Lattice blocks and their initial velocities (per step), in id order.
 
@@ -91,12 +135,7 @@ def initial_positions(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarra
             count = nx * ny if b.count is None else b.count
         else:
             count = b.count
-            s = float(np.sqrt((x1 - x0) * (y1 - y0) / count))
-            nx = max(1, int(np.floor((x1 - x0) / s)))
-            while nx * max(1, int(np.floor((y1 - y0) / s))) < count:
-                s *= 0.999
-                nx = max(1, int(np.floor((x1 - x0) / s)))
-            ny = int(np.ceil(count / nx))
+            s, nx, ny = count_lattice(b.region, count)
         ox = x0 + 0.5 * ((x1 - x0) - (nx - 1) * s)
         oy = y0 + 0.5 * s
         k = np.arange(count)
@@ -106,6 +145,37 @@ def initial_positions(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarra
         pos.append(p)
         vel.append(v)
     return np.concatenate(pos), np.concatenate(vel)
+
+
+def parameter_vector(sc: Scenario, dtype) -> np.ndarray:
+    """Every number the kernels take (kernels.P_*), in the compute precision `dtype`
+    (the spec's check_values asks for it in float64 too: each entry must be finite)."""
+    p = sc.ddr
+    w, h = sc.domain.size
+    dt = 1.0 / sc.simulation.substeps
+    prm = np.zeros(K.N_PARAMS, np.float64)
+    prm[K.P_RADIUS] = p.radius
+    prm[K.P_INV_RADIUS] = 1.0 / p.radius
+    prm[K.P_REST] = p.rest_density
+    prm[K.P_K] = p.stiffness
+    prm[K.P_KNEAR] = p.near_stiffness
+    prm[K.P_GRAV_DT2] = p.gravity * dt * dt
+    prm[K.P_WALL_DT2] = p.wall_response * dt * dt
+    prm[K.P_OBST_DT2] = p.obstacle_response * dt * dt
+    prm[K.P_SIGMA] = p.viscosity_linear
+    prm[K.P_BETA] = p.viscosity_quadratic
+    prm[K.P_DT] = dt
+    prm[K.P_DT2] = dt * dt
+    prm[K.P_INV_DT] = 1.0 / dt
+    prm[K.P_HALF] = 0.5
+    prm[K.P_ZERO] = 0.0
+    prm[K.P_ONE] = 1.0
+    prm[K.P_WIDTH] = w
+    prm[K.P_HEIGHT] = h
+    prm[K.P_MAX_DISP] = 0.5 * p.radius
+    prm[K.P_OUT_LIMIT] = p.radius
+    prm[K.P_COINCIDENT2] = (COINCIDENT_FRACTION * p.radius) ** 2
+    return prm.astype(dtype)
 
 
 class DDRModel(Model):
@@ -164,32 +234,7 @@ class DDRModel(Model):
         self.update_displacements()
 
     def parameter_vector(self) -> np.ndarray:
-        p = self.scenario.ddr
-        w, h = self.scenario.domain.size
-        dt = self.dt
-        prm = np.zeros(K.N_PARAMS, np.float64)
-        prm[K.P_RADIUS] = p.radius
-        prm[K.P_INV_RADIUS] = 1.0 / p.radius
-        prm[K.P_REST] = p.rest_density
-        prm[K.P_K] = p.stiffness
-        prm[K.P_KNEAR] = p.near_stiffness
-        prm[K.P_GRAV_DT2] = p.gravity * dt * dt
-        prm[K.P_WALL_DT2] = p.wall_response * dt * dt
-        prm[K.P_OBST_DT2] = p.obstacle_response * dt * dt
-        prm[K.P_SIGMA] = p.viscosity_linear
-        prm[K.P_BETA] = p.viscosity_quadratic
-        prm[K.P_DT] = dt
-        prm[K.P_DT2] = dt * dt
-        prm[K.P_INV_DT] = 1.0 / dt
-        prm[K.P_HALF] = 0.5
-        prm[K.P_ZERO] = 0.0
-        prm[K.P_ONE] = 1.0
-        prm[K.P_WIDTH] = w
-        prm[K.P_HEIGHT] = h
-        prm[K.P_MAX_DISP] = 0.5 * p.radius
-        prm[K.P_OUT_LIMIT] = p.radius
-        prm[K.P_COINCIDENT2] = (COINCIDENT_FRACTION * p.radius) ** 2
-        return prm.astype(self.dtype)
+        return parameter_vector(self.scenario, self.dtype)
 
     def update_displacements(self) -> None:
         """Recompute D (and densities) for the current state, as a sub-step ends with."""
@@ -261,6 +306,9 @@ class DDRModel(Model):
         Not bitwise the run that wrote the frame (its internal order and last bits differ)."""
         if position.shape != (self.n, 2) or velocity.shape != (self.n, 2):
             raise ValueError(f"expected {self.n} particles, the frame has {position.shape[0]}")
+        problem = frame_value_problem(position, velocity, self.dtype)
+        if problem is not None:
+            raise ValueError(problem)
         self.ids[:] = np.arange(self.n)
         self.x[...] = position
         self.v[...] = velocity * self.dt
@@ -286,8 +334,24 @@ class DDRModel(Model):
         else:
             value, limit = float("nan"), 0.0
             what = f"non-finite position of particle {ids[0]}"
-        msg = f"diverged at step {step}: {what} - {KNOBS[code]}"
+        knob = KNOBS[code]
+        if code == K.DISPLACEMENT and step == 1:
+            fast = self._fast_blocks(limit)
+            if fast:
+                knob = f"lower {' or '.join(fast)} or raise simulation.substeps"
+        msg = f"diverged at step {step}: {what} - {knob}"
         return Divergence(step, CRITERIA[code], value, limit, ids[:1000], msg)
+
+    def _fast_blocks(self, limit: float) -> list[str]:
+        """The keys of the fluid blocks whose initial speed alone moves a particle more
+        than `limit` in one sub-step (then the first step's divergence is theirs)."""
+        keys = []
+        for i, b in enumerate(self.scenario.fluid):
+            jitter = DEFAULT_JITTER if b.jitter is None else b.jitter
+            if (math.sqrt(2.0) * jitter + math.hypot(*b.velocity)) * self.dt > limit:
+                keys.append(f"fluid.{i}.jitter" if math.sqrt(2.0) * jitter
+                            >= math.hypot(*b.velocity) else f"fluid.{i}.velocity")
+        return keys
 
     def frame(self, fields: list[str]) -> Frame:
         """Current state in id order, as float64 copies."""

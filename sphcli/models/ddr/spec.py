@@ -8,19 +8,31 @@ import math
 import numpy as np
 
 from sphcli.models.base import CostFacts, ExportFacts, Knob, Lattice, ModelSpec, StabilityFacts
+from sphcli.models.ddr import kernels as K
 from sphcli.models.ddr.model import (
     CELLS_PER_RADIUS,
+    DEFAULT_JITTER,
     DEFAULT_STEPS,
     OBSERVABLES,
     DDRModel,
     block_spacing,
+    count_lattice,
+    parameter_vector,
     rest_spacing,
 )
+from sphcli.models.ddr.model import COINCIDENT_FRACTION as COINCIDENT
 from sphcli.models.ddr.params import DDR, Interaction
 from sphcli.numerics.grid import grid_shape
 from sphcli.scenario.checks import total_errors
 from sphcli.scenario.geometry import box_depth, lattice_shape
-from sphcli.scenario.limits import FLOAT_MAX, fmt, where
+from sphcli.scenario.limits import (
+    FLOAT_MAX,
+    fmt,
+    grid_problem,
+    position_problem,
+    speed_problems,
+    where,
+)
 from sphcli.scenario.schema import F, Scenario
 
 FIELDS = ("velocity", "density", "near_density", "pressure", "near_pressure", "displacement")
@@ -38,6 +50,16 @@ LEAK_FRACTION = 0.01   # of the particles, at any frame
 ALL_SIDES = ("left", "right", "bottom", "top")  # penalty walls on every side of the box
 
 
+def count_spacing(region: list[float], count: int) -> float:
+    """sqrt(area / count), the starting spacing of a block given by count (computed so that
+    a huge or tiny region neither overflows nor underflows)."""
+    x0, y0, x1, y1 = region
+    s = float(np.sqrt((x1 - x0) * (y1 - y0) / count))
+    if not (math.isfinite(s) and s > 0):
+        s = math.sqrt(x1 - x0) * math.sqrt(y1 - y0) / math.sqrt(count)
+    return s
+
+
 def block_count(sc: Scenario, block) -> int:
     if block.count is not None:
         return block.count
@@ -53,8 +75,7 @@ def nominal_spacing(sc: Scenario) -> float:
         if s is not None:
             sp.append(s)
         else:
-            x0, y0, x1, y1 = b.region
-            sp.append(float(np.sqrt((x1 - x0) * (y1 - y0) / b.count)))
+            sp.append(count_spacing(b.region, b.count))
     return float(np.mean(sp))
 
 
@@ -85,6 +106,109 @@ def _leak_fraction(tr, sc: Scenario, n0: int) -> float:
         d = box_depth(sc, tr.positions(k), ALL_SIDES)
         worst = max(worst, float(np.mean(d > LEAK_DEPTH * length)))
     return worst
+
+
+# the kernel parameters (kernels.P_*): the key each comes from and how a message names it;
+# those marked True must not underflow to 0 (they divide, or bound a distance)
+PARAMETER_KEYS = {
+    K.P_RADIUS: ("ddr.radius", "r", True), K.P_INV_RADIUS: ("ddr.radius", "1/r", True),
+    K.P_MAX_DISP: ("ddr.radius", "r/2", True), K.P_OUT_LIMIT: ("ddr.radius", "r", True),
+    K.P_COINCIDENT2: ("ddr.radius", f"({COINCIDENT:g} r)^2", True),
+    K.P_REST: ("ddr.rest_density", "rho0", False), K.P_K: ("ddr.stiffness", "k", False),
+    K.P_KNEAR: ("ddr.near_stiffness", "kn", False),
+    K.P_GRAV_DT2: ("ddr.gravity", "G dt^2", False),
+    K.P_WALL_DT2: ("ddr.wall_response", "response dt^2", False),
+    K.P_OBST_DT2: ("ddr.obstacle_response", "response dt^2", False),
+    K.P_SIGMA: ("ddr.viscosity_linear", "sigma", False),
+    K.P_BETA: ("ddr.viscosity_quadratic", "beta", False),
+    K.P_WIDTH: ("domain.size", "width", False), K.P_HEIGHT: ("domain.size", "height", False),
+}
+
+
+def _value(sc: Scenario, key: str) -> float:
+    table, name = key.split(".")
+    value = getattr(getattr(sc, table), name)
+    return max(abs(v) for v in value) if isinstance(value, list) else value
+
+
+def block_speed(b) -> float:
+    """The largest initial speed of a block: jitter in each component plus its velocity."""
+    jitter = DEFAULT_JITTER if b.jitter is None else b.jitter
+    return math.sqrt(2.0) * jitter + math.hypot(*b.velocity)
+
+
+def derived_problems(sc: Scenario, n: int) -> list[tuple[str, str]]:
+    """What a run computes from the scenario, checked before anything is built: the kernel
+    parameters (finite in the compute precision; the radius's not underflowing to 0),
+    positions and initial speeds that fit where they are computed and stored, the kinetic
+    energy in float64, the pointers' rows and the neighbour grid's size."""
+    sim = sc.simulation
+    prec = sim.precision
+    out: list[tuple[str, str]] = []
+    try:
+        prm64 = parameter_vector(sc, np.float64)
+    except OverflowError:  # (1e-6 r)^2 in Python floats
+        return [("ddr.radius", f"expected a radius whose kernel parameters fit float64 "
+                 f"(({COINCIDENT:g} r)^2 <= {fmt(FLOAT_MAX['float64'])}), got "
+                 f"{fmt(sc.ddr.radius)}")]
+    with np.errstate(all="ignore"):  # an overflow in the cast is what is checked
+        prm = prm64.astype(prec)
+    seen = set()
+    for idx, (key, name, nonzero) in PARAMETER_KEYS.items():
+        if key in seen:
+            continue
+        got = fmt(_value(sc, key))
+        if not (np.isfinite(prm64[idx]) and np.isfinite(prm[idx])):
+            out.append((key, f"expected a value whose kernel parameter {name} fits "
+                        f"simulation.precision = \"{prec}\" (<= {fmt(FLOAT_MAX[prec])}), got "
+                        f"{got} ({name} = {fmt(prm64[idx])})"))
+            seen.add(key)
+        elif nonzero and prm[idx] == 0:
+            out.append((key, f"expected a value whose kernel parameter {name} stays above 0 "
+                        f"in simulation.precision = \"{prec}\", got {got} ({name} underflows "
+                        "to 0)"))
+            seen.add(key)
+    if out:
+        return out
+    w, h = sc.domain.size
+    extent = max([w, h] + [abs(v) for b in sc.fluid for v in b.region])
+    out += position_problem(sc, extent, sc.ddr.radius, "ddr.radius",
+                            "ddr.radius: how far a particle may leave the box")
+    speeds = []
+    for i, b in enumerate(sc.fluid):
+        jitter = DEFAULT_JITTER if b.jitter is None else b.jitter
+        key = f"fluid.{i}.jitter" if math.sqrt(2.0) * jitter >= math.hypot(*b.velocity) \
+            else f"fluid.{i}.velocity"
+        speeds.append((key, block_speed(b)))
+    out += speed_problems(sc, speeds, n, 0.5)
+    out += pointer_problems(sc)
+    _, ncx, ncy, _ = grid_shape(w, h, sc.ddr.radius, n, CELLS_PER_RADIUS)
+    out += grid_problem("domain.size", ncx, ncy, "domain.size over ddr.radius")
+    return out
+
+
+def pointer_problems(sc: Scenario) -> list[tuple[str, str]]:
+    """A pointer's rows in the compute precision (its centre where it moves to by the last
+    step, radius^2) and the largest displacement it gives (radius x strength) must be
+    finite."""
+    prec = sc.simulation.precision
+    lim = FLOAT_MAX[prec]
+    steps = DEFAULT_STEPS if sc.simulation.steps is None else sc.simulation.steps
+    out = []
+    for i, it in enumerate(sc.interactions):
+        end = max(abs(c) for c in it.center) + max(abs(v) for v in it.velocity) * steps
+        if not end <= lim:
+            out.append((f"interactions.{i}.velocity", f"expected a centre that stays within "
+                        f"simulation.precision = \"{prec}\" over the run (|center| + "
+                        f"|velocity| x steps <= {fmt(lim)}), got {fmt(end)}"))
+        if not it.radius * it.radius <= lim:
+            out.append((f"interactions.{i}.radius", f"expected radius^2 <= {fmt(lim)} "
+                        f"(simulation.precision = \"{prec}\"), got radius {fmt(it.radius)}"))
+        elif not it.radius * it.strength <= lim:
+            out.append((f"interactions.{i}.strength", f"expected a largest pointer "
+                        f"displacement radius x strength <= {fmt(lim)} (simulation.precision "
+                        f"= \"{prec}\"), got {fmt(it.radius * it.strength)}"))
+    return out
 
 
 class DDRSpec(ModelSpec):
@@ -120,6 +244,12 @@ class DDRSpec(ModelSpec):
             if w > 0 and h > 0 and not (0 <= x0 and x1 <= w and 0 <= y0 and y1 <= h):
                 out.append((f"fluid.{i}.region", f"expected a region inside the domain "
                             f"[0, 0, {w:g}, {h:g}], got {b.region}"))
+            if b.spacing is None:  # the lattice the model builds for count, bounded
+                try:
+                    count_lattice(b.region, b.count)
+                except ValueError as exc:
+                    out.append((f"fluid.{i}.region", str(exc)))
+                    continue
             n = block_count(sc, b)
             s = block_spacing(sc, b)
             if n < 1:
@@ -167,7 +297,7 @@ class DDRSpec(ModelSpec):
                 out.append((key, f"expected pressures that fit "
                             f"{where(sim.precision, outp.precision, field in fields)} ({what} "
                             f"<= {fmt(lim)}), got {what} = {fmt(value)}"))
-        return out
+        return out + derived_problems(sc, n_particles)
 
     def block_spacing(self, sc: Scenario, block) -> float | None:
         return block_spacing(sc, block)
@@ -180,10 +310,9 @@ class DDRSpec(ModelSpec):
         """Rows of a block filled from the bottom may end with a partial row."""
         out = []
         for b in sc.fluid:
-            x0, y0, x1, y1 = b.region
             s = block_spacing(sc, b)
             if s is None:
-                s = float(math.sqrt((x1 - x0) * (y1 - y0) / b.count))
+                s = count_spacing(b.region, b.count)
             nx, ny = lattice_shape(b.region, s)
             n = nx * ny if b.count is None else b.count
             nx = max(1, min(nx, n))

@@ -28,6 +28,7 @@ from sphcli.numerics.sph_kernels import (
     normalisation,
 )
 from sphcli.scenario.geometry import inside_obstacles, obstacle_depth
+from sphcli.scenario.limits import frame_value_problem
 from sphcli.scenario.schema import Scenario
 
 # grid cell = support / CELLS_PER_SUPPORT. With lane-structured sums (lanes.py) wide cells
@@ -96,6 +97,34 @@ def fluid_particles(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray,
     v = np.concatenate(vel)
     keep = ~inside_obstacles(sc, x, 0.5 * dx)
     return x[keep], v[keep]
+
+
+def parameter_vector(sc: Scenario, kid: int, h: float, support: float, mass: float,
+                     c0: float) -> np.ndarray:
+    """Every number the kernels take (kernels.P_*); the spec's check_values asks for it
+    too (each entry must be finite)."""
+    p = sc.sph
+    sigma, sigma_d = normalisation(kid, h)
+    prm = np.zeros(K.N_PARAMS)
+    prm[K.P_INV_H] = 1.0 / h
+    prm[K.P_H] = h
+    prm[K.P_SIGMA] = sigma
+    prm[K.P_SIGMA_D] = sigma_d
+    prm[K.P_SUPPORT2] = support**2
+    prm[K.P_MASS] = mass
+    prm[K.P_RHO0] = p.rest_density
+    prm[K.P_B] = p.rest_density * c0**2 / p.gamma
+    prm[K.P_GAMMA] = p.gamma
+    prm[K.P_C0] = c0
+    prm[K.P_ALPHA] = p.alpha
+    prm[K.P_ETA2] = 0.01 * h**2
+    prm[K.P_GX], prm[K.P_GY] = p.gravity
+    prm[K.P_RAMP] = p.gravity_ramp
+    prm[K.P_CFL] = p.cfl
+    prm[K.P_DT_FIXED] = p.dt or 0.0
+    prm[K.P_CLAMP] = 1.0 if p.negative_pressure == "clamp" else 0.0
+    prm[K.P_MAX_DISP] = h
+    return prm
 
 
 class WCSPHModel(Model):
@@ -177,28 +206,8 @@ class WCSPHModel(Model):
         return np.ascontiguousarray(xw[order] if n else xw.reshape(0, 2)), start
 
     def parameter_vector(self) -> np.ndarray:
-        p = self.scenario.sph
-        sigma, sigma_d = normalisation(self.kid, self.h)
-        prm = np.zeros(K.N_PARAMS)
-        prm[K.P_INV_H] = 1.0 / self.h
-        prm[K.P_H] = self.h
-        prm[K.P_SIGMA] = sigma
-        prm[K.P_SIGMA_D] = sigma_d
-        prm[K.P_SUPPORT2] = self.support**2
-        prm[K.P_MASS] = self.mass
-        prm[K.P_RHO0] = p.rest_density
-        prm[K.P_B] = p.rest_density * self.c0**2 / p.gamma
-        prm[K.P_GAMMA] = p.gamma
-        prm[K.P_C0] = self.c0
-        prm[K.P_ALPHA] = p.alpha
-        prm[K.P_ETA2] = 0.01 * self.h**2
-        prm[K.P_GX], prm[K.P_GY] = p.gravity
-        prm[K.P_RAMP] = p.gravity_ramp
-        prm[K.P_CFL] = p.cfl
-        prm[K.P_DT_FIXED] = p.dt or 0.0
-        prm[K.P_CLAMP] = 1.0 if p.negative_pressure == "clamp" else 0.0
-        prm[K.P_MAX_DISP] = self.h
-        return prm
+        return parameter_vector(self.scenario, self.kid, self.h, self.support, self.mass,
+                                self.c0)
 
     def _start(self) -> None:
         self._accelerations(0.0)
@@ -325,6 +334,9 @@ class WCSPHModel(Model):
         and the file's float32 positions differ)."""
         if position.shape != (self.n, 2) or velocity.shape != (self.n, 2):
             raise ValueError(f"expected {self.n} particles, the frame has {position.shape[0]}")
+        problem = frame_value_problem(position, velocity, np.float64)
+        if problem is not None:
+            raise ValueError(problem)
         self.x[...] = np.asarray(position, np.float64) + self.offset
         self.v[...] = velocity
         self.ids[...] = np.arange(self.n)

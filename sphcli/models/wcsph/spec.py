@@ -4,10 +4,12 @@ stability facts (docs/models/wcsph.md)."""
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
 from sphcli.models.base import CostFacts, ExportFacts, Knob, Lattice, ModelSpec, StabilityFacts
+from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.model import (
     CELLS_PER_PARTICLE,
     MAX_CHUNKS,
@@ -15,16 +17,25 @@ from sphcli.models.wcsph.model import (
     WCSPHModel,
     cells_per_support,
     observables_for,
+    parameter_vector,
     sound_speed,
 )
 from sphcli.models.wcsph.params import SPH, Reference
 from sphcli.models.wcsph.walls import wall_layers, wall_particles
 from sphcli.numerics.grid import grid_shape
-from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR
+from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR, lattice_sum
 from sphcli.scenario.checks import total_errors
 from sphcli.scenario.geometry import inside_obstacles, lattice_shape
-from sphcli.scenario.limits import FLOAT_MAX, fmt
-from sphcli.scenario.schema import MAX_PARTICLES, F, Scenario
+from sphcli.scenario.limits import (
+    FLOAT_MAX,
+    INT64_SAFE,
+    MAX_FRAMES,
+    fmt,
+    grid_problem,
+    position_problem,
+    speed_problems,
+)
+from sphcli.scenario.schema import MAX_PARTICLES, MAX_STEPS, F, Scenario
 
 FIELDS = ("velocity", "density", "pressure")
 DENSITY_MARGIN = 2.0  # stored density up to 2 rho0 (far beyond weak compression)
@@ -49,19 +60,200 @@ def geometry(sc: Scenario) -> tuple[float, float, float, int]:
 
 
 def time_step(sc: Scenario) -> float:
-    """The time step the adaptive scheme takes at the expected speed (or sph.dt)."""
+    """The time step the adaptive scheme takes at the expected speed (or sph.dt). In
+    numpy float64 arithmetic (the same values as Python floats), so that at the extremes
+    it is 0 or inf instead of raising (validation checks it is finite and positive)."""
     p = sc.sph
     if p.dt is not None:
         return p.dt
     h, _, _, _ = geometry(sc)
     c0, v_max = sound_speed(sc)
-    dt = p.cfl * h / (c0 + v_max)
-    g = math.hypot(*p.gravity)
-    if g > 0:
-        dt = min(dt, p.cfl * math.sqrt(h / g))
-    if p.alpha > 0:
-        dt = min(dt, h / (p.alpha * c0))
-    return dt
+    h, c0, v_max, cfl = np.float64(h), np.float64(c0), np.float64(v_max), np.float64(p.cfl)
+    with np.errstate(all="ignore"):
+        dt = cfl * h / (c0 + v_max)
+        g = np.float64(math.hypot(*p.gravity))
+        if g > 0:
+            dt = min(dt, cfl * np.sqrt(h / g))
+        if p.alpha > 0:
+            dt = min(dt, h / (np.float64(p.alpha) * c0))
+    return float(dt)
+
+
+def _limiter(sc: Scenario) -> str:
+    """The key that sets the estimated time step (for messages)."""
+    p = sc.sph
+    if p.dt is not None:
+        return "sph.dt"
+    h, _, _, _ = geometry(sc)
+    c0, v_max = sound_speed(sc)
+    with np.errstate(all="ignore"):
+        cfl_dt = np.float64(p.cfl) * h / (np.float64(c0) + v_max)
+        visc_dt = h / (np.float64(p.alpha) * c0) if p.alpha > 0 else math.inf
+    return "sph.alpha" if visc_dt < cfl_dt else "sph.cfl"
+
+
+MIN_NORMAL = sys.float_info.min  # the smallest normal float64
+RHO_FLOOR = 1e-3  # densities down to rho0 / 1000 keep p / rho^2 finite
+
+
+def _pressure_driver(sc: Scenario) -> str:
+    """The key that sets the pressure scale rho0 c0^2 / gamma (for messages)."""
+    p = sc.sph
+    return ("sph.sound_speed" if p.sound_speed is not None else
+            "sph.max_velocity" if p.max_velocity is not None else
+            "sph.rest_density" if p.rest_density > 1e150 else "sph.gravity")
+
+
+# kernel parameters (kernels.P_*) that must stay finite and above 0, and the key that sets
+# each; the others are keys as given (finite by the schema) or checked on their own
+_NONZERO = {K.P_INV_H: "1/h", K.P_H: "h", K.P_SIGMA: "sigma", K.P_SIGMA_D: "sigma'",
+            K.P_SUPPORT2: "support^2", K.P_ETA2: "0.01 h^2", K.P_MAX_DISP: "h"}
+
+
+def derived_problems(sc: Scenario) -> list[tuple[str, str]]:
+    """What a run computes from the scenario, checked before anything is built: the kernel
+    parameters (finite, and those that divide above 0), the pressure at 2 rho0, the time
+    step and the number of steps and frames it gives, wall particles, positions and
+    initial speeds that fit where they are computed and stored, and the neighbour grid."""
+    sim, p, outp = sc.simulation, sc.sph, sc.output
+    dx = sim.spacing
+    kid = KERNEL_IDS[p.kernel]
+    h, support, pad, layers = geometry(sc)
+    c0, v_max = sound_speed(sc)
+    out: list[tuple[str, str]] = []
+    # the kernels' normalisation divides by h^2 (compiled: a division by 0 raises)
+    if not (math.isfinite(support) and h * h > 0):
+        return [("simulation.spacing", f"expected a spacing whose smoothing length h and "
+                 f"h^2 are finite and above 0 in float64, got {fmt(dx)} (h = {fmt(h)})")]
+    with np.errstate(all="ignore"):
+        try:
+            ls = np.float64(lattice_sum(kid, h, dx))
+            prm = parameter_vector(sc, kid, np.float64(h), np.float64(support),
+                                   np.float64(p.rest_density) / ls, np.float64(c0))
+        except (ZeroDivisionError, OverflowError):  # the kernel's normalisation
+            return [("simulation.spacing", f"expected a spacing whose kernel normalisation "
+                     f"({p.kernel}) is finite and above 0 in float64, got {fmt(dx)}")]
+        mass = np.float64(p.rest_density) / ls
+    for idx, name in _NONZERO.items():
+        if not (np.isfinite(prm[idx]) and prm[idx] != 0):
+            state = "underflows to 0" if prm[idx] == 0 else f"= {fmt(prm[idx])}"
+            return [("simulation.spacing", f"expected a spacing whose kernel parameter "
+                     f"{name} is finite and above 0 in float64, got {fmt(dx)} ({name} "
+                     f"{state})")]
+    if not (np.isfinite(mass) and mass > 0):
+        key, v = (("sph.rest_density", p.rest_density) if np.isfinite(ls) and ls > 0
+                  else ("simulation.spacing", dx))
+        return [(key, f"expected a particle mass rho0 / sum W that is finite and above 0 "
+                 f"in float64, got {fmt(v)} (mass = {fmt(mass)})")]
+    driver = _pressure_driver(sc)
+    scale = p.rest_density * c0 * c0 / p.gamma
+    if not scale >= MIN_NORMAL:  # the wall pressure divides by it
+        return [(driver, f"expected a pressure scale rho0 c0^2 / gamma above "
+                 f"{fmt(MIN_NORMAL)} (float64), got {fmt(p.rest_density)} x {fmt(c0)}^2 / "
+                 f"{fmt(p.gamma)} = {fmt(scale)}")]
+    low = math.sqrt(MIN_NORMAL) / RHO_FLOOR
+    high = math.sqrt(FLOAT_MAX["float64"]) / DENSITY_MARGIN
+    if not low <= p.rest_density <= high:  # p / rho^2 from rho0 / 1000 to 2 rho0
+        out.append(("sph.rest_density", f"expected rho0 whose squared densities stay normal "
+                    f"in float64 ({fmt(low)} <= rho0 <= {fmt(high)}), got "
+                    f"{fmt(p.rest_density)}"))
+    # the viscous time step h / (alpha c0) divides by it (compiled: a division by 0 raises)
+    if p.alpha > 0 and not p.alpha * c0 > 0:
+        out.append(("sph.alpha", f"expected alpha x c0 above 0 in float64 (the viscous "
+                    f"time step h / (alpha c0)), got {fmt(p.alpha)} x {fmt(c0)} = 0"))
+    if scale > 0 and (p.gamma * math.log(DENSITY_MARGIN) + math.log(scale)
+                      > math.log(FLOAT_MAX["float64"])):
+        out.append(("sph.gamma", f"expected a pressure at {DENSITY_MARGIN:g} rho0 that fits "
+                    f"float64 (rho0 c0^2 / gamma x {DENSITY_MARGIN:g}^gamma <= "
+                    f"{fmt(FLOAT_MAX['float64'])}), got gamma = {fmt(p.gamma)}"))
+    out += wall_problems(sc)
+    if out:
+        return out
+    w, hgt = sc.domain.size
+    extent = max([w, hgt] + [abs(v) for b in sc.fluid for v in b.region]
+                 + [max(abs(v) for v in o.region) if o.shape == "rectangle"
+                    else max(abs(c) for c in o.center) + o.radius for o in sc.obstacles])
+    out += position_problem(sc, extent, pad, "simulation.spacing",
+                            "the wall layers behind the box sides")
+    n = sum(b.count for b in SPEC.lattices(sc))
+    speeds = []
+    for i, b in enumerate(sc.fluid):
+        jitter = b.jitter or 0.0
+        key = f"fluid.{i}.jitter" if math.sqrt(2.0) * jitter >= math.hypot(*b.velocity) \
+            else f"fluid.{i}.velocity"
+        speeds.append((key, math.sqrt(2.0) * jitter + math.hypot(*b.velocity)))
+    out += speed_problems(sc, speeds, n, float(mass))
+    if out:
+        return out
+    dt = time_step(sc)
+    if not (math.isfinite(dt) and dt > 0):
+        key = _limiter(sc)
+        out.append((key, f"expected a time step that is finite and above 0, got dt = "
+                    f"{fmt(dt)} (from {key})"))
+        return out
+    if p.dt is None:  # the first adaptive step also sees the jitter (time_step does not)
+        fastest = max(math.sqrt(2.0) * (b.jitter or 0.0) + math.hypot(*b.velocity)
+                      for b in sc.fluid)
+        with np.errstate(all="ignore"):
+            dt = min(dt, float(np.float64(p.cfl) * h / (np.float64(c0) + fastest)))
+    if sim.t_end is not None:
+        steps = sim.t_end / dt if dt > 0 else math.inf
+        if sim.steps is None and steps > MAX_STEPS:
+            out.append(("simulation.t_end", f"expected a run of at most {MAX_STEPS:.3g} "
+                        f"steps (t_end / dt, dt = {fmt(dt)} s from {_limiter(sc)}), got "
+                        f"{fmt(steps)} steps"))
+        elif not steps <= INT64_SAFE:
+            out.append(("simulation.t_end", f"expected t_end / dt <= {fmt(INT64_SAFE)} "
+                        f"(dt = {fmt(dt)} s from {_limiter(sc)}), got {fmt(steps)}"))
+        if outp.interval is not None and not sim.t_end / outp.interval <= MAX_FRAMES:
+            out.append(("output.interval", f"expected at most {MAX_FRAMES:.3g} frames "
+                        f"(t_end / interval), got {fmt(sim.t_end / outp.interval)}"))
+    if out:
+        return out
+    n_walls = SPEC.wall_count(sc)
+    _, ncx, ncy, _ = grid_shape(w + 2 * pad, hgt + 2 * pad, support, n + n_walls,
+                                cells_per_support(p.kernel), CELLS_PER_PARTICLE)
+    out += grid_problem("domain.size", ncx, ncy, "the padded box over the kernel support")
+    return out
+
+
+def wall_problems(sc: Scenario) -> list[tuple[str, str]]:
+    """Wall particles the model would build, bounded before it builds them: the layers
+    behind the box sides, the lattice of a rectangle obstacle (its band is cut from it)
+    and the rings of a circle."""
+    dx = sc.simulation.spacing
+    w, h = sc.domain.size
+    layers = wall_layers(sc)
+    out = []
+    sides = 2 * layers * (w / dx + h / dx + 2 * layers)
+    if not sides <= MAX_PARTICLES:
+        out.append(("simulation.spacing", f"expected at most {MAX_PARTICLES} wall particles "
+                    f"along the box sides ({layers} layers), got about {fmt(sides)}"))
+    pad = (layers + 1) * dx
+    for i, o in enumerate(sc.obstacles):
+        box = o.region if o.shape == "rectangle" else \
+            [o.center[0] - o.radius, o.center[1] - o.radius, o.center[0] + o.radius,
+             o.center[1] + o.radius]
+        if not (box[0] < w + pad and box[2] > -pad and box[1] < h + pad and box[3] > -pad):
+            out.append((f"obstacles.{i}", f"expected an obstacle that reaches into the box "
+                        f"and its wall layers [{fmt(-pad)}, {fmt(-pad)}, {fmt(w + pad)}, "
+                        f"{fmt(h + pad)}] (its wall particles would lie outside the "
+                        f"neighbour grid), got one within [{', '.join(fmt(v) for v in box)}]"))
+            continue
+        if o.shape == "rectangle":
+            x0, y0, x1, y1 = o.region
+            sites = max(1.0, (x1 - x0) / dx) * max(1.0, (y1 - y0) / dx)
+            if not sites <= 4 * MAX_PARTICLES:
+                out.append((f"obstacles.{i}.region", f"expected a rectangle of at most "
+                            f"{4 * MAX_PARTICLES} lattice sites at simulation.spacing "
+                            f"(its wall band is cut from them), got about {fmt(sites)}"))
+        else:
+            ring = layers * (2 * math.pi * o.radius / dx + 1)
+            if not ring <= MAX_PARTICLES:
+                out.append((f"obstacles.{i}.radius", f"expected a circle of at most "
+                            f"{MAX_PARTICLES} wall particles at simulation.spacing, got "
+                            f"about {fmt(ring)}"))
+    return out
 
 
 def site_errors(sc: Scenario, chunk: int = 1_000_000) -> list[tuple[str, str]]:
@@ -183,9 +375,7 @@ class WCSPHSpec(ModelSpec):
         p = sc.sph
         c0, v_max = sound_speed(sc)
         scale = p.rest_density * c0 * c0 / p.gamma
-        driver = ("sph.sound_speed" if p.sound_speed is not None else
-                  "sph.max_velocity" if p.max_velocity is not None else
-                  "sph.rest_density" if p.rest_density > 1e150 else "sph.gravity")
+        driver = _pressure_driver(sc)
         if not math.isfinite(scale):
             out.append((driver, f"expected a pressure scale rho0 c0^2 / gamma within float64 "
                         f"range, got {fmt(p.rest_density)} x {fmt(c0)}^2 / {fmt(p.gamma)}"))
@@ -198,6 +388,8 @@ class WCSPHSpec(ModelSpec):
             out.append((driver, f"expected pressures that fit output.precision = "
                         f"\"{outp.precision}\" (rho0 c0^2 / gamma <= "
                         f"{fmt(limit('pressure'))}), got {fmt(scale)}"))
+        if not out:
+            out.extend(derived_problems(sc))
         if not out:
             out.extend(site_errors(sc))
         return out
@@ -251,17 +443,42 @@ class WCSPHSpec(ModelSpec):
 
     # --- cost, rendering, export, studies ----------------------------------------------
     def cost(self, sc: Scenario, n: int, n_walls: int) -> CostFacts:
+        # Work per step besides the fluid particles' (1 thread, 2026-12-14: 100 fluid
+        # particles in strips and squares of 2.4e3-2.4e5 wall particles and 6e3-3.9e5 grid
+        # cells, least squares, each point within 15 %): a wall particle's pressure
+        # extrapolation 1.65e-8 s (any kernel), a cell of the grid's counting sort 1.7e-9 s
+        rate_wall, rate_cell = 1.65e-8, 1.7e-9
         sim = sc.simulation
         dt = time_step(sc)
-        steps = math.inf
-        if sim.t_end is not None:
-            steps = math.ceil(sim.t_end / dt)
-        if sim.steps is not None:
-            steps = min(steps, sim.steps)
-        steps = int(steps)
-        if sc.output.interval is not None and sim.t_end is not None:
-            frames = int(math.floor(sim.t_end / sc.output.interval + 1e-9)) + 2
+        cap = 2**62  # "more than can be run": absurd inputs give the guard a number
+
+        def count(x: float) -> int:  # whole steps for x steps' worth of time
+            return min(cap, math.ceil(x - 1e-9)) if math.isfinite(x) else cap
+
+        def per(t: float) -> float:  # steps' worth of t seconds
+            return t / dt if dt > 0 else math.inf
+
+        interval = sc.output.interval
+        if sim.t_end is not None and interval is not None:
+            # the step is shortened to land on every output time: an interval takes
+            # ceil(interval / dt) steps (at least one), and each ends with a frame
+            whole = sim.t_end / interval + 1e-9
+            n_int = min(cap, math.floor(whole)) if math.isfinite(whole) else cap
+            rest = sim.t_end - n_int * interval if n_int < 2**52 else 0.0
+            tail = rest > 1e-9 * interval
+            each = max(1, count(per(interval)))
+            steps = min(cap, n_int * each + (count(per(rest)) if tail else 0))
+            frames = min(cap, 1 + n_int + tail)
+        elif sim.t_end is not None:
+            steps = count(per(sim.t_end))
+            frames = None
         else:
+            steps = cap if sim.steps is None else sim.steps
+            frames = None
+        if sim.steps is not None and sim.steps < steps:
+            steps = sim.steps
+            frames = None if frames is None else min(frames, steps // each + 2)
+        if frames is None:
             frames = steps // sim.output_every + 2
         frames = min(frames, steps + 1)
         # obstacles are wall particles: counted per wall particle
@@ -283,7 +500,8 @@ class WCSPHSpec(ModelSpec):
                          steps=steps, substeps=1, frames=frames, dt=dt, open_lattice=True,
                          reach_name="kernel support", calibration=doc, calibration_key=key,
                          grid_bytes=2.0 * 8 * (ncx * ncy + 1),
-                         extra_bytes=2.0 * 8 * max(1, min(MAX_CHUNKS, n // 256)))
+                         extra_bytes=2.0 * 8 * max(1, min(MAX_CHUNKS, n // 256)),
+                         step_seconds=rate_wall * n_walls + rate_cell * ncx * ncy)
 
     def field_range(self, sc: Scenario, field: str) -> tuple[float, float]:
         """density: rho0 (1 -+ 5 %) (weak compression keeps it within about 1 %, a free
