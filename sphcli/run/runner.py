@@ -405,6 +405,8 @@ def _resume_claimed(path: Path, *, threads, should_stop, progress_factory, xdmf)
         candidates = [c for c in tr.checkpoints()
                       if c.frames == 0 or int(steps[c.frames - 1]) <= c.step]
         divergence = tr.divergence
+        n_file = tr.n_particles("fluid")
+        fields_file = [f for f in tr.fields("fluid") if f != "position"]
     if status == "completed":
         return None
     if status == "diverged":
@@ -417,6 +419,10 @@ def _resume_claimed(path: Path, *, threads, should_stop, progress_factory, xdmf)
     sc = loaded.scenario
     driver.set_threads(threads)
     model = driver.build_model(sc)
+    if model.n != n_file or sorted(fields_file) != sorted(sc.output.fields):
+        raise InputError(f"{path}: the stored scenario builds {model.n} particles with fields "
+                         f"{sorted(sc.output.fields)}, the file holds {n_file} with "
+                         f"{sorted(fields_file)}: not this file's scenario; cannot resume")
     if started_from and not (candidates and model.can_checkpoint):
         source = started_from.rsplit(": ", 1)[0]
         raise InputError(f"{path}: the run started from {source} and the file holds no "

@@ -341,3 +341,27 @@ def test_wcsph_stop_and_resume_is_identical(tmp_path):
     res = resume_file(out, threads=2, xdmf=False)
     assert res.status == "completed" and res.extra["resumed_from_step"] > 0
     identical(out, ref)
+
+
+def test_resume_refuses_a_stored_scenario_that_does_not_build_the_files_particles(tmp_path):
+    """A crafted file whose stored scenario builds another particle count: one line, exit
+    2, before anything runs (it used to crash at the first checkpoint save)."""
+    out = tmp_path / "m.h5"
+    calls = {"n": 0}
+
+    def stop():
+        calls["n"] += 1
+        return calls["n"] > 3
+
+    assert run_to_file(small(300), out, threads=1, xdmf=False,
+                       should_stop=stop).status == "interrupted"
+    with h5py.File(out, "r+") as f:
+        text = f["parameters"].attrs["scenario"]
+        text = text.decode() if isinstance(text, bytes) else str(text)
+        f["parameters"].attrs["scenario"] = text.replace("count = 100", "count = 70")
+    r = invoke("resume", out, "--threads", 1)
+    assert r.exit_code == 2
+    fields = "['density', 'pressure', 'velocity']"
+    assert r.output == (f"error: {out}: the stored scenario builds 70 particles with fields "
+                        f"{fields}, the file holds 100 with {fields}: not this file's "
+                        "scenario; cannot resume\n")

@@ -161,7 +161,9 @@ def test_killed_runs_open_and_resume_to_the_uninterrupted_file(tmp_path, model):
             tr = Trajectory(out)
         with tr:
             n = tr.n_frames
-            assert n >= 1 and tr.status in ("running", "completed")
+            # a kill between the skeleton's link into place and the first frame's commit
+            # leaves 0 frames (the contract: every frame committed before the kill)
+            assert n >= 0 and tr.status in ("running", "completed")
             mid_run += tr.status == "running"
             assert np.array_equal(tr.steps(), ref_steps[:n])
             for k in range(n):
