@@ -77,6 +77,19 @@ def _same_run_setup(usable: list[Member]) -> None:
                              f"force (force.py)")
 
 
+def _same_particle_count(folder, usable: list[Member]) -> None:
+    """LagrangeBench batches trajectories of one particle count: its Trainer fails on
+    mixed counts ("vmap got inconsistent sizes" at batch size 1, "all input arrays must
+    have the same shape" at 2, measured with lagrangebench 0.2.0)."""
+    counts = sorted({m.n_particles for m in usable})
+    if len(counts) > 1:
+        raise InputError(f"{folder}: members hold {counts[0]} to {counts[-1]} particles; a "
+                         f"LagrangeBench dataset needs one particle count (its Trainer "
+                         f"stacks trajectories): keep the count per seed (randomize."
+                         f"fluid_scale = [1.0, 1.0], or count with spacing = \"rest\" for "
+                         f"the thesis model), or export --format gns")
+
+
 def _equal_lengths(splits: dict[str, list[Member]]) -> None:
     for name, members in splits.items():
         lengths = {m.n_frames for m in members}
@@ -249,6 +262,8 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
     for m in usable:
         check_spacing(m)
     _same_run_setup(usable)
+    if fmt == "lagrangebench":
+        _same_particle_count(found.folder, usable)
     case = _case(case, usable[0].facts.model)
     splits = split_by_seed(usable, ratio)
     _equal_lengths(splits)

@@ -421,3 +421,29 @@ def test_wcsph_sweep_exports_with_its_wall_particles(tmp_path):
     force = importlib.util.module_from_spec(spec_force)
     spec_force.loader.exec_module(force)
     np.testing.assert_allclose(np.asarray(force.force_fn(np.zeros(2))), [0.0, -9.81])
+
+
+def test_lagrangebench_refuses_members_of_different_particle_counts(tmp_path):
+    """A numeric spacing with a drawn block size gives every seed its own count: its
+    Trainer cannot stack such trajectories, so the export says so (GNS takes them)."""
+    scene = tmp_path / "counts.toml"
+    scene.write_text(TINY.replace('count = 60\nspacing = "rest"', "spacing = 2.0")
+                     .replace("fluid_scale = [0.9, 1.1]", "fluid_scale = [0.7, 1.0]"))
+    sweep = tmp_path / "sweep"
+    r = invoke("sweep", scene, "--seeds", 4, "-o", sweep, "--jobs", 1, "--threads", 1, "-q")
+    assert r.exit_code == 0, r.output
+    counts = set()
+    for row in read_manifest(sweep)["members"]:
+        with h5py.File(sweep / row["path"], "r") as f:
+            counts.add(f["particles/fluid/position/value"].shape[1])
+    assert len(counts) > 1
+    r = invoke("export", sweep, "--format", "lagrangebench", "-o", tmp_path / "ds")
+    assert r.exit_code == 2
+    assert r.stderr == (f"error: {sweep}: members hold {min(counts)} to {max(counts)} "
+                        "particles; a LagrangeBench dataset needs one particle count (its "
+                        "Trainer stacks trajectories): keep the count per seed (randomize."
+                        "fluid_scale = [1.0, 1.0], or count with spacing = \"rest\" for the "
+                        "thesis model), or export --format gns\n")
+    assert not (tmp_path / "ds").exists()
+    r = invoke("export", sweep, "--format", "gns", "-o", tmp_path / "gns")
+    assert r.exit_code == 0, r.output
