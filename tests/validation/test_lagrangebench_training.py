@@ -142,6 +142,9 @@ def test_lagrangebench_trains_on_the_wcsph_dam_break_export(wcsph_report):
     assert all(report["splits"][s]["types"] == [0, 1] for s in ("train", "valid", "test"))
 
 
+@pytest.mark.xfail(strict=True, reason="issue 19 point 2, open: the export's bounds start below 0 "
+                   "(wall layers), LagrangeBench's cell list covers [0, box): 60 of 4974 "
+                   "wall-wall edges missed (measured 2026-12-17)")
 def test_lagrangebench_builds_the_whole_radius_graph_of_the_wcsph_export(wcsph_report):
     """The graph LagrangeBench's neighbour search (jax_md's free-space cell list, which
     covers [0, box) in each dimension) builds for the first training sample holds every
