@@ -189,7 +189,7 @@ def test_bad_members_exit_2_before_anything_runs(tmp_path, tiny):
     # the middle of a validation line is the scenario loader's wording
     assert lines[1].startswith(f"error: {t}: simulation.steps: ")
     assert lines[1].endswith(", got -3 (set by --set)")
-    assert lines[2] == f"error: {t}: ddr.stifness: unknown key (set by --vary)"
+    assert lines[2] == f"error: {t}: ddr.stifness: unknown key (did you mean stiffness?) (set by --vary)"
     assert lines[3].startswith(f"error: {t}: ddr.rest_density: ")
     assert lines[3].endswith(", got -1 (set by --vary)")
     assert not out.exists()  # nothing created, nothing run

@@ -38,7 +38,7 @@ shape = "triangle"
 """
     assert errors_of(text, tmp_path) == [
         'S: simulation.steps: expected an integer, got "many"',
-        "S: simulation.substep: unknown key",
+        "S: simulation.substep: unknown key (did you mean substeps?)",
         "S: fluid.0.region: expected at least 4 items, got 3",
         "S: fluid.0.count: expected >= 1, got 0",
         "S: ddr.radius: expected a finite number, got nan",
@@ -99,7 +99,7 @@ def test_overrides_are_validated_and_marked(tmp_path):
         load_scenario(base, [parse_set("ddr.stiffnes=1"), parse_set("ddr.gravity=\"x\"")])
     assert sorted(exc.value.problems) == [
         f"{base}: ddr.gravity: expected a number, got \"x\" (set by --set)",
-        f"{base}: ddr.stiffnes: unknown key (set by --set)",
+        f"{base}: ddr.stiffnes: unknown key (did you mean stiffness?) (set by --set)",
     ]
 
 
