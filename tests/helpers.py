@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import resource
+import subprocess
 from pathlib import Path
 
+import pytest
 from click.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,3 +57,39 @@ def invoke(*args, catch_exceptions: bool = False, command=None):
 def invoke_caught(*args, command=None):
     """As `invoke`, with click catching exceptions (result.exception holds them)."""
     return invoke(*args, catch_exceptions=True, command=command)
+
+
+@contextlib.contextmanager
+def memory_cap(extra: int = 2 * 2**30):
+    """Address space limited to what the process uses now plus `extra`: a read that would
+    allocate gigabytes fails (MemoryError) instead of exhausting the machine."""
+    with open("/proc/self/status") as fh:
+        size = next(int(line.split()[1]) * 1024 for line in fh if line.startswith("VmSize:"))
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    resource.setrlimit(resource.RLIMIT_AS, (size + extra, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
+@contextlib.contextmanager
+def tmpfs(where: Path, size: str):
+    """A small tmpfs at `where` (root only; chmod does not stop root, a read-only mount
+    does). Skips the test, saying why, when mounting is not permitted."""
+    where.mkdir(parents=True, exist_ok=True)
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({(r.stderr or r.stdout).strip()})")
+    try:
+        yield where
+    finally:
+        subprocess.run(["umount", "-l", str(where)], capture_output=True)
+
+
+def remount_read_only(where: Path) -> None:
+    r = subprocess.run(["mount", "-o", "remount,ro", str(where)], capture_output=True,
+                       text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot remount {where} read-only ({r.stderr.strip()})")

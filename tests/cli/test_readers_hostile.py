@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import json
 import random
-import resource
 import subprocess
 import sys
 from pathlib import Path
@@ -30,7 +29,7 @@ from sphcli.cli import main
 from sphcli.io.reader import Trajectory
 from sphcli.models import load_scenario
 from sphcli.run.runner import run_to_file
-from tests.helpers import ROOT, write_tiny
+from tests.helpers import ROOT, memory_cap, remount_read_only, tmpfs, write_tiny
 
 STEPS = 100  # 11 frames, checkpoints at 50 and 100
 
@@ -44,40 +43,10 @@ def cli(*args):
     return r
 
 
-@contextlib.contextmanager
-def memory_cap(extra: int = 2 * 2**30):
-    """Address space limited to the current size plus `extra` (reading a crafted huge
-    dataset then fails with MemoryError instead of exhausting the machine)."""
-    with open("/proc/self/status") as fh:
-        size = next(int(line.split()[1]) * 1024 for line in fh if line.startswith("VmSize:"))
-    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
-    resource.setrlimit(resource.RLIMIT_AS, (size + extra, hard))
-    try:
-        yield
-    finally:
-        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
 
 
-@contextlib.contextmanager
-def tmpfs(where: Path, size: str):
-    """A small tmpfs (root only; chmod does not stop root, a read-only mount does). Skips
-    the test, saying why, when mounting is not permitted."""
-    where.mkdir(parents=True, exist_ok=True)
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)],
-                       capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here ({(r.stderr or r.stdout).strip()})")
-    try:
-        yield where
-    finally:
-        subprocess.run(["umount", "-l", str(where)], capture_output=True)
 
 
-def read_only(where: Path) -> None:
-    r = subprocess.run(["mount", "-o", "remount,ro", str(where)], capture_output=True,
-                       text=True)
-    if r.returncode != 0:
-        pytest.skip(f"cannot remount {where} read-only ({r.stderr.strip()})")
 
 
 def fill(where: Path) -> None:
@@ -431,7 +400,7 @@ def _study_commands(scene: Path, out: Path) -> dict:
 def test_studies_refuse_an_unwritable_folder_before_running(scene, tmp_path, kind):
     with tmpfs(tmp_path / "fs", "64k") as fs:
         if kind == "read-only":
-            read_only(fs)
+            remount_read_only(fs)
             reason = "Read-only file system"
         else:
             fill(fs)

@@ -13,9 +13,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import random
-import resource
 import signal
 import subprocess
 import sys
@@ -31,7 +29,7 @@ from sphcli.cli import main
 from sphcli.io.reader import Trajectory
 from sphcli.models import load_scenario
 from sphcli.run.runner import run_to_file
-from tests.helpers import write_tiny
+from tests.helpers import memory_cap, remount_read_only, tmpfs, write_tiny
 
 STEPS, CKPT = 200, 50  # 21 frames (a frame every 10 steps), checkpoints at 150 and 200 kept
 
@@ -63,40 +61,10 @@ def listing(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir())
 
 
-@contextlib.contextmanager
-def memory_cap(extra: int = 2 * 2**30):
-    """Address space limited to what the process uses now plus `extra`: a read that would
-    allocate gigabytes fails (MemoryError) instead of exhausting the machine."""
-    with open("/proc/self/status") as fh:
-        size = next(int(line.split()[1]) * 1024 for line in fh if line.startswith("VmSize:"))
-    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
-    resource.setrlimit(resource.RLIMIT_AS, (size + extra, hard))
-    try:
-        yield
-    finally:
-        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
 
 
-@contextlib.contextmanager
-def tmpfs(where: Path, size: str, read_only: bool = False):
-    """A small tmpfs at `where` (root only), optionally remounted read-only (chmod does not
-    stop root). Skips the test, saying why, when mounting is not permitted."""
-    where.mkdir(parents=True, exist_ok=True)
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)],
-                       capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here ({(r.stderr or r.stdout).strip()})")
-    try:
-        yield where
-    finally:
-        subprocess.run(["umount", "-l", str(where)], capture_output=True)
 
 
-def remount_read_only(where: Path) -> None:
-    r = subprocess.run(["mount", "-o", "remount,ro", str(where)], capture_output=True,
-                       text=True)
-    if r.returncode != 0:
-        pytest.skip(f"cannot remount {where} read-only ({r.stderr.strip()})")
 
 
 @pytest.fixture(scope="module")
