@@ -1,5 +1,9 @@
 """sphcli: a batch simulator for 2D particle-based fluids that produces trajectory datasets."""
 
+from sphcli import jit_cache as _jit_cache
+
+_jit_cache.configure()  # before numba is imported: a read-only install still caches
+
 
 def __getattr__(name: str):
     # __version__ is looked up on first use: importlib.metadata costs ~40 ms, and the CLI

@@ -11,7 +11,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 PKG = ROOT / "sphcli"
 # layer of each top-level part of sphcli (lower imports nothing higher)
-LAYER = {"core": 0, "errors": 0, "numerics": 0, "scenario": 1, "models": 2, "run": 4,
+LAYER = {"core": 0, "errors": 0, "jit_cache": 0, "numerics": 0, "scenario": 1, "models": 2, "run": 4,
          "cost": 5, "io": 3, "render": 3, "sweep": 5, "export": 5, "studies": 5, "cli": 6,
          "__init__": 0, "__main__": 7}
 MODEL_NAMES = ("ddr", "wcsph")
