@@ -349,7 +349,9 @@ def _metadata(fmt, case, ref: Member, splits, frames, bounds, n_max, dx, moments
         "sphcli_version": __version__,
         "sphcli_model": ref.facts.model,
         "source_sweep": str(found.folder),
-        "units": ref.facts.units,
+        "units": ref.facts.units + ("; dt is the time between frames (GNS)" if fmt == "gns"
+                                    else "; frames are dt x write_every apart "
+                                         "(LagrangeBench)"),
         "excluded_members": [e.run_id for e in found.excluded],
     }
     if fmt == "lagrangebench":

@@ -384,7 +384,7 @@ class DDRSpec(ModelSpec):
         return ExportFacts(
             "ddr", nominal_spacing(sc), (0.0, -g), float(p.radius), float(p.viscosity_linear),
             "sphcli ddr: Clavet double density relaxation (thesis model)",
-            units="thesis model: screen units (length), time in steps; dt = 1 step",
+            units="thesis model: screen units (length), time in steps",
             gravity_note=f"ddr.gravity = {g!r} along -y, in screen length per step^2 "
                          f"(a displacement per step squared)")
 

@@ -529,8 +529,8 @@ class WCSPHSpec(ModelSpec):
             "wcsph", float(sc.simulation.spacing), tuple(sc.sph.gravity), 0.0, 0.0,
             f"sphcli wcsph: weakly compressible SPH ({sc.sph.kernel} kernel, artificial "
             f"viscosity alpha = {sc.sph.alpha:g}), SI units", adaptive=True,
-            units="SI: m, s; the solver step is adaptive, so dt = the frame interval and "
-                  "write_every = 1",
+            units="SI: m, s; the solver step is adaptive, so frames are written at a fixed "
+                  "interval and write_every = 1",
             gravity_note="[wcsph] gravity, in the model's length per time^2")
 
     def stability_facts(self, sc: Scenario) -> StabilityFacts:
