@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import resource
+import signal
 import subprocess
 from pathlib import Path
 
@@ -93,3 +94,36 @@ def remount_read_only(where: Path) -> None:
                        text=True)
     if r.returncode != 0:
         pytest.skip(f"cannot remount {where} read-only ({r.stderr.strip()})")
+
+
+@contextlib.contextmanager
+def alarm(seconds: int):
+    """Fail instead of hanging (a FIFO read, a loop that never ends): TimeoutError after
+    `seconds` (the driver returns to Python between chunks of steps)."""
+    def fire(signum, frame):
+        raise TimeoutError(f"no result within {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, fire)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def stop_after(step: int):
+    """(progress_factory, should_stop) for run_to_file/resume_file: an observer records the
+    latest step, and the run is asked to stop once it reaches `step`."""
+    holder: dict = {}
+
+    def progress(model):
+        class Latest:
+            def on_frame(self, frame):
+                holder["step"] = frame.step
+
+            def on_progress(self, step, total):
+                holder["step"] = step
+        return Latest()
+
+    return progress, (lambda: holder.get("step", 0) >= step)

@@ -25,7 +25,7 @@ from sphcli.io.reader import Trajectory
 from sphcli.models import load_scenario
 from sphcli.run import driver
 from sphcli.run.runner import run_to_file
-from tests.helpers import ROOT, invoke, write_tiny
+from tests.helpers import ROOT, invoke, stop_after, write_tiny
 
 STEPS = 5000  # the 120-particle tiny scene: about 1.5 s of stepping on one thread
 IN_USE = "in use (another sphcli process is writing it)"
@@ -142,20 +142,9 @@ def test_two_forced_runs_over_an_existing_file(work):
 def test_two_resumes_at_once(work):
     d, tiny, ref = work
     out = d / "stopped.h5"
-    holder = {}
-
-    def progress(model):
-        class P:
-            def on_frame(self, frame):
-                holder["step"] = frame.step
-
-            def on_progress(self, step, total):
-                holder["step"] = step
-        return P()
-
+    progress, stop = stop_after(300)
     res = run_to_file(load_scenario(tiny, [("simulation.steps", STEPS)]), out, threads=1,
-                      xdmf=False, progress_factory=progress,
-                      should_stop=lambda: holder.get("step", 0) >= 300)
+                      xdmf=False, progress_factory=progress, should_stop=stop)
     assert res.status == "interrupted"
     resume = ["resume", out, "--threads", 1, "-q", "--no-xdmf"]
     one_winner(race(d, resume, resume), out)

@@ -21,7 +21,7 @@ from sphcli.models import load_scenario
 from sphcli.models.ddr.model import DDRModel
 from sphcli.run.driver import set_threads
 from sphcli.run.runner import partial_name, resume_file, run_to_file
-from tests.helpers import invoke
+from tests.helpers import invoke, stop_after
 
 ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "scenarios" / "thesis.toml"
@@ -106,19 +106,9 @@ def test_stop_and_resume_with_other_threads_is_identical(tmp_path, reference):
     identical to the uninterrupted 1-thread run, and the frames after the checkpoint are
     not written twice."""
     out = tmp_path / "s.h5"
-    holder = {}
-
-    def progress(model):
-        class P:
-            def on_frame(self, frame):
-                holder["step"] = frame.step
-
-            def on_progress(self, step, total):
-                holder["step"] = step
-        return P()
-
+    progress, stop = stop_after(250)
     res = run_to_file(small(300), out, threads=1, xdmf=False, progress_factory=progress,
-                      should_stop=lambda: holder.get("step", 0) >= 250)
+                      should_stop=stop)
     assert res.status == "interrupted" and res.steps_done == 250
     with Trajectory(out) as tr:
         assert tr.status == "interrupted" and tr.n_frames == 26

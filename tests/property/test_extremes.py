@@ -4,8 +4,6 @@ file, never a hang (each run is under an alarm), never a traceback."""
 
 from __future__ import annotations
 
-import signal
-from contextlib import contextmanager
 from pathlib import Path
 
 import h5py
@@ -14,6 +12,7 @@ import pytest
 from click.testing import CliRunner
 
 from sphcli.cli import main
+from tests.helpers import alarm
 
 ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "scenarios" / "thesis.toml"
@@ -77,21 +76,6 @@ def ddr(steps=40, substeps=4, precision="float64", size="[40.0, 40.0]",
 
 def wcsph(spacing=0.1, sph="alpha = 0.1", extra=""):
     return WCSPH.format(spacing=spacing, sph=sph, extra=extra)
-
-
-@contextmanager
-def alarm(seconds: int):
-    """Fail instead of hanging (the driver returns to Python between chunks of steps)."""
-    def fire(signum, frame):
-        raise TimeoutError(f"no result within {seconds} s")
-
-    old = signal.signal(signal.SIGALRM, fire)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
 
 
 def run(tmp_path: Path, text: str, *args):

@@ -9,9 +9,7 @@ path, no traceback, nothing left behind; the same for `validate`, `run --dry-run
 from __future__ import annotations
 
 import os
-import signal
 import sys
-from contextlib import contextmanager
 from pathlib import Path
 
 import h5py
@@ -23,7 +21,7 @@ from sphcli.errors import ScenarioError
 from sphcli.models import build_model, validate_document
 from sphcli.run import driver
 from sphcli.scenario.reading import MAX_DEPTH, MAX_SCENARIO_BYTES, parse_toml_text
-from tests.helpers import TINY_DDR, invoke
+from tests.helpers import TINY_DDR, alarm, invoke
 
 # a numpy warning would be a second line on stderr: make it an error here
 pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
@@ -49,21 +47,6 @@ walls = ["left", "right", "bottom"]
 interval = 0.02
 """
 DEEP = 500  # ~500 levels: a RecursionError in tomllib / deepcopy before
-
-
-@contextmanager
-def alarm(seconds: int):
-    """Fail instead of hanging (a FIFO read, a loop that never ends)."""
-    def fire(signum, frame):
-        raise TimeoutError(f"no result within {seconds} s")
-
-    old = signal.signal(signal.SIGALRM, fire)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
 
 
 def write(tmp_path: Path, text: str | bytes, name: str = "s.toml") -> Path:
