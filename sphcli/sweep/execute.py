@@ -211,6 +211,8 @@ def run_dask(tasks: list[Task], address: str, jobs: int, threads: int | None,
                          "(pip install 'sphcli[dask]')") from None
     import uuid
 
+    from sphcli.io.h5md import OutputInUse
+
     cluster = None
     try:
         if address == "local":
@@ -261,6 +263,10 @@ def run_dask(tasks: list[Task], address: str, jobs: int, threads: int | None,
                     continue
                 try:
                     res = f.result()
+                except OutputInUse:  # another process writes this member: stop, exit 2
+                    stop_event.set()
+                    client.cancel(list(futures))
+                    raise
                 except Exception as exc:
                     res = {"status": "failed", "error": f"dask task failed ({_one_line(exc)})",
                            "pid": None, "host": None}
@@ -303,7 +309,30 @@ def run_sweep(members, out_dir, *, source: str = "", description: str = "", jobs
 
     `on_start(total, already_done)` and `on_result(row)` drive a progress display.
     `run=False` only writes the folder (manifest, member scenarios) and returns.
+    The sweep process owns the folder for the whole sweep (the claim file .sweep.lock in
+    it): a second sweep of the folder is refused (OutputInUse, exit 2) before it runs.
     """
+    from pathlib import Path
+
+    from sphcli.io.h5md import IN_USE, OutputInUse, claim_output
+    from sphcli.sweep.manifest import SWEEP_CLAIM, check_out_dir
+
+    if jobs < 1:
+        raise InputError(f"--jobs {jobs}: expected at least 1")
+    check_out_dir(Path(out_dir))
+    try:
+        claim = claim_output(Path(out_dir) / SWEEP_CLAIM)
+    except OutputInUse:
+        raise OutputInUse(f"{out_dir}: {IN_USE}") from None
+    with claim:
+        return _run_claimed(members, out_dir, source=source, description=description,
+                            jobs=jobs, threads=threads, dask=dask, should_stop=should_stop,
+                            on_start=on_start, on_result=on_result, note=note,
+                            contact_sheet=contact_sheet, run=run)
+
+
+def _run_claimed(members, out_dir, *, source, description, jobs, threads, dask, should_stop,
+                 on_start, on_result, note, contact_sheet, run) -> SweepOutcome:
     from pathlib import Path
 
     from sphcli.sweep.manifest import (
@@ -317,8 +346,6 @@ def run_sweep(members, out_dir, *, source: str = "", description: str = "", jobs
     from sphcli.sweep.summary import summary_rows, write_summary
 
     out_dir = Path(out_dir)
-    if jobs < 1:
-        raise InputError(f"--jobs {jobs}: expected at least 1")
     check_out_dir(out_dir)
     manifest = Manifest(out_dir, members, source, description)
     tasks = []

@@ -43,6 +43,14 @@ def run_path(out_dir: Path, run_id: str) -> Path:
 
 
 PROBE_BYTES = 64 * 1024  # written and removed by check_out_dir: room for the manifest
+PROBE_PREFIX = ".sphcli-write-probe-"
+SWEEP_CLAIM = "sweep"  # the sweep process's claim of its folder: .sweep.lock (io.h5md)
+
+
+def _own_files(name: str) -> bool:
+    """A sweep's transient files, which do not make a folder non-empty: another sweep's
+    write probe and claim file (it is refused by the claim, not by the folder's contents)."""
+    return name.startswith(PROBE_PREFIX) or name == f".{SWEEP_CLAIM}.lock"
 
 
 def check_out_dir(out_dir: Path) -> None:
@@ -54,13 +62,13 @@ def check_out_dir(out_dir: Path) -> None:
         if out_dir.exists() and not out_dir.is_dir():
             raise InputError(f"{out_dir}: exists and is not a folder; -o names the sweep "
                              "folder")
-        if out_dir.is_dir() and any(out_dir.iterdir()) \
+        if out_dir.is_dir() and any(not _own_files(p.name) for p in out_dir.iterdir()) \
                 and not (out_dir / MANIFEST_JSON).exists():
             raise InputError(f"{out_dir}: folder exists, is not empty and holds no "
                              f"{MANIFEST_JSON}; choose another -o")
     except OSError as exc:  # e.g. a folder we may not list
         raise OutputError(f"{out_dir}: cannot use the folder ({exc.strerror or exc})") from None
-    probe = out_dir / f".sphcli-write-probe-{os.getpid()}"
+    probe = out_dir / f"{PROBE_PREFIX}{os.getpid()}"
     created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)

@@ -154,23 +154,25 @@ def test_two_resumes_at_once(work):
     no_leftovers(out)
 
 
-def test_two_sweeps_of_one_folder_at_once(work):
-    """Their one member: the second sweep's claim of the member file is refused (exit 2,
-    the sweep stops before computing); the winner's member file is the plain run."""
+@pytest.mark.parametrize("prepared", [True, False], ids=["prepared", "created-at-once"])
+def test_two_sweeps_of_one_folder_at_once(work, prepared):
+    """The sweep process owns its folder (.sweep.lock in it): the second sweep is refused
+    (exit 2, naming the folder) before computing, whether the folder was made first
+    (--prepare) or both create it at once; the winner's member file is the plain run."""
     d, tiny, ref = work
-    folder = d / "sweep"
+    folder = d / f"sweep-{prepared}"
     sweep = ["sweep", tiny, "-o", folder, "--seeds", 1, "--set", f"simulation.steps={STEPS}",
              "--jobs", 1, "--threads", 1, "-q", "--no-contact-sheet"]
-    # the folder first (--prepare): two sweeps creating one folder at once can meet while
-    # it has runs/ but no manifest.json yet, which check_out_dir refuses (not a claim)
-    assert invoke(*sweep, "--prepare").exit_code == 0
+    if prepared:
+        assert invoke(*sweep, "--prepare").exit_code == 0
     outcomes = race(d, sweep, sweep)
+    one_winner(outcomes, folder)
     (member,) = sorted((folder / "runs").glob("*.h5"))
-    one_winner(outcomes, member.resolve())
     identical(member, ref)
     rows = json.loads((folder / "manifest.json").read_text())["members"]
     assert [r["status"] for r in rows] == ["completed"]
     no_leftovers(member)
+    assert not (folder / ".sweep.lock").exists()
 
 
 @pytest.fixture(scope="module")
