@@ -312,18 +312,3 @@ def test_checkpoint_state_continues_bit_for_bit():
     bad = dict(state, ids=np.zeros_like(state["ids"]))
     with pytest.raises(ValueError, match="not a permutation"):
         b.restore_state(bad)
-
-
-def test_martin_moyce_comparison_interpolates_the_run_at_the_experiment_times():
-    """A run whose front follows the experiment exactly gives 0; a front 0.1 a ahead gives
-    +0.1 at every point; experimental times after the run's end are left out."""
-    from sphcli.studies.experiments import MARTIN_MOYCE_1952, surge_front_vs_martin_moyce
-
-    a, g = 2.0, 9.81
-    pts = MARTIN_MOYCE_1952["a = 2.25 in"]
-    t = pts[:, 0] / np.sqrt(2 * g / a)
-    exact = surge_front_vs_martin_moyce(t, pts[:, 1] * a, a, g)["a = 2.25 in"]
-    np.testing.assert_allclose(exact, 0.0, atol=1e-12)
-    ahead = surge_front_vs_martin_moyce(t, pts[:, 1] * a + 0.1 * a, a, g)
-    np.testing.assert_allclose(ahead["a = 2.25 in"], 0.1, atol=1e-12)
-    assert len(ahead["a = 1.125 in"]) == 4  # its last point (T 2.95) is after T = 2.547

@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from sphcli.cli import main
 from sphcli.io.reader import Trajectory
-from sphcli.studies.experiments import surge_front_vs_martin_moyce
+from sphcli.studies.experiments import BOTH_COLUMNS, comparison_lines, honest_comparison
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -50,13 +50,39 @@ def test_dam_break_full_size(tmp_path):
     assert np.all(excess <= 0), excess.max()
     assert front[t <= 1.0].max() > 3.9  # x = 4a reached before t = 1 s
     assert np.all(leaks == 0)
-    # Martin & Moyce 1952 (figure 3, n^2 = 2), Z = x / a. Measured 2026-12-13 at dx = 0.02:
-    # Z_run - Z_exp within -0.031 .. +0.010 against the larger column (a = 2.25 in), and
-    # -0.05 .. +0.03 against the smaller one except its last point, Z 3.73 at T 2.95, which
-    # the run trails by 0.23 - where the two experimental series themselves differ by 0.16
-    # (the larger column's interpolated Z is 3.57: the paper's scale effect)
-    diffs = surge_front_vs_martin_moyce(t, front, a=1.0, g=9.81)
-    for name, d in diffs.items():
-        print(f"surge front vs Martin & Moyce 1952 ({name}): Z differences {np.round(d, 3)}")
-    assert len(diffs["a = 2.25 in"]) == 4 and np.abs(diffs["a = 2.25 in"]).max() < 0.1
-    assert len(diffs["a = 1.125 in"]) == 5 and np.abs(diffs["a = 1.125 in"]).max() < 0.3
+    # the leading edge (surge_front) against Martin & Moyce 1952 (both column sizes) and
+    # Koshizuka & Oka 1996, relative deviation over T in [1, 3], with no time shift and with
+    # the one documented release shift (docs/validation.md, "The dam-break measures").
+    # Measured 2026-12-17 on main f96ab64 at dx = 0.02 (no shift): mean 8.3 / 6.5 / 7.7 %,
+    # max 11.6 / 13.6 / 13.0 % (M&M 2.25 in / M&M 1.125 in / K&O); a regression guard only,
+    # the issue-16 target is test_dam_break_front_within_5_percent_of_martin_moyce
+    comp = honest_comparison(t, front, a=1.0, g=9.81)
+    for line in comparison_lines(comp):
+        print(line)
+    for series in comp["no shift"].values():
+        assert len(series["d"]) >= 3
+        assert series["max"] < 0.2, series
+
+
+def dam_break_front(tmp_path):
+    tr, _ = run_case("dam_break", tmp_path)
+    with tr:
+        t, front = tr.observable("surge_front")
+        _, height = tr.observable("column_height")
+    return t, front, height
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason="issue 16 point 2, not yet met: the leading edge's mean "
+                   "deviation from Martin & Moyce (both columns, T in [1, 3], no shift) is "
+                   "7.3 % at dx = 0.02 on main f96ab64 (target 5 %); strict, so the test "
+                   "reports when a physics change meets it")
+def test_dam_break_front_within_5_percent_of_martin_moyce(tmp_path):
+    """The issue's accuracy target at dx = 0.02: the leading edge within 5 % mean of
+    Martin & Moyce 1952 (both column sizes pooled) over T in [1, 3], with no time shift."""
+    t, front, height = dam_break_front(tmp_path)
+    big_t = t * np.sqrt(2 * 9.81 / 1.0)
+    for k in range(0, len(t), 5):
+        print(f"T = {big_t[k]:.2f}: Z = {front[k]:.3f}, H / 2a = {height[k] / 2:.3f}")
+    comp = honest_comparison(t, front, a=1.0, g=9.81)
+    assert comp["no shift"][BOTH_COLUMNS]["mean"] <= 0.05, comp["no shift"][BOTH_COLUMNS]

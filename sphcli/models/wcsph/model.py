@@ -17,8 +17,9 @@ from sphcli.core import Divergence, Frame
 from sphcli.models.base import Model
 from sphcli.models.state import check_state
 from sphcli.models.wcsph import kernels as K
-from sphcli.models.wcsph.reference import front_excess, hydrostatic_error
+from sphcli.models.wcsph.reference import dam_break_column, front_excess, hydrostatic_error
 from sphcli.models.wcsph.walls import wall_layers, wall_particles
+from sphcli.numerics.fronts import leading_edge
 from sphcli.numerics.grid import counting_sort, grid_shape
 from sphcli.numerics.lanes import padded_rows
 from sphcli.numerics.sph_kernels import (
@@ -58,8 +59,8 @@ UNITS = {"time": "s", "position": "m", "velocity": "m s-1", "density": "kg m-3",
 def observables_for(sc: Scenario) -> tuple[str, ...]:
     extra = ()
     if sc.reference is not None:
-        extra = {"hydrostatic": ("hydrostatic_error",), "dam_break": ("front_excess",)}[
-            sc.reference.case]
+        extra = {"hydrostatic": ("hydrostatic_error",),
+                 "dam_break": ("front_excess", "column_height")}[sc.reference.case]
     return BASE_OBSERVABLES + extra
 
 
@@ -396,7 +397,8 @@ class WCSPHModel(Model):
                # compression, not |rho/rho0 - 1|: summation density is deficient at a free
                # surface by construction (missing neighbours), which says nothing of the error
                "max_compression": float(np.max(rho) / rho0 - 1.0),
-               "surge_front": float(np.percentile(x[:, 0], 99)),
+               # the leading edge of the connected bulk (sphcli/numerics/fronts.py)
+               "surge_front": leading_edge(x, self.dx),
                "dt": float(self.clock[1]),  # the adaptive step (a landing step may be shorter)
                "dt_limit": float(self.clock[2]),
                "leaks": float(self._count_leaks(depth)),
@@ -408,4 +410,5 @@ class WCSPHModel(Model):
                                                          g_now)
         elif ref is not None and ref.case == "dam_break":
             obs["front_excess"] = front_excess(self.scenario, obs["surge_front"], self.time)
+            obs["column_height"] = dam_break_column(self.scenario, x, self.dx)
         return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)

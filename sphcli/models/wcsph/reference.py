@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from sphcli.numerics.fronts import column_height
 from sphcli.scenario.schema import Scenario
 
 
@@ -36,7 +37,16 @@ def hydrostatic_error(sc: Scenario, x: np.ndarray, press: np.ndarray, margin: fl
 
 def front_excess(sc: Scenario, front: float, t: float) -> float:
     """(x_front - a) - 2 sqrt(|g| H) t for a column [x0, 0, a, H]: the shallow-water
-    (Ritter 1892) front speed 2 sqrt(g H) bounds the surge; <= 0 when the bound holds."""
+    (Ritter 1892) front speed 2 sqrt(g H) bounds the surge; <= 0 when the bound holds.
+    x_front: the surge_front observable, the leading edge of the connected bulk."""
     x0, y0, a, top = sc.fluid[0].region
     g = math.hypot(*sc.sph.gravity)
     return float((front - a) - 2.0 * math.sqrt(g * (top - y0)) * t)
+
+
+def dam_break_column(sc: Scenario, x: np.ndarray, dx: float) -> float:
+    """The residual column height at the back wall x0 of the column [x0, y0, a, H]: the
+    highest centre of the connected bulk within 2 dx of the wall, above y0
+    (sphcli/numerics/fronts.py column_height)."""
+    x0, y0, _, _ = sc.fluid[0].region
+    return column_height(x, dx, x0, y0)
