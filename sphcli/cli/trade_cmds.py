@@ -37,10 +37,12 @@ def _interrupted(out: Path):
 @set_option
 @click.option("--observable", default=None, metavar="NAME",
               help="What the error is measured on: density_profile, centroid_path, "
-                   "surge_front, final_positions (one particle count only), "
-                   "hydrostatic_error (analytic, [reference] case = \"hydrostatic\") or any "
-                   "observable of the files. Default: hydrostatic_error where the case has it, "
-                   "else density_profile (ddr) / surge_front (wcsph).")
+                   "surge_front (the leading edge), final_positions (one particle count "
+                   "only), or any observable of the files. Default: the scene's external "
+                   "reference where it has one (wcsph [reference] hydrostatic: "
+                   "hydrostatic_error vs the analytic profile; dam_break: surge_front vs "
+                   "Martin & Moyce 1952), else density_profile (ddr) / surge_front (wcsph) "
+                   "vs the most accurate configuration.")
 @jobs_option
 @member_threads_option
 @no_guard_option
@@ -53,11 +55,13 @@ def tradeoff_command(scenario, varies, sets, observable, jobs, threads, no_guard
     """Measure speed against accuracy over a ladder of settings.
 
     Every configuration of the --vary grid is run (a sweep); for each, wall time,
-    particle-steps/s, model memory and the error against the case's reference: analytic
-    where the case has one, else the most accurate configuration of the ladder (the finest
-    spacing, the most sub-steps, float64, the smallest CFL factor). Prints the
-    Pareto-optimal settings and the observed convergence order; writes tradeoff.csv,
-    tradeoff.json and tradeoff.png (error vs cost, log-log, Pareto front marked).
+    particle-steps/s, model memory and the error against the case's reference: its
+    external reference (analytic or experimental) where the case has one, else the most
+    accurate configuration of the ladder (the finest spacing, the most sub-steps, float64,
+    the smallest CFL factor); the output says which. Prints each configuration's error, the
+    Pareto-optimal settings and the observed convergence order from every three
+    consecutive rungs (Richardson); writes tradeoff.csv, tradeoff.json and tradeoff.png
+    (error vs cost, log-log, Pareto front marked).
 
     \b
     Example:

@@ -161,6 +161,25 @@ class StabilityFacts:
     rest_density: float | None = None  # density_ratio is measured against it when given
 
 
+@dataclass(frozen=True)
+class ExternalReference:
+    """What a scene's accuracy is measured against outside a resolution ladder
+    (`sphcli tradeoff`): an analytic solution or an experiment, judged on one observable of
+    the files. `kind` says how the study turns that observable into an error:
+
+    - "value": the observable already is the error against the reference (its last frame);
+    - "dam_break_front": the observable is a dam-break surge front x(t) in the model's
+      length unit, compared with the published 2:1 dam-break experiments
+      (sphcli/studies/experiments.py); `scales` = (a, g): the column width and |g|.
+    """
+
+    observable: str
+    kind: str
+    label: str                        # what the table, the CSV and the plot call it
+    tag: str                          # a short name for file columns
+    scales: tuple[float, ...] = ()
+
+
 class ModelSpec(ABC):
     """Everything about a model that is not stepping (see the module docstring)."""
 
@@ -243,6 +262,11 @@ class ModelSpec(ABC):
     def tradeoff_observable(self, sc: Scenario) -> str:
         """The default accuracy measure of `sphcli tradeoff` for this scene."""
         return "density_profile"
+
+    def external_reference(self, sc: Scenario) -> ExternalReference | None:
+        """The analytic or experimental reference of this scene, if it has one (None: the
+        tradeoff measures against the ladder's most accurate configuration)."""
+        return None
 
     def benchmark_document(self, n: int, substeps: int = 1,
                            precision: str = "float64") -> dict | None:

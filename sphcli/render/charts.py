@@ -46,7 +46,7 @@ def save_png(fig, out: Path) -> Path:
 
 
 def tradeoff_chart(rows: list[dict], front: list[int], out_png, *, title: str = "",
-                   analytic: bool = False) -> Path:
+                   ylabel: str = "error") -> Path:
     """Error vs wall time, log-log: every configuration labelled, the Pareto front joined
     and ringed; the self-convergence reference (error 0) as a star on the bottom edge;
     diverged or failed configurations listed under the plot."""
@@ -100,8 +100,7 @@ def tradeoff_chart(rows: list[dict], front: list[int], out_png, *, title: str = 
             notes[-1] += " ..."
         fig.text(0.01, 0.01, "\n".join(notes), fontsize=7, color="#a00")
     ax.set_xlabel("cost: wall time per run [s]")
-    ax.set_ylabel("error" + (" (analytic reference)" if analytic else
-                             " vs the most accurate configuration"))
+    ax.set_ylabel(ylabel, fontsize=9)  # says which reference (the study labels it)
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.25)
     if ok:

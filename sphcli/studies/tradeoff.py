@@ -10,26 +10,32 @@ Cost, per configuration (from its trajectory file and scenario):
   ~150 MB of Python, numba and LLVM, so it cannot be attributed to one configuration.
 
 Error, per configuration, on one observable (`--observable`):
-- an analytic reference where the case has one: `hydrostatic_error` (wcsph, [reference]
-  case = "hydrostatic"), the file's observable at the last frame (max relative deviation of
-  the layer-mean pressure from rho0 |g| (H - y));
-- otherwise self-convergence: the distance to the ladder's most accurate configuration,
-  which takes, for every varied knob, its most accurate value (`KNOBS`: the finest spacing,
-  the most sub-steps, the smallest CFL factor or dt, float64). Observables (`OBSERVABLES`):
+- against the scene's external reference where it has one (`ModelSpec.external_reference`,
+  declared by the model): an analytic solution (wcsph [reference] case = "hydrostatic": the
+  file's hydrostatic_error at the last frame, the pressure profile's deviation from
+  rho0 |g| (H - y)) or an experiment (case = "dam_break": the leading edge surge_front
+  against Martin & Moyce 1952, both column sizes pooled: mean |Z_run - Z_exp| / Z_exp over
+  T in [1, 3], no time shift; sphcli/studies/experiments.py);
+- otherwise against the ladder's most accurate configuration only (self-convergence), which
+  takes, for every varied knob, its most accurate value (`KNOBS`: the finest spacing, the
+  most sub-steps, the smallest CFL factor or dt, float64). Observables (`OBSERVABLES`):
   density_profile, centroid_path, surge_front, final_positions (the same N only), or any
   observable the files hold (kinetic_energy, mean_density, ...) as a time series.
+The table, the CSV column and the plot say which reference it is.
 
 Positions cannot be compared across resolutions (different particles), so spacing ladders
 compare profiles and paths; final_positions needs one particle count.
 
-Convergence order, per resolution knob (the others held at each of their values): the
-least-squares slope p of log(error) against log(h), h the knob's step (dx, dt =
-1/substeps, cfl, dt). Against a self-convergence reference, the configurations at the
-reference's other settings are also fitted as error = C |h^p - h_ref^p| (`order_vs_reference`):
-when the errors are systematic (u_h = u + C h^p) the reference's own error makes the plain
-slope over-estimate p (h = 1, 1/2, 1/4, 1/8 against 1/16 at p = 2: 2.1) and this fit is
-exact; when they are not (chaotic or non-smooth dynamics) the plain slope is the better
-description. Both are reported.
+Convergence order, per resolution knob (the others held at each of their values), from
+every three consecutive rungs h1 > h2 > h3 (Richardson): with e12, e23 the differences of
+the observable between neighbouring rungs (`distance`), Q_h = Q + C h^p gives
+|e12| / |e23| = (h1^p - h2^p) / (h2^p - h3^p), so p = log(|e12| / |e23|) / log(r) for a
+constant refinement ratio r = h1 / h2 = h2 / h3 (solved numerically otherwise). It needs no
+reference. Errors measured against the finest rung are not used for an order: the finest
+rung's own error biases the slope (an exact order-0.6 ladder at dx 0.04, 0.02 against 0.01
+has slope 1.33, an order-2 one 2.32). Against an external reference the log-log slope of the
+error is also printed, labelled: it is an order only where that error is all
+discretisation (not where the model or the experiment differ by a fixed amount).
 """
 
 from __future__ import annotations
@@ -44,7 +50,7 @@ import numpy as np
 
 from sphcli.errors import EXIT_FAILED, InputError, OutputError, SphcliError
 from sphcli.models import REGISTRY, spec_of
-from sphcli.models.base import Knob
+from sphcli.models.base import ExternalReference, Knob
 
 
 class ReferenceFailed(SphcliError):
@@ -73,7 +79,7 @@ OBSERVABLES = {
     "final_positions": "positions at the last frame (same particle count only); error = RMS "
                        "distance per particle, / the box's larger side",
 }
-ANALYTIC = {"hydrostatic_error": "hydrostatic"}  # observable -> reference case
+FINEST_TAG = "most_accurate"  # CSV tag of the self-convergence reference
 
 
 def default_observable(sc) -> str:
@@ -98,10 +104,22 @@ class Plan:
     members: list                      # sweep Members
     keys: list[str]                    # varied keys, in --vary order
     observable: str
-    analytic: bool
+    analytic: bool                     # errors against an external reference (below)
     reference_id: str | None           # self-convergence reference member
     reference_params: dict = field(default_factory=dict)
     domain: tuple[float, float] = (1.0, 1.0)
+    external: ExternalReference | None = None
+
+    def reference_label(self, ref_label: str | None = None) -> str:
+        """What the errors are measured against, for the table and the plot."""
+        if self.external is not None:
+            return f"vs {self.external.label}"
+        return ("vs the most accurate rung" + (f" {ref_label}" if ref_label else "")
+                + " (self-convergence)")
+
+    @property
+    def reference_tag(self) -> str:
+        return self.external.tag if self.external is not None else FINEST_TAG
 
 
 def plan(source: str | Path, sets=(), varies=(), observable: str | None = None) -> Plan:
@@ -120,20 +138,15 @@ def plan(source: str | Path, sets=(), varies=(), observable: str | None = None) 
     members = expand(spec)
     first = member_scenario(members[0]).scenario
     obs = observable or default_observable(first)
-    analytic = obs in ANALYTIC
-    if analytic:
-        case = first.reference.case if first.reference is not None else None
-        if case != ANALYTIC[obs]:
-            raise InputError(f"--observable {obs}: an analytic reference of the "
-                             f"[reference] case = \"{ANALYTIC[obs]}\"; {source} has "
-                             f"{'no [reference]' if case is None else f'case = {case!r}'}")
-    elif obs not in OBSERVABLES:
+    ext = spec_of(first).external_reference(first)
+    external = ext if ext is not None and ext.observable == obs else None
+    if external is None and obs not in OBSERVABLES:
         available = set(_file_observables(first))
         if obs not in available:
             names = sorted(set(OBSERVABLES) | available)
             raise InputError(f"--observable {obs}: expected one of {', '.join(names)}")
     ref_id, ref_params = None, {}
-    if not analytic:
+    if external is None:
         unknown = [k for k in keys if k not in KNOBS]
         if unknown:
             raise InputError(
@@ -153,8 +166,8 @@ def plan(source: str | Path, sets=(), varies=(), observable: str | None = None) 
                              f"every configuration, got {', '.join(map(str, sorted(counts)))} "
                              f"(particles cannot be compared across resolutions; use "
                              f"density_profile, centroid_path or surge_front)")
-    return Plan(str(source), members, keys, obs, analytic, ref_id, ref_params,
-                tuple(first.domain.size))
+    return Plan(str(source), members, keys, obs, external is not None, ref_id, ref_params,
+                tuple(first.domain.size), external)
 
 
 def _file_observables(sc) -> list[str]:
@@ -176,8 +189,12 @@ def check_costs(p: Plan, threads: int | None = None, jobs: int = 1) -> None:
 
 # --- measuring ------------------------------------------------------------------------------
 
-def signature(path: str | Path, observable: str, domain: tuple[float, float]) -> Any:
-    """What a configuration's file says about `observable` (compared by `distance`)."""
+def signature(path: str | Path, observable: str, domain: tuple[float, float],
+              spacing: float | None = None) -> Any:
+    """What a configuration's file says about `observable` (compared by `distance`).
+    surge_front: the file's observable (the model's leading edge) when it holds one, else
+    the leading edge of the connected bulk from the positions (sphcli/numerics/fronts.py,
+    link 1.5 x `spacing`)."""
     from sphcli.io.reader import Trajectory
 
     with Trajectory(path) as tr:
@@ -185,8 +202,6 @@ def signature(path: str | Path, observable: str, domain: tuple[float, float]) ->
         t = np.asarray(tr.times(), dtype=np.float64)
         if n == 0:
             raise InputError(f"{tr.path}: the file holds no frames")
-        if observable in ANALYTIC:
-            return float(tr.observable(observable)[1][-1])
         if observable == "final_positions":
             return np.asarray(tr.positions(-1), dtype=np.float64)
         if observable == "density_profile":
@@ -200,11 +215,28 @@ def signature(path: str | Path, observable: str, domain: tuple[float, float]) ->
             c = np.array([np.asarray(tr.positions(k), np.float64).mean(axis=0)
                           for k in range(n)])
             return t, c
-        if observable == "surge_front":
-            f = np.array([np.percentile(tr.positions(k)[:, 0], 99) for k in range(n)])
+        if observable == "surge_front" and "surge_front" not in tr.observables():
+            from sphcli.numerics.fronts import leading_edge
+
+            f = np.array([leading_edge(np.asarray(tr.positions(k), np.float64), spacing)
+                          for k in range(n)])
             return t, f[:, None]
         tt, v = tr.observable(observable)
         return np.asarray(tt, np.float64), np.asarray(v, np.float64)[:, None]
+
+
+def external_error(sig, ext: ExternalReference) -> float:
+    """A configuration's error against the scene's external reference (ExternalReference's
+    kinds; the module docstring)."""
+    t, v = sig
+    if ext.kind == "value":
+        return float(v[-1, 0])
+    if ext.kind == "dam_break_front":
+        from sphcli.studies.experiments import BOTH_COLUMNS, front_deviation
+
+        a, g = ext.scales
+        return front_deviation(t, v[:, 0], a, g)[BOTH_COLUMNS]["mean"]
+    raise ValueError(f"unknown external reference kind {ext.kind!r}")
 
 
 def _on_times(t_ref, t, v):
@@ -216,7 +248,7 @@ def _on_times(t_ref, t, v):
 
 
 def distance(sig, ref, observable: str, domain: tuple[float, float]) -> float:
-    """The error of a configuration's signature against the reference's (see OBSERVABLES)."""
+    """The difference of a configuration's signature from another's (see OBSERVABLES)."""
     size = max(domain)
     if observable == "density_profile":
         return float(0.5 * np.abs(sig - ref).sum())
@@ -239,9 +271,9 @@ def distance(sig, ref, observable: str, domain: tuple[float, float]) -> float:
 # --- order of convergence and the Pareto front ---------------------------------------------
 
 def fit_order(h, e, h_ref: float | None = None) -> float:
-    """The order p of error ~ h^p: the log-log least-squares slope, or, against a
-    self-convergence reference at step h_ref, the p that best fits
-    log e = log C + log |h^p - h_ref^p| (C by least squares for each p)."""
+    """The log-log least-squares slope p of error ~ h^p, or, against a reference at step
+    h_ref, the p that best fits log e = log C + log |h^p - h_ref^p|. Kept for errors against
+    an external reference; orders come from `richardson_order`."""
     h = np.asarray(h, dtype=np.float64)
     e = np.asarray(e, dtype=np.float64)
     ok = np.isfinite(h) & np.isfinite(e) & (h > 0) & (e > 0)
@@ -273,6 +305,34 @@ def fit_order(h, e, h_ref: float | None = None) -> float:
     return float(0.5 * (lo + hi))
 
 
+def richardson_order(h1: float, h2: float, h3: float, e12: float, e23: float) -> float:
+    """The order p of Q_h = Q + C h^p from three rungs h1 > h2 > h3 and the differences of Q
+    between neighbours, e12 = |Q_h1 - Q_h2|, e23 = |Q_h2 - Q_h3|:
+    e12 / e23 = (h1^p - h2^p) / (h2^p - h3^p), i.e. p = log(e12 / e23) / log(r) for a
+    constant ratio r = h1 / h2 = h2 / h3 (negative: the differences grow, no convergence);
+    for unequal ratios the root in (0, 20) by bisection (nan when there is none)."""
+    if not (h1 > h2 > h3 > 0) or not (e12 > 0 and e23 > 0 and math.isfinite(e12 / e23)):
+        return math.nan
+    ratio = e12 / e23
+    r1, r2 = h1 / h2, h2 / h3
+    if abs(r1 - r2) <= 1e-9 * r1:
+        return math.log(ratio) / math.log(r1)
+
+    def f(p):
+        return math.log((h1 ** p - h2 ** p) / (h2 ** p - h3 ** p)) - math.log(ratio)
+
+    lo, hi = 1e-6, 20.0
+    if f(lo) * f(hi) > 0:
+        return math.nan
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if f(lo) * f(mid) <= 0:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
 def pareto(points: list[tuple[float, float]]) -> list[int]:
     """Indices of the points no other point beats in both cost and error (lower is better)."""
     front = []
@@ -286,9 +346,11 @@ def pareto(points: list[tuple[float, float]]) -> list[int]:
     return sorted(front, key=lambda i: points[i][0])
 
 
-def orders(rows: list[dict], keys: list[str], analytic: bool,
-           reference_params: dict) -> list[dict]:
-    """Observed convergence order per resolution knob and per setting of the other knobs."""
+def orders(rows: list[dict], keys: list[str], sigs: dict[str, Any], observable: str,
+           domain: tuple[float, float], external: bool = False) -> list[dict]:
+    """Observed convergence order per resolution knob and per setting of the other knobs:
+    Richardson from every three consecutive rungs (`richardson_order`, the differences by
+    `distance`); with an external reference also the log-log slope of its errors."""
     out = []
     for key in keys:
         knob = KNOBS.get(key)
@@ -297,20 +359,26 @@ def orders(rows: list[dict], keys: list[str], analytic: bool,
         others = [k for k in keys if k != key]
         groups: dict[tuple, list[dict]] = {}
         for r in rows:
-            if r["status"] != "completed" or r["reference"]:
+            if r["status"] != "completed" or r["run_id"] not in sigs:
                 continue
             groups.setdefault(tuple(_hashable(r["params"][k]) for k in others), []).append(r)
         for gkey, members in groups.items():
             at = dict(zip(others, gkey))
+            members = sorted(members, key=lambda r: -knob.step(r["params"][key]))
             h = [knob.step(r["params"][key]) for r in members]
-            e = [r["error"] for r in members]
-            good = sum(1 for hv, ev in zip(h, e) if hv > 0 and ev > 0 and math.isfinite(ev))
-            row = {"knob": key, "step": knob.step_name, "at": at, "points": good,
-                   "order": fit_order(h, e) if good >= 2 else math.nan,
-                   "order_vs_reference": None}
-            if not analytic and all(_hashable(reference_params[k]) == at[k] for k in others):
-                h_ref = knob.step(reference_params[key])
-                row["order_vs_reference"] = fit_order(h, e, h_ref) if good >= 2 else math.nan
+            triples = []
+            for i in range(len(members) - 2):
+                d12 = distance(sigs[members[i + 1]["run_id"]], sigs[members[i]["run_id"]],
+                               observable, domain)
+                d23 = distance(sigs[members[i + 2]["run_id"]],
+                               sigs[members[i + 1]["run_id"]], observable, domain)
+                triples.append({"values": [members[i + k]["params"][key] for k in range(3)],
+                                "h": h[i:i + 3], "e12": d12, "e23": d23,
+                                "order": richardson_order(*h[i:i + 3], d12, d23)})
+            row = {"knob": key, "step": knob.step_name, "at": at, "points": len(members),
+                   "richardson": triples, "slope_vs_external": None}
+            if external:
+                row["slope_vs_external"] = fit_order(h, [r["error"] for r in members])
             out.append(row)
     return out
 
@@ -339,8 +407,8 @@ class Result:
     notes: list[str] = field(default_factory=list)
 
 
-def measure(p: Plan, out_dir: Path, manifest) -> list[dict]:
-    """One row per configuration: settings, status, cost and error."""
+def measure(p: Plan, out_dir: Path, manifest) -> tuple[list[dict], dict[str, Any]]:
+    """One row per configuration (settings, status, cost and error) and the signatures."""
     from sphcli.cost.estimate import block_lattices, model_memory, wall_count
     from sphcli.io.reader import Trajectory
     from sphcli.sweep.expand import member_scenario
@@ -368,34 +436,37 @@ def measure(p: Plan, out_dir: Path, manifest) -> list[dict]:
                 row["particle_steps_per_s"] = float(s.get("particle_steps_per_s", math.nan))
                 row["steps_done"] = int(s.get("steps_done", 0))
                 if row["status"] == "completed":
-                    sigs[m.run_id] = signature(path, p.observable, p.domain)
+                    sigs[m.run_id] = signature(path, p.observable, p.domain,
+                                               spec_of(sc).spacing(sc))
             except InputError as exc:
                 row["status"] = "failed"
                 row["error_message"] = str(exc).splitlines()[0]
         rows.append(row)
-    if p.analytic:
+    if p.external is not None:
         for r in rows:
             if r["run_id"] in sigs:
-                r["error"] = float(sigs[r["run_id"]])
+                r["error"] = external_error(sigs[r["run_id"]], p.external)
     elif p.reference_id in sigs:
         ref = sigs[p.reference_id]
         for r in rows:
             if r["run_id"] in sigs:
                 r["error"] = 0.0 if r["reference"] else distance(sigs[r["run_id"]], ref,
                                                                   p.observable, p.domain)
-    return rows
+    return rows, sigs
 
 
-def analyse(p: Plan, rows: list[dict]) -> tuple[list[int], list[dict]]:
+def analyse(p: Plan, rows: list[dict], sigs: dict[str, Any] | None = None
+            ) -> tuple[list[int], list[dict]]:
     """The Pareto front (wall time vs error; the self-convergence reference takes part with
     its error of zero by definition, so it is always on the front and hides every
-    configuration that cost more) and the convergence orders."""
+    configuration that cost more) and the convergence orders (none without `sigs`)."""
     pts = [(r["wall_time_s"], r["error"]) if r["status"] == "completed"
            and (r["reference"] or r["error"] > 0) else (math.nan, math.nan) for r in rows]
     front = pareto(pts)
     for i in front:
         rows[i]["pareto"] = True
-    return front, orders(rows, p.keys, p.analytic, p.reference_params)
+    return front, orders(rows, p.keys, sigs or {}, p.observable, p.domain,
+                         p.external is not None)
 
 
 def _writing(out_dir: Path, fn, *args, **kwargs):
@@ -422,15 +493,15 @@ def run(p: Plan, out_dir: str | Path, *, jobs: int = 1, threads: int | None = No
                        contact_sheet=False)
     if outcome.interrupted:
         return Result(p, [], [], [], [], interrupted=True)
-    rows = measure(p, out_dir, outcome.manifest)
+    rows, sigs = measure(p, out_dir, outcome.manifest)
     notes = []
-    if not p.analytic:
+    if p.external is None:
         ref = next(r for r in rows if r["reference"])
         if ref["status"] != "completed":
             raise ReferenceFailed(f"tradeoff: the reference configuration {ref['label']} "
                              f"{ref['status']} ({ref['error_message'] or 'no file'}); "
                              f"nothing to measure the errors against")
-    front, ords = analyse(p, rows)
+    front, ords = analyse(p, rows, sigs)
     written = _writing(out_dir, write_outputs, p, rows, front, ords, out_dir, notes)
     return Result(p, rows, front, ords, written, notes=notes)
 
@@ -458,7 +529,8 @@ def csv_text(p: Plan, rows: list[dict]) -> str:
 
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["run_id", *p.keys, *CSV_COLUMNS[1:10], f"error_{p.observable}", "message"])
+    w.writerow(["run_id", *p.keys, *CSV_COLUMNS[1:10],
+                f"error_{p.observable}_vs_{p.reference_tag}", "message"])
     for r in rows:
         w.writerow([r["run_id"], *[_fmt(r["params"][k]) for k in p.keys],
                     *[_fmt(r[c]) for c in CSV_COLUMNS[1:10]], _fmt(r["error"]),
@@ -484,11 +556,15 @@ def as_dict(p: Plan, rows: list[dict], front: list[int], ords: list[dict]) -> di
         "sphcli_version": __version__, "source": p.source, "varied": p.keys,
         "observable": p.observable,
         "observable_meaning": OBSERVABLES.get(p.observable) or (
-            "analytic: the file's observable at the last frame" if p.analytic else
             "the file's observable over time; error = RMS difference / RMS of the reference"),
-        "reference": ({"kind": "analytic", "case": ANALYTIC[p.observable]} if p.analytic else
+        "reference": ({"kind": "external", "what": p.external.label, "tag": p.external.tag,
+                       "measure": p.external.kind}
+                      if p.external is not None else
                       {"kind": "self-convergence", "run_id": ref["run_id"] if ref else None,
                        "settings": p.reference_params}),
+        "orders_method": "Richardson from three consecutive rungs: p = log(|e12| / |e23|) / "
+                         "log(r), e the differences of the observable between neighbouring "
+                         "rungs",
         "cost": "wall_time_s (the run's wall time)",
         "configurations": rows,
         "pareto": [rows[i]["run_id"] for i in front],
@@ -508,8 +584,11 @@ def write_outputs(p: Plan, rows, front, ords, out_dir: Path, notes: list[str]) -
 
     png = out_dir / "tradeoff.png"
     try:
-        tradeoff_chart(rows, front, png, title=f"{Path(p.source).name}: {p.observable}",
-                       analytic=p.analytic)
+        ref = next((r for r in rows if r["reference"]), None)
+        what = p.reference_label(ref["label"] if ref else None)
+        tradeoff_chart(rows, front, png,
+                       title=f"{Path(p.source).name}: {p.observable}, error {what}",
+                       ylabel=f"error of {p.observable} {what}")
         written.append(png)
     except InputError as exc:
         notes.append(f"tradeoff.png skipped: {exc}")
@@ -517,17 +596,22 @@ def write_outputs(p: Plan, rows, front, ords, out_dir: Path, notes: list[str]) -
 
 
 def report_lines(res: Result) -> list[str]:
-    """What the command prints: failures, the Pareto-optimal settings, the orders."""
+    """What the command prints: failures, every configuration's error (labelled with its
+    reference), the Pareto-optimal settings, the orders."""
     p, rows = res.plan, res.rows
     ref = next((r for r in rows if r["reference"]), None)
-    kind = ("analytic reference" if p.analytic else
-            f"self-convergence against {ref['label']}" if ref else "self-convergence")
+    what = p.reference_label(ref["label"] if ref else None)
     lines = [f"{Path(p.source).name}: {len(rows)} configurations, error on {p.observable} "
-             f"({kind}), cost = wall time"]
+             f"({what}), cost = wall time"]
     for r in rows:
         if r["status"] != "completed":
             lines.append(f"  {r['label']}: {r['status']}"
                          + (f" ({r['error_message']})" if r["error_message"] else ""))
+    lines.append(f"error of each configuration {what}:")
+    for r in rows:
+        if r["status"] == "completed":
+            e = "0 (the reference)" if r["reference"] else f"{r['error']:.4g}"
+            lines.append(f"  {r['label']}: {e}")
     lines.append("Pareto-optimal settings (cheapest first):")
     for i in res.front:
         r = rows[i]
@@ -539,16 +623,22 @@ def report_lines(res: Result) -> list[str]:
         lines.append("  none (no configuration completed with a finite error)")
     for o in res.orders:
         at = " ".join(f"{k.split('.')[-1]}={v}" for k, v in o["at"].items())
-        head = f"observed order in {o['knob']} ({o['step']}){' at ' + at if at else ''}: "
-        if not math.isfinite(o["order"]):
-            lines.append(head + f"n/a ({o['points']} usable points; 2 needed)")
-            continue
-        tail = ""
-        ref_fit = o["order_vs_reference"]
-        if ref_fit is not None:
-            tail = ("; " + (f"{ref_fit:.2f}" if math.isfinite(ref_fit) else "n/a")
-                    + " fitting error = C |h^p - h_ref^p|")
-        lines.append(head + f"{o['order']:.2f} (log-log slope of {o['points']} points{tail})")
+        head = (f"observed order in {o['knob']} ({o['step']}){' at ' + at if at else ''}, "
+                f"Richardson from three consecutive rungs: ")
+        if not o["richardson"]:
+            lines.append(head + f"n/a ({o['points']} usable rungs; 3 needed)")
+        for tr in o["richardson"]:
+            vals = ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in tr["values"])
+            order = f"{tr['order']:.2f}" if math.isfinite(tr["order"]) else "n/a"
+            lines.append(head + f"{order} ({vals}; differences {tr['e12']:.3g}, "
+                         f"{tr['e23']:.3g})")
+        slope = o["slope_vs_external"]
+        if slope is not None:
+            lines.append(f"log-log slope of the error {what} in {o['step']}"
+                         f"{' at ' + at if at else ''}: "
+                         + (f"{slope:.2f}" if math.isfinite(slope) else "n/a")
+                         + f" ({o['points']} rungs; an order only where that error is all "
+                           "discretisation)")
     lines.extend(res.notes)
     lines.append("wrote " + ", ".join(str(w) for w in res.written))
     return lines

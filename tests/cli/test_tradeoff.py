@@ -43,26 +43,29 @@ def test_order_of_a_synthetic_h2_ladder():
     assert abs(fit_order(h, noisy) - 2.0) < 0.1
 
 
-def test_order_against_a_self_convergence_reference_of_an_h2_ladder():
+def test_order_of_an_h2_ladder_from_consecutive_rungs():
     """u_h(t) = u(t) + C h^2 g(t): the errors against the finest member are
-    C (h^2 - h_ref^2) |g|; the reference-corrected fit recovers 2, the plain slope does not."""
+    C (h^2 - h_ref^2) |g|, whose plain slope over-estimates 2; Richardson from every three
+    consecutive rungs recovers it (tests/unit/test_richardson.py has the order-0.6 case)."""
     t = np.linspace(0.0, 1.0, 51)
     hs = [1.0, 0.5, 0.25, 0.125, 0.0625]
 
     def sig(h):
         return t, (np.sin(3 * t) + 0.7 * h**2 * (1.0 + t))[:, None]
 
-    rows = [{"params": {"simulation.spacing": h}, "status": "completed",
+    rows = [{"run_id": f"r{h}", "params": {"simulation.spacing": h}, "status": "completed",
              "reference": h == hs[-1], "wall_time_s": 1.0 / h, "error": math.nan,
              "pareto": False} for h in hs]
     for r in rows:
         r["error"] = 0.0 if r["reference"] else distance(
             sig(r["params"]["simulation.spacing"]), sig(hs[-1]), "surge_front", (4.0, 3.0))
-    (o,) = orders(rows, ["simulation.spacing"], analytic=False,
-                  reference_params={"simulation.spacing": hs[-1]})
-    assert o["points"] == 4
-    assert abs(o["order_vs_reference"] - 2.0) < 0.1
-    assert o["order"] > 2.1  # the bias the corrected fit removes
+    sigs = {r["run_id"]: sig(r["params"]["simulation.spacing"]) for r in rows}
+    (o,) = orders(rows, ["simulation.spacing"], sigs, "surge_front", (4.0, 3.0))
+    assert o["points"] == 5 and len(o["richardson"]) == 3
+    for tr in o["richardson"]:
+        assert tr["order"] == pytest.approx(2.0, abs=1e-9)
+    slope = fit_order(hs[:-1], [r["error"] for r in rows[:-1]])
+    assert slope > 2.1  # the bias of measuring against the finest rung
     p = Plan("s.toml", [], ["simulation.spacing"], "surge_front", False, "ref",
              {"simulation.spacing": hs[-1]})
     front, _ = analyse(p, rows)
@@ -99,8 +102,8 @@ def test_most_accurate_per_knob():
      "--observable height: expected one of centroid_path, density_profile, final_positions, "
      "kinetic_energy, max_density, mean_density, outside_box, surge_front"),
     (["--vary", "simulation.substeps=2,4", "--observable", "hydrostatic_error"],
-     "--observable hydrostatic_error: an analytic reference of the [reference] case = "
-     "\"hydrostatic\"; {src} has no [reference]"),
+     "--observable hydrostatic_error: expected one of centroid_path, density_profile, "
+     "final_positions, kinetic_energy, max_density, mean_density, outside_box, surge_front"),
     (["--vary", "simulation.substeps=0,4"],
      "{src}: simulation.substeps: expected >= 1, got 0 (set by --vary)"),
 ])
@@ -145,30 +148,35 @@ def test_ddr_ladder_end_to_end_and_resume(tiny, tmp_path):
     assert r.exit_code == 0, r.output
     lines = r.output.splitlines()
     assert lines[0] == ("tiny.toml: 8 configurations, error on density_profile "
-                        "(self-convergence against substeps=8 precision=float64), "
-                        "cost = wall time")
+                        "(vs the most accurate rung substeps=8 precision=float64 "
+                        "(self-convergence)), cost = wall time")
     assert "Pareto-optimal settings (cheapest first):" in lines
     ref_line = [s for s in lines if s.startswith("  substeps=8 precision=float64: ")]
-    assert len(ref_line) == 1 and "error 0 (the reference)" in ref_line[0]
+    assert len(ref_line) == 2  # its error, and its place on the Pareto front
+    assert ref_line[0] == "  substeps=8 precision=float64: 0 (the reference)"
+    assert "error 0 (the reference)" in ref_line[1]
     orders_ = [s for s in lines if s.startswith("observed order in simulation.substeps")]
-    assert len(orders_) == 2  # at float32 and at float64
+    # substeps=1 diverges: one triple (2, 4, 8) at float32 and one at float64
+    assert len(orders_) == 2 and all("(2, 4, 8; differences " in s for s in orders_)
+    assert all("Richardson from three consecutive rungs: " in s for s in orders_)
     assert lines[-1] == (f"wrote {out / 'tradeoff.csv'}, {out / 'tradeoff.json'}, "
                          f"{out / 'tradeoff.png'}")
     rows = read_csv(out / "tradeoff.csv")
     assert list(rows[0]) == ["run_id", "simulation.substeps", "simulation.precision", "status",
                              "reference", "pareto", "n_particles", "steps_done",
                              "wall_time_s", "particle_steps_per_s", "model_bytes",
-                             "bytes_per_particle", "error_density_profile", "message"]
+                             "bytes_per_particle", "error_density_profile_vs_most_accurate",
+                             "message"]
     assert len(rows) == 8
     ref = [r for r in rows if r["reference"] == "true"]
-    assert len(ref) == 1 and float(ref[0]["error_density_profile"]) == 0.0
+    assert len(ref) == 1 and float(ref[0]["error_density_profile_vs_most_accurate"]) == 0.0
     for row in rows:
         assert int(row["n_particles"]) == 120
         if row["status"] == "completed":
             assert float(row["wall_time_s"]) > 0 and float(row["particle_steps_per_s"]) > 0
-            assert 0.0 <= float(row["error_density_profile"]) <= 1.0
+            assert 0.0 <= float(row["error_density_profile_vs_most_accurate"]) <= 1.0
         else:  # a diverged configuration has no error, and its reason
-            assert row["status"] == "diverged" and row["error_density_profile"] == ""
+            assert row["status"] == "diverged" and row["error_density_profile_vs_most_accurate"] == ""
             assert row["message"].startswith("diverged at step ")
     f32 = [r for r in rows if r["simulation.precision"] == "float32"]
     f64 = [r for r in rows if r["simulation.precision"] == "float64"]
@@ -196,26 +204,51 @@ def test_hydrostatic_has_an_analytic_reference(tmp_path):
                "simulation.t_end=0.4", "-o", out, "--threads", 1, "-q")
     assert r.exit_code == 0, r.output
     assert r.output.splitlines()[0] == ("hydrostatic.toml: 2 configurations, error on "
-                                        "hydrostatic_error (analytic reference), cost = "
-                                        "wall time")
+                                        "hydrostatic_error (vs the analytic hydrostatic "
+                                        "profile rho0 |g| (H - y)), cost = wall time")
     rows = read_csv(out / "tradeoff.csv")
-    errors = [float(x["error_hydrostatic_error"]) for x in rows]
+    errors = [float(x["error_hydrostatic_error_vs_analytic_profile"]) for x in rows]
     assert all(0 < e < 1 for e in errors) and errors[1] < errors[0]
-    assert "observed order in simulation.spacing (dx): " in r.output
+    assert ("observed order in simulation.spacing (dx), Richardson from three consecutive "
+            "rungs: n/a (2 usable rungs; 3 needed)") in r.output
+    assert "log-log slope of the error vs the analytic hydrostatic profile" in r.output
     assert json.loads((out / "tradeoff.json").read_text())["reference"] == {
-        "kind": "analytic", "case": "hydrostatic"}
+        "kind": "external", "what": "the analytic hydrostatic profile rho0 |g| (H - y)",
+        "tag": "analytic_profile", "measure": "value"}
 
 
-def test_dam_break_spacing_ladder_on_the_surge_front(tmp_path):
+def test_dam_break_spacing_ladder_against_martin_moyce(tmp_path):
+    """The dam break's leading edge is measured against the experiment (T = 3 is t = 0.68 s),
+    every rung, no self-convergence reference; the order from the three rungs."""
     out = tmp_path / "t"
     r = invoke("tradeoff", DAM, "--vary", "simulation.spacing=0.1,0.07,0.05", "--set",
-               "simulation.t_end=0.2", "-o", out, "--threads", 1, "-q")
+               "simulation.t_end=0.7", "-o", out, "--threads", 1, "-q")
     assert r.exit_code == 0, r.output
-    assert "error on surge_front (self-convergence against spacing=0.05)" in r.output
+    assert ("error on surge_front (vs Martin & Moyce 1952 (both columns)), cost = wall "
+            "time") in r.output
     rows = read_csv(out / "tradeoff.csv")
     assert [int(x["n_particles"]) for x in rows] == [200, 392, 800]
-    assert all(float(x["error_surge_front"]) > 0 for x in rows[:2])
-    assert float(rows[2]["error_surge_front"]) == 0.0
+    errors = [float(x["error_surge_front_vs_martin_moyce_1952"]) for x in rows]
+    assert all(0 < e < 0.5 for e in errors)
+    assert all(x["reference"] == "false" for x in rows)
+    assert ("observed order in simulation.spacing (dx), Richardson from three consecutive "
+            "rungs: ") in r.output
+    doc = json.loads((out / "tradeoff.json").read_text())
+    assert doc["reference"]["tag"] == "martin_moyce_1952"
+    (o,) = doc["orders"]
+    assert [t["values"] for t in o["richardson"]] == [[0.1, 0.07, 0.05]]
+
+
+def test_dam_break_self_convergence_on_another_observable(tmp_path):
+    out = tmp_path / "t"
+    r = invoke("tradeoff", DAM, "--vary", "simulation.spacing=0.1,0.05", "--set",
+               "simulation.t_end=0.2", "--observable", "centroid_path", "-o", out,
+               "--threads", 1, "-q")
+    assert r.exit_code == 0, r.output
+    assert ("error on centroid_path (vs the most accurate rung spacing=0.05 "
+            "(self-convergence))") in r.output
+    rows = read_csv(out / "tradeoff.csv")
+    assert float(rows[1]["error_centroid_path_vs_most_accurate"]) == 0.0
 
 
 @pytest.mark.validate

@@ -8,7 +8,15 @@ import sys
 
 import numpy as np
 
-from sphcli.models.base import CostFacts, ExportFacts, Knob, Lattice, ModelSpec, StabilityFacts
+from sphcli.models.base import (
+    CostFacts,
+    ExportFacts,
+    ExternalReference,
+    Knob,
+    Lattice,
+    ModelSpec,
+    StabilityFacts,
+)
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.model import (
     CELLS_PER_PARTICLE,
@@ -541,6 +549,21 @@ class WCSPHSpec(ModelSpec):
         if sc.reference is not None and sc.reference.case == "hydrostatic":
             return "hydrostatic_error"
         return "surge_front"
+
+    def external_reference(self, sc: Scenario) -> ExternalReference | None:
+        """The [reference] cases: the analytic hydrostatic profile (hydrostatic_error is
+        already the error), the dam-break experiments for the leading edge (surge_front)."""
+        case = sc.reference.case if sc.reference is not None else None
+        if case == "hydrostatic":
+            return ExternalReference("hydrostatic_error", "value",
+                                     "the analytic hydrostatic profile rho0 |g| (H - y)",
+                                     "analytic_profile")
+        if case == "dam_break":
+            x0, _, x1, _ = sc.fluid[0].region
+            return ExternalReference("surge_front", "dam_break_front",
+                                     "Martin & Moyce 1952 (both columns)", "martin_moyce_1952",
+                                     (x1 - x0, math.hypot(*sc.sph.gravity)))
+        return None
 
 
 SPEC = WCSPHSpec()
