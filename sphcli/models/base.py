@@ -178,6 +178,8 @@ class ExternalReference:
     label: str                        # what the table, the CSV and the plot call it
     tag: str                          # a short name for file columns
     scales: tuple[float, ...] = ()
+    exact: bool = False               # an exact solution of the model's equations: the
+                                      # errors' log-log slope in a step is an order
 
 
 class ModelSpec(ABC):

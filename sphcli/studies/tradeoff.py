@@ -28,14 +28,15 @@ compare profiles and paths; final_positions needs one particle count.
 
 Convergence order, per resolution knob (the others held at each of their values), from
 every three consecutive rungs h1 > h2 > h3 (Richardson): with e12, e23 the differences of
-the observable between neighbouring rungs (`distance`), Q_h = Q + C h^p gives
+the observable between neighbouring rungs (`distance`; for an external reference of kind
+"value", of the last frame's value), Q_h = Q + C h^p gives
 |e12| / |e23| = (h1^p - h2^p) / (h2^p - h3^p), so p = log(|e12| / |e23|) / log(r) for a
 constant refinement ratio r = h1 / h2 = h2 / h3 (solved numerically otherwise). It needs no
 reference. Errors measured against the finest rung are not used for an order: the finest
 rung's own error biases the slope (an exact order-0.6 ladder at dx 0.04, 0.02 against 0.01
 has slope 1.33, an order-2 one 2.32). Against an external reference the log-log slope of the
-error is also printed, labelled: it is an order only where that error is all
-discretisation (not where the model or the experiment differ by a fixed amount).
+error is also printed, labelled: an order against an exact solution (`exact`), not an
+order against an experiment (the model's difference from it need not vanish with dx).
 """
 
 from __future__ import annotations
@@ -248,7 +249,10 @@ def _on_times(t_ref, t, v):
 
 
 def distance(sig, ref, observable: str, domain: tuple[float, float]) -> float:
-    """The difference of a configuration's signature from another's (see OBSERVABLES)."""
+    """The difference of a configuration's signature from another's (see OBSERVABLES);
+    of two numbers, |sig - ref|."""
+    if isinstance(sig, float):
+        return abs(sig - ref)
     size = max(domain)
     if observable == "density_profile":
         return float(0.5 * np.abs(sig - ref).sum())
@@ -465,7 +469,11 @@ def analyse(p: Plan, rows: list[dict], sigs: dict[str, Any] | None = None
     front = pareto(pts)
     for i in front:
         rows[i]["pareto"] = True
-    return front, orders(rows, p.keys, sigs or {}, p.observable, p.domain,
+    sigs = sigs or {}
+    if p.external is not None and p.external.kind == "value":
+        # the quantity is the last frame's value (the error itself), not its history
+        sigs = {k: float(v[1][-1, 0]) for k, v in sigs.items()}
+    return front, orders(rows, p.keys, sigs, p.observable, p.domain,
                          p.external is not None)
 
 
@@ -634,11 +642,13 @@ def report_lines(res: Result) -> list[str]:
                          f"{tr['e23']:.3g})")
         slope = o["slope_vs_external"]
         if slope is not None:
+            meaning = ("the order against the exact solution" if p.external.exact else
+                       "not an order: the model's difference from an experiment need not "
+                       "vanish with the step")
             lines.append(f"log-log slope of the error {what} in {o['step']}"
                          f"{' at ' + at if at else ''}: "
                          + (f"{slope:.2f}" if math.isfinite(slope) else "n/a")
-                         + f" ({o['points']} rungs; an order only where that error is all "
-                           "discretisation)")
+                         + f" ({o['points']} rungs; {meaning})")
     lines.extend(res.notes)
     lines.append("wrote " + ", ".join(str(w) for w in res.written))
     return lines

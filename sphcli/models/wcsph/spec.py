@@ -557,7 +557,7 @@ class WCSPHSpec(ModelSpec):
         if case == "hydrostatic":
             return ExternalReference("hydrostatic_error", "value",
                                      "the analytic hydrostatic profile rho0 |g| (H - y)",
-                                     "analytic_profile")
+                                     "analytic_profile", exact=True)
         if case == "dam_break":
             x0, _, x1, _ = sc.fluid[0].region
             return ExternalReference("surge_front", "dam_break_front",
