@@ -95,7 +95,14 @@ def bulk_mask(x: np.ndarray, spacing: float, link_factor: float = LINK_FACTOR,
               anchor: str = "largest", x_wall: float | None = None) -> np.ndarray:
     """Which particles belong to the connected bulk (see the module docstring). anchor:
     "largest" (the most particles) or "wall" (the cluster of the particle nearest x_wall,
-    default the smallest x)."""
+    default the smallest x). Non-finite positions (a diverged state) belong to no cluster."""
+    x = np.asarray(x, dtype=np.float64)
+    finite = np.all(np.isfinite(x), axis=1)
+    if not np.all(finite):
+        out = np.zeros(len(x), bool)
+        if np.any(finite):
+            out[finite] = bulk_mask(x[finite], spacing, link_factor, anchor, x_wall)
+        return out
     labels = cluster_labels(x, link_factor * spacing)
     if labels.size == 0:
         return np.zeros(0, bool)
@@ -115,10 +122,8 @@ def leading_edge(x: np.ndarray, spacing: float, link_factor: float = LINK_FACTOR
     """The largest x among the particles of the connected bulk (a particle centre: the
     liquid's edge is about spacing / 2 further). Spray detached by more than the link
     length is not counted; a connected tongue, however thin, is."""
-    if len(x) == 0:
-        return float("nan")
     m = bulk_mask(x, spacing, link_factor, anchor, x_wall)
-    return float(np.max(x[m, 0]))
+    return float(np.max(x[m, 0])) if np.any(m) else float("nan")
 
 
 def column_height(x: np.ndarray, spacing: float, x_wall: float, y_floor: float = 0.0,
@@ -126,9 +131,9 @@ def column_height(x: np.ndarray, spacing: float, x_wall: float, y_floor: float =
                   anchor: str = "largest") -> float:
     """The highest centre (y - y_floor) of the connected bulk within `band` spacings of the
     wall at x_wall (either side: |x - x_wall| < band dx); 0 when no bulk particle is there."""
-    if len(x) == 0:
-        return float("nan")
     m = bulk_mask(x, spacing, link_factor, anchor, x_wall)
+    if not np.any(m):
+        return float("nan")
     near = m & (np.abs(x[:, 0] - x_wall) < band * spacing)
     if not np.any(near):
         return 0.0

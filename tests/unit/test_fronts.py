@@ -104,3 +104,8 @@ def test_degenerate_inputs():
     assert leading_edge(np.array([[0.3, 0.2]]), DX) == pytest.approx(0.3)
     with pytest.raises(ValueError, match="finite"):
         cluster_labels(np.array([[0.0, np.nan], [1.0, 1.0]]), 0.1)
+    # a diverged state: the non-finite particles belong to no cluster, the rest is measured
+    x = np.concatenate([block(0.0, 0.0, 3, 3), [[np.inf, 0.0], [np.nan, np.nan]]])
+    assert leading_edge(x, DX) == pytest.approx(0.25)
+    assert column_height(x, DX, x_wall=0.0) == pytest.approx(0.25)
+    assert np.isnan(leading_edge(np.full((2, 2), np.nan), DX))
