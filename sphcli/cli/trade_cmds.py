@@ -68,7 +68,7 @@ def tradeoff_command(scenario, varies, sets, observable, jobs, threads, no_guard
       sphcli tradeoff scenarios/thesis.toml --vary simulation.substeps=1,2,4,8 \\
           --vary simulation.precision=float32,float64 -o out/trade_ddr
       sphcli tradeoff scenarios/validation/dam_break.toml \\
-          --vary simulation.spacing=0.04,0.02,0.01 --jobs 2 -o out/trade_db
+          --vary simulation.spacing=0.04,0.02,0.01 --set simulation.t_end=0.7 -o out/trade_db
       sphcli tradeoff scenarios/validation/hydrostatic.toml \\
           --vary simulation.spacing=0.1,0.05 --set simulation.t_end=0.5 -o out/trade_hs
     """

@@ -274,39 +274,16 @@ def distance(sig, ref, observable: str, domain: tuple[float, float]) -> float:
 
 # --- order of convergence and the Pareto front ---------------------------------------------
 
-def fit_order(h, e, h_ref: float | None = None) -> float:
-    """The log-log least-squares slope p of error ~ h^p, or, against a reference at step
-    h_ref, the p that best fits log e = log C + log |h^p - h_ref^p|. Kept for errors against
-    an external reference; orders come from `richardson_order`."""
+def fit_order(h, e) -> float:
+    """The log-log least-squares slope p of error ~ h^p (for errors against an external
+    reference; orders come from `richardson_order`)."""
     h = np.asarray(h, dtype=np.float64)
     e = np.asarray(e, dtype=np.float64)
     ok = np.isfinite(h) & np.isfinite(e) & (h > 0) & (e > 0)
     h, e = h[ok], e[ok]
     if len(h) < 2 or np.ptp(np.log(h)) == 0:
         return math.nan
-    if h_ref is None:
-        return float(np.polyfit(np.log(h), np.log(e), 1)[0])
-    if np.any(h <= h_ref):
-        return math.nan
-    le = np.log(e)
-
-    def residual(p):
-        g = np.log(np.abs(h ** p - h_ref ** p))
-        c = np.mean(le - g)
-        return float(np.sum((le - c - g) ** 2))
-
-    grid = np.linspace(0.05, 8.0, 800)
-    res = np.array([residual(p) for p in grid])
-    k = int(np.argmin(res))
-    lo, hi = grid[max(0, k - 1)], grid[min(len(grid) - 1, k + 1)]
-    for _ in range(60):  # golden-section refinement of the bracketing interval
-        a = hi - 0.618 * (hi - lo)
-        b = lo + 0.618 * (hi - lo)
-        if residual(a) < residual(b):
-            hi = b
-        else:
-            lo = a
-    return float(0.5 * (lo + hi))
+    return float(np.polyfit(np.log(h), np.log(e), 1)[0])
 
 
 def richardson_order(h1: float, h2: float, h3: float, e12: float, e23: float) -> float:
