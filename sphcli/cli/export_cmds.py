@@ -22,9 +22,13 @@ import click
               help="LagrangeBench case name, three capital letters (default: from the model, "
                    "DDR for the thesis model).")
 @click.option("--force", is_flag=True, help="Replace an existing sphcli dataset at the output.")
+@click.option("--allow-sparse-frames", is_flag=True,
+              help="Export even when the fluid moves a median of more than 0.5 connectivity "
+                   "radii per frame (refused by default: a learned simulator cannot follow "
+                   "particles that far; write frames closer instead).")
 @click.option("--quiet", "-q", is_flag=True, help="No summary line (excluded members are "
               "still listed on stderr).")
-def export_command(sweep_dir, fmt, output, split, case, force, quiet):
+def export_command(sweep_dir, fmt, output, split, case, force, allow_sparse_frames, quiet):
     """Export the completed members of a sweep as a dataset for learned simulators, or a
     trajectory as a VTU series (--format vtu: one zlib-compressed .vtu per frame with every
     field, one for the wall particles, a .pvd that ParaView opens as a time series).
@@ -32,6 +36,9 @@ def export_command(sweep_dir, fmt, output, split, case, force, quiet):
     Members that diverged, failed or are incomplete are left out and listed (on stderr and
     in the dataset card README.md). Splits are by member seed. Every position is checked
     (finite, inside the bounds); statistics are computed as LagrangeBench's generator does.
+    Walls and obstacles are exported as static wall particles (the solver's own, or, for
+    the thesis model, layers the export lays along every surface). The fluid's median
+    displacement per frame must stay under 0.5 connectivity radii (--allow-sparse-frames).
     Exit 0 on success, 2 on bad input (nothing is written then).
 
     \b
@@ -60,7 +67,8 @@ def export_command(sweep_dir, fmt, output, split, case, force, quiet):
         return
     from sphcli.export import export_sweep
 
-    result = export_sweep(sweep_dir, fmt, output, split=split, force=force, case=case)
+    result = export_sweep(sweep_dir, fmt, output, split=split, force=force, case=case,
+                          allow_sparse_frames=allow_sparse_frames)
     for e in result.excluded:
         click.echo(f"excluded {e.run_id} (seed {e.seed}, {e.status}): {e.reason}", err=True)
     if not quiet:

@@ -30,17 +30,30 @@ from sphcli.export import card
 from sphcli.export.source import (
     Excluded,
     Member,
+    add_kinematic,
     check_spacing,
     read_positions,
     scan_sweep,
 )
 from sphcli.export.splits import SPLITS, parse_split, split_by_seed
 from sphcli.export.stats import Statistics
-from sphcli.export.writers import GNSSplit, LagrangeBenchSplit, force_py
+from sphcli.export.writers import (
+    GNS_KINEMATIC,
+    GNS_WATER,
+    LB_FLUID,
+    LB_WALL,
+    GNSSplit,
+    LagrangeBenchSplit,
+    force_py,
+)
 
 FORMATS = ("lagrangebench", "gns")
 CONNECTIVITY_PER_DX = 1.45  # default_connectivity_radius = 1.45 dx, as the published sets
 CARD_MARKER = "<!-- sphcli dataset card -->"
+# Largest median displacement per frame of the fluid particles, in connectivity radii, that
+# an export accepts without --allow-sparse-frames: beyond it most graph edges of a frame
+# are gone in the next one (the thesis sweep at 1.86 R kept 12 % of them).
+SPARSE_LIMIT = 0.5
 
 
 @dataclass
@@ -99,9 +112,10 @@ def _equal_lengths(splits: dict[str, list[Member]]) -> None:
                              f"{sorted(lengths)} frames ({shown}{', ...' if len(members) > 4 else ''})")
 
 
-def _bounds(usable: list[Member]) -> list[list[float]]:
-    """The box of every member widened by its model's wall margin and by its wall
-    particles: every legal position lies inside."""
+def _bounds(usable: list[Member], dx: float) -> list[list[float]]:
+    """In simulation coordinates: the box of every member widened by its model's wall
+    margin and by its wall particles plus dx/2 (LagrangeBench's 2D_DAM: the outer wall
+    layer half a spacing inside the bounds), so every legal position lies strictly inside."""
     lo = np.full(2, np.inf)
     hi = np.full(2, -np.inf)
     for m in usable:
@@ -109,12 +123,44 @@ def _bounds(usable: list[Member]) -> list[list[float]]:
         lo = np.minimum(lo, [-margin, -margin])
         hi = np.maximum(hi, np.asarray(m.domain_size, float) + margin)
         if m.walls_lo is not None:
-            lo = np.minimum(lo, m.walls_lo)
-            hi = np.maximum(hi, m.walls_hi)
+            lo = np.minimum(lo, m.walls_lo - 0.5 * dx)
+            hi = np.maximum(hi, m.walls_hi + 0.5 * dx)
     return [[float(lo[d]), float(hi[d])] for d in range(2)]
 
 
-def _check_positions(m: Member, pos: np.ndarray, bounds: list[list[float]]) -> None:
+def _shifted(bounds: list[list[float]]) -> tuple[list[float], list[list[float]]]:
+    """(offset, exported bounds): positions are written plus offset = -lower bound, so the
+    bounds start at 0. LagrangeBench's neighbour search (jax_md's cell list) bins absolute
+    positions into cells covering [0, upper - lower) and misses the pairs of particles
+    outside it; its wall-distance feature uses the bounds as given."""
+    offset = [-lo for lo, _ in bounds]
+    return offset, [[0.0, hi - lo] for lo, hi in bounds]
+
+
+def _frame_spacing(moved: list[np.ndarray], radius: float) -> dict:
+    """Median and 90th percentile of |x[t+1] - x[t]| over every fluid particle and frame of
+    every member, in connectivity radii."""
+    d = np.concatenate([a.ravel() for a in moved]) / radius
+    return {"median": float(np.median(d)), "p90": float(np.percentile(d, 90))}
+
+
+def _check_frame_spacing(folder, spacing: dict, per_member: list[tuple[float, Member]],
+                         allow: bool) -> None:
+    if spacing["median"] <= SPARSE_LIMIT or allow:
+        return
+    worst, m = max(per_member, key=lambda t: t[0])
+    raise InputError(f"{folder}: fluid particles move a median {spacing['median']:.2f} "
+                     f"connectivity radii per frame (p90 {spacing['p90']:.2f}; {m.run_id}: "
+                     f"{worst:.2f}), more than {SPARSE_LIMIT:g}: a learned simulator cannot "
+                     f"follow them from frame to frame; write frames closer together "
+                     f"(simulation.output_every or output.interval) or pass "
+                     f"--allow-sparse-frames")
+
+
+def _check_positions(m: Member, pos: np.ndarray, bounds: list[list[float]],
+                     offset: list[float]) -> None:
+    """pos as exported (plus offset) against the exported bounds; the message gives the
+    simulation's coordinates."""
     finite = np.isfinite(pos).all(axis=2)
     if not finite.all():
         t, i = map(int, np.argwhere(~finite)[0])
@@ -122,12 +168,13 @@ def _check_positions(m: Member, pos: np.ndarray, bounds: list[list[float]]) -> N
                          f"{t}; refusing to export it")
     lo = np.array([b[0] for b in bounds], np.float32)
     hi = np.array([b[1] for b in bounds], np.float32)
-    inside = ((pos >= lo) & (pos <= hi)).all(axis=2)
+    inside = ((pos >= lo) & (pos < hi)).all(axis=2)
     if not inside.all():
         t, i = map(int, np.argwhere(~inside)[0])
-        x, y = pos[t, i]
+        x, y = (float(pos[t, i, d]) - offset[d] for d in range(2))
+        sim = [[b[0] - offset[d], b[1] - offset[d]] for d, b in enumerate(bounds)]
         raise InputError(f"{m.path}: {m.run_id}: particle {i} at ({x:.6g}, {y:.6g}) in frame {t} "
-                         f"is outside the bounds {_fmt_bounds(bounds)} (box plus wall margin); "
+                         f"is outside the bounds {_fmt_bounds(sim)} (box plus wall margin); "
                          f"refusing to export it")
 
 
@@ -245,12 +292,14 @@ def _swap_in(tmp: Path, target: Path) -> None:
 
 def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
                  split: str | tuple[int, int, int] = "2:1:1", force: bool = False,
-                 case: str | None = None) -> ExportResult:
+                 case: str | None = None, allow_sparse_frames: bool = False) -> ExportResult:
     """Export the completed members of a sweep folder as a `fmt` dataset under `out`.
 
     lagrangebench: the dataset folder is `out/2D_{CASE}_{num_particles_max}_{T}every{write_every}`
     (T = frames per training trajectory); gns: `out` itself. Existing output is refused
-    unless `force` (and then replaced only if it is an sphcli dataset)."""
+    unless `force` (and then replaced only if it is an sphcli dataset). Frames whose fluid
+    moves a median of more than SPARSE_LIMIT connectivity radii are refused unless
+    `allow_sparse_frames`."""
     if fmt not in FORMATS:
         raise InputError(f"--format {fmt}: expected lagrangebench or gns")
     ratio = parse_split(split) if isinstance(split, str) else tuple(split)
@@ -262,13 +311,19 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
     for m in usable:
         check_spacing(m)
     _same_run_setup(usable)
+    dxs = [m.facts.dx for m in usable]
+    dx = float(np.mean(dxs))
+    radius = _round_sig(CONNECTIVITY_PER_DX * dx)
+    for m in usable:
+        add_kinematic(m, dx, radius)
     if fmt == "lagrangebench":
         _same_particle_count(found.folder, usable)
     case = _case(case, usable[0].facts.model)
     splits = split_by_seed(usable, ratio)
     _equal_lengths(splits)
     ref = usable[0]
-    bounds = _bounds(usable)
+    sim_bounds = _bounds(usable, dx)
+    offset, bounds = _shifted(sim_bounds)
     n_max = max(m.n_particles for m in usable)
     frames = {name: ms[0].n_frames for name, ms in splits.items()}
     out = Path(out)
@@ -276,6 +331,7 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
         target = out / f"2D_{case}_{n_max}_{frames['train']}every{ref.write_every}"
     else:
         target = out
+    made = [p for p in (target.parent, *target.parent.parents) if not p.exists()]
     claim = _claim_target(target, force)
     tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
     try:
@@ -289,6 +345,7 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
     try:
         stats = Statistics(dim=2)
         keys: dict[str, list[tuple[str, Member]]] = {}
+        moved, per_member = [], []
         for name in SPLITS:
             if fmt == "lagrangebench":
                 writer = _LagrangeBenchSplitOnDisk(tmp / f"{name}.h5")
@@ -297,16 +354,21 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
             keys[name] = []
             try:
                 for m in splits[name]:
-                    pos = read_positions(m)
-                    _check_positions(m, pos, bounds)
-                    stats.add(pos[:, : m.n_fluid])
+                    pos = read_positions(m, offset)
+                    _check_positions(m, pos, bounds, offset)
+                    fluid = pos[:, : m.n_fluid]
+                    stats.add(fluid)
+                    step = np.linalg.norm(np.diff(fluid.astype(np.float64), axis=0), axis=2)
+                    moved.append(step.astype(np.float32))
+                    per_member.append((float(np.median(step)) / radius, m))
                     keys[name].append((writer.add(pos, m.n_fluid, m.n_walls), m))
             finally:
                 writer.close()
+        spacing = _frame_spacing(moved, radius)
+        _check_frame_spacing(found.folder, spacing, per_member, allow_sparse_frames)
         moments = stats.result()
-        dxs = [m.facts.dx for m in usable]
-        dx = float(np.mean(dxs))
         meta = _metadata(fmt, case, ref, splits, frames, bounds, n_max, dx, moments, found)
+        meta.update(_layout(usable, offset, spacing, fmt))
         (tmp / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         gravity = ref.facts.gravity
         if fmt == "lagrangebench" and any(g != 0.0 for g in gravity):
@@ -320,12 +382,51 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
         # read_positions: a write failed (h5py raises RuntimeError for some of them)
         shutil.rmtree(tmp, ignore_errors=True)
         raise InputError(f"{target}: cannot write output ({_write_reason(exc)})") from None
-    except BaseException:
+    except BaseException:  # a refusal (frame spacing, bounds) leaves nothing behind
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     finally:
         claim.release()
+        if not target.exists():
+            _remove_empty(made)
     return ExportResult(target, fmt, splits, found.excluded, meta, size)
+
+
+def _layout(usable: list[Member], offset: list[float], spacing: dict, fmt: str) -> dict:
+    """What the arrays hold beyond the published keys: the type ids, where the walls come
+    from, the shift of every position, the fluid's box in exported coordinates and the
+    measured frame spacing."""
+    fluid, wall = (LB_FLUID, LB_WALL) if fmt == "lagrangebench" else (GNS_WATER, GNS_KINEMATIC)
+    w = max(m.domain_size[0] for m in usable)
+    h = max(m.domain_size[1] for m in usable)
+    walls = sorted({m.n_walls for m in usable})
+    if walls == [0]:
+        source = "none"
+    elif any(m.kinematic is not None for m in usable):
+        source = ("added by the export: the model's walls and obstacles sampled at dx, "
+                  "their first layer on the surface, layers reaching the connectivity radius "
+                  "deep")
+    else:
+        source = "the solver's own boundary particles (particles/walls)"
+    return {
+        "particle_type_ids": {"fluid": fluid, "wall": wall},
+        "num_wall_particles": walls[0] if len(walls) == 1 else walls,
+        "wall_particles": source,
+        "position_offset": offset,
+        "fluid_box": [[offset[0], offset[0] + w], [offset[1], offset[1] + h]],
+        "frame_displacement": {"median": _round_sig(spacing["median"]),
+                               "p90": _round_sig(spacing["p90"]), "limit": SPARSE_LIMIT,
+                               "unit": "default_connectivity_radius"},
+    }
+
+
+def _remove_empty(made: list[Path]) -> None:
+    """Remove the folders a failed export created (innermost first), while empty."""
+    for folder in made:
+        try:
+            folder.rmdir()
+        except OSError:
+            break
 
 
 def _gravity_note(m: Member) -> str:
@@ -378,7 +479,6 @@ def _metadata(fmt, case, ref: Member, splits, frames, bounds, n_max, dx, moments
             **counts,
             "dx": dx,
             "num_particles_max": n_max,
-            "particle_type_ids": {"fluid": 5, "wall": 3},
             **common,
             **info,
         }

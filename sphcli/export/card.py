@@ -99,6 +99,9 @@ def dataset_card(marker: str, fmt: str, name: str, found, splits, keys, meta,
     lines += ["", "## Conventions", ""]
     types = ("particle_type 0 = fluid, 1 = solid wall (LagrangeBench)" if fmt == "lagrangebench"
              else "particle_type 5 = fluid (DeepMind's water), 3 = kinematic wall particles")
+    off = meta["position_offset"]
+    box = meta["fluid_box"]
+    fd = meta["frame_displacement"]
     lines += [
         f"- Model: {facts.solver}. Units: {meta['units']}.",
         f"- Frames are {ref.write_every} solver steps of dt = {ref.dt:g} apart "
@@ -109,10 +112,20 @@ def dataset_card(marker: str, fmt: str, name: str, found, splits, keys, meta,
         + (f" (mean; members range {dx_range[0]:.6g}-{dx_range[1]:.6g})"
            if dx_range[1] - dx_range[0] > 1e-12 else "")
         + f"; default_connectivity_radius = {meta['default_connectivity_radius']:g} (1.45 dx).",
-        f"- {types}; wall particles (solvers that have them) follow the fluid and repeat in "
-        f"every frame. Positions float32, {meta['dim']}D, time first.",
+        f"- {types}; wall particles ({meta['num_wall_particles']}, {meta['wall_particles']}) "
+        f"follow the fluid and repeat in every frame. Positions float32, {meta['dim']}D, "
+        f"time first.",
+        f"- Positions are the simulation's plus {_vec(off)}, so the bounds start at 0 "
+        f"(LagrangeBench's cell list covers [0, upper bound)): the fluid's box is "
+        f"{_vec(box[0])} x {_vec(box[1])}.",
         f"- Bounds {_vec(meta['bounds'][0])} x {_vec(meta['bounds'][1])}: the box plus the wall "
-        f"margin ({facts.wall_margin:g}); every position was checked to be inside and finite.",
+        f"margin ({facts.wall_margin:g}) and the wall particles plus dx/2; every position was "
+        f"checked to be finite and inside. The wall-distance feature of LagrangeBench / GNS "
+        f"(distance to the bounds) therefore measures the distance to that outer edge, not to "
+        f"the fluid's box: the walls are seen as particles.",
+        f"- Frame spacing: the fluid moves a median {fd['median']:g} connectivity radii per "
+        f"frame (90th percentile {fd['p90']:g}; the export refuses more than a median of "
+        f"{fd['limit']:g} without --allow-sparse-frames).",
         f"- Body force: gravity {_vec(facts.gravity)}"
         + (" (`force.py`)." if fmt == "lagrangebench" and any(facts.gravity) else "."),
     ]

@@ -40,6 +40,8 @@ class Member:
     domain_size: tuple[float, float] = (0.0, 0.0)
     walls_lo: np.ndarray | None = None  # [2] min of the wall particles (None: no walls)
     walls_hi: np.ndarray | None = None
+    # the wall particles the export adds for a model without its own (add_kinematic)
+    kinematic: np.ndarray | None = None
     facts: ModelFacts | None = None
     scenario_toml: str = ""
     written_by: str = ""                # sphcli version that wrote the file
@@ -140,19 +142,37 @@ def _read_member(run_id: str, seed: int, path: Path) -> Member | Excluded:
     return m
 
 
-def read_positions(m: Member) -> np.ndarray:
+def add_kinematic(m: Member, dx: float, reach: float) -> None:
+    """A member whose file holds no wall particles gets its model's export wall particles
+    (ExportFacts.kinematic_particles: every wall and obstacle surface sampled at spacing dx,
+    `reach` deep), when the model has walls the file does not hold."""
+    if m.n_walls or m.facts is None or m.facts.kinematic_particles is None:
+        return
+    walls = np.asarray(m.facts.kinematic_particles(dx, reach), np.float64).reshape(-1, 2)
+    if len(walls):
+        m.kinematic = walls
+        m.n_walls = walls.shape[0]
+        m.walls_lo, m.walls_hi = walls.min(0), walls.max(0)
+
+
+def read_positions(m: Member, offset=(0.0, 0.0)) -> np.ndarray:
     """float32 [T, N, 2]: the fluid positions of every frame, then the wall particles
-    (time-independent, repeated in every frame)."""
+    (the file's, or those add_kinematic gave; time-independent, repeated in every frame),
+    each plus `offset` (added in float64, then rounded once to float32)."""
     with Trajectory(m.path) as tr:
-        fluid = tr.all_positions(FLUID_GROUP)[: m.n_frames]
-        walls = tr.static_positions(WALL_GROUP) if m.n_walls else None
+        fluid = tr.all_positions(FLUID_GROUP, np.float64)[: m.n_frames]
+        if m.kinematic is not None:
+            walls = m.kinematic
+        else:
+            walls = tr.static_positions(WALL_GROUP) if m.n_walls else None
     if fluid.shape[:2] != (m.n_frames, m.n_fluid):
         raise InputError(f"{m.path}: {m.run_id}: holds {fluid.shape[0]} frames of "
                          f"{fluid.shape[1]} particles, expected {m.n_frames} of {m.n_fluid}")
+    off = np.asarray(offset, np.float64)
     pos = np.empty((m.n_frames, m.n_particles, 2), np.float32)
-    pos[:, : m.n_fluid] = fluid
+    pos[:, : m.n_fluid] = np.asarray(fluid, np.float64)[..., :2] + off
     if m.n_walls:
-        pos[:, m.n_fluid:] = walls.astype(np.float32)[None]
+        pos[:, m.n_fluid:] = (np.asarray(walls, np.float64)[:, :2] + off)[None]
     return pos
 
 

@@ -148,6 +148,13 @@ class ExportFacts:
     adaptive: bool = False            # frames on a time interval, steps per frame vary
     units: str = "the model's units (see its scenario)"
     gravity_note: str = ""
+    # For a model without wall particles of its own (walls and obstacles as penalty
+    # surfaces): (dx, reach) -> [M, 2] static particles at spacing dx that sample every
+    # wall and obstacle surface, so that a learned model sees them within `reach` (the
+    # dataset's connectivity radius). None: the model writes its own wall particles
+    # (Model.static_groups) or has no walls.
+    kinematic_particles: Callable[[float, float], np.ndarray] | None = field(
+        default=None, compare=False)
 
 
 @dataclass(frozen=True)

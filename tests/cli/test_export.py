@@ -21,11 +21,13 @@ from sphcli.io.reader import Trajectory
 from sphcli.sweep import expand, load_spec, read_manifest, run_sweep
 from tests.helpers import invoke
 
-# 60 particles, 40 steps, a frame every 10 steps: 5 frames, a few ms per member.
+# 60 particles, 8 steps, a frame every 2 steps: 5 frames, a few ms per member; the fluid
+# moves a median of about 0.1 connectivity radii per frame (at output_every = 10 it was
+# 1.38, which the export refuses: test_sparse_frames_are_refused_naming_the_figure).
 TINY = """\
 [simulation]
-steps = 40
-output_every = 10
+steps = 8
+output_every = 2
 seed = 1
 substeps = 2
 
@@ -109,9 +111,103 @@ def diverged(sweep: Path) -> dict:
     return next(m for m in members(sweep) if m["status"] != "completed")
 
 
-def member_positions(sweep: Path, row: dict) -> np.ndarray:
+def member_positions(sweep: Path, row: dict, offset=(0.0, 0.0)) -> np.ndarray:
+    """The member's fluid positions plus the export's offset, rounded once to float32."""
     with Trajectory(sweep / row["path"]) as tr:
-        return np.stack([tr.positions(k) for k in range(tr.n_frames)]).astype(np.float32)
+        pos = np.stack([tr.positions(k) for k in range(tr.n_frames)]).astype(np.float64)
+    return (pos + np.asarray(offset)).astype(np.float32)
+
+
+def member_scenario(sweep: Path, row: dict):
+    from sphcli.models import load_scenario
+
+    return load_scenario(sweep / row["scenario"]).scenario
+
+
+def ddr_walls(sweep: Path, row: dict, meta: dict) -> np.ndarray:
+    """The thesis model's export wall particles of a member (the spec's function, at the
+    dataset's dx and connectivity radius), as exported (plus the offset, float32)."""
+    from sphcli.models.ddr.spec import export_wall_particles
+
+    w = export_wall_particles(member_scenario(sweep, row), meta["dx"],
+                              meta["default_connectivity_radius"])
+    return (w + np.asarray(meta["position_offset"])).astype(np.float32)
+
+
+def surface_distance(sc, xy: np.ndarray) -> np.ndarray:
+    """Signed distance of points [..., 2] (simulation coordinates) to the nearest wall or
+    obstacle surface of a ddr scene: positive on the fluid side, negative inside a wall."""
+    w, h = sc.domain.size
+    x, y = xy[..., 0], xy[..., 1]
+    d = np.minimum.reduce([x, w - x, y, h - y])
+    for o in sc.obstacles:
+        if o.shape == "rectangle":
+            x0, y0, x1, y1 = o.region
+            qx = np.maximum.reduce([x0 - x, np.zeros_like(x), x - x1])
+            qy = np.maximum.reduce([y0 - y, np.zeros_like(y), y - y1])
+            sd = np.where((qx > 0) | (qy > 0), np.hypot(qx, qy),
+                          -np.minimum.reduce([x - x0, x1 - x, y - y0, y1 - y]))
+        else:
+            sd = np.hypot(x - o.center[0], y - o.center[1]) - o.radius
+        d = np.minimum(d, sd)
+    return d
+
+
+def wall_visibility(sweep: Path, rows: list[dict], trajs, meta: dict) -> tuple[int, int]:
+    """(fluid particle-frames within R of a wall or obstacle surface, of those the ones with
+    a wall particle within R), R the connectivity radius, over exported trajectories."""
+    r = meta["default_connectivity_radius"]
+    near = seen = 0
+    for row, (pos, ptype) in zip(rows, trajs):
+        fluid = pos[:, ptype == ptype[0]].astype(np.float64)
+        walls = pos[0, ptype != ptype[0]].astype(np.float64)
+        within = surface_distance(member_scenario(sweep, row),
+                                  fluid - np.asarray(meta["position_offset"])) <= r
+        d2 = ((fluid[:, :, None, :] - walls[None, None]) ** 2).sum(-1).min(-1)
+        near += int(within.sum())
+        seen += int((within & (d2 <= r * r)).sum())
+    return near, seen
+
+
+def check_metadata(meta: dict, trajs: list, fmt: str) -> None:
+    """Every key of metadata.json against the exported arrays (issue 19: metadata
+    consistent with the data). trajs: every (positions, particle_type) of every split."""
+    ids = meta["particle_type_ids"]
+    assert ids == ({"fluid": 0, "wall": 1} if fmt == "lagrangebench" else {"fluid": 5, "wall": 3})
+    lo, hi = np.array(meta["bounds"], np.float64).T
+    assert lo.tolist() == [0.0, 0.0]  # LagrangeBench's cell list covers [0, upper)
+    fluid_all, walls_n = [], set()
+    for pos, ptype in trajs:
+        assert pos.dtype == np.float32 and pos.ndim == 3 and pos.shape[2] == meta["dim"] == 2
+        assert np.isfinite(pos).all() and (pos >= lo).all() and (pos < hi).all()
+        assert set(np.unique(ptype).tolist()) <= set(ids.values())
+        n_fluid = int((ptype == ids["fluid"]).sum())
+        assert (ptype[:n_fluid] == ids["fluid"]).all()  # fluid first, then the walls
+        if n_fluid < len(ptype):
+            walls = pos[:, n_fluid:]
+            assert (walls == walls[:1]).all()  # static: the same in every frame
+        walls_n.add(len(ptype) - n_fluid)
+        fluid_all.append(pos[:, :n_fluid])
+    assert meta["num_particles_max"] == max(p.shape[1] for p, _ in trajs)
+    assert meta["num_wall_particles"] == (walls_n.pop() if len(walls_n) == 1 else sorted(walls_n))
+    (fx0, fx1), (fy0, fy1) = meta["fluid_box"]
+    assert [fx0, fy0] == meta["position_offset"]
+    assert lo[0] <= fx0 < fx1 <= hi[0] and lo[1] <= fy0 < fy1 <= hi[1]
+    expected = published_statistics(fluid_all)
+    for key, value in expected.items():
+        np.testing.assert_allclose(meta[key], value, rtol=0, atol=1e-6)
+    steps = np.concatenate([np.linalg.norm(np.diff(f.astype(np.float64), axis=0), axis=2).ravel()
+                            for f in fluid_all]) / meta["default_connectivity_radius"]
+    fd = meta["frame_displacement"]
+    assert fd["median"] == pytest.approx(np.median(steps), rel=5e-3)
+    assert fd["p90"] == pytest.approx(np.percentile(steps, 90), rel=5e-3)
+    assert fd["limit"] == 0.5 and fd["unit"] == "default_connectivity_radius"
+    if fmt == "lagrangebench":
+        assert meta["sequence_length_train"] == min(p.shape[0] for p, _ in trajs) - 1
+        assert "frames are dt x write_every apart" in meta["units"]
+    else:
+        assert meta["sequence_length"] == min(p.shape[0] for p, _ in trajs) - 1
+        assert "dt is the time between frames" in meta["units"]
 
 
 def published_statistics(trajectories) -> dict:
@@ -152,31 +248,34 @@ def test_lagrangebench_export_reads_back_as_the_loader_does(pool, tmp_path):
     assert r.stderr.splitlines() == [
         f"excluded {bad['run_id']} (seed 9, diverged): {bad['error']}"]
     good = usable(pool)
-    n = 60
-    name = f"2D_DDR_{n}_5every10"
-    assert r.stdout.startswith(f"wrote lagrangebench dataset {tmp_path / 'ds' / name}: train 4, "
-                               f"valid 2, test 2 trajectories of 5 frames, 60 particles, ")
+    (ds,) = (tmp_path / "ds").iterdir()
+    meta = json.loads((ds / "metadata.json").read_text())
+    n_walls = meta["num_wall_particles"]
+    n = 60 + n_walls
+    assert ds.name == f"2D_DDR_{n}_5every2"
+    assert r.stdout.startswith(f"wrote lagrangebench dataset {ds}: train 4, valid 2, test 2 "
+                               f"trajectories of 5 frames, {n} particles, ")
     assert r.stdout.rstrip().endswith("MB; 1 excluded")
-    ds = tmp_path / "ds" / name
     assert sorted(p.name for p in ds.iterdir()) == ["README.md", "force.py", "metadata.json",
                                                     "test.h5", "train.h5", "valid.h5"]
-    meta = json.loads((ds / "metadata.json").read_text())
     for key in ("dim", "dt", "write_every", "dx", "bounds", "periodic_boundary_conditions",
                 "default_connectivity_radius", "num_particles_max", "vel_mean", "vel_std",
                 "acc_mean", "acc_std", "case", "solver", "t_end", "viscosity",
                 "g_ext_magnitude", "sequence_length_train", "sequence_length_test",
                 "num_trajs_train", "num_trajs_test"):
         assert key in meta, key
-    assert meta["dim"] == 2 and meta["dt"] == 1.0 and meta["write_every"] == 10
+    assert meta["dim"] == 2 and meta["dt"] == 1.0 and meta["write_every"] == 2
     assert meta["case"] == "DDR" and meta["num_particles_max"] == n
     assert meta["periodic_boundary_conditions"] == [False, False]
-    assert meta["bounds"] == [[-6.0, 46.0], [-6.0, 36.0]]  # box plus one radius
+    # the box [40, 30] plus one radius (6) on every side, shifted to start at 0
+    assert meta["bounds"] == [[0.0, 52.0], [0.0, 42.0]]
+    assert meta["position_offset"] == [6.0, 6.0]
+    assert meta["fluid_box"] == [[6.0, 46.0], [6.0, 36.0]]
     assert meta["sequence_length_train"] == 4 and meta["num_trajs_train"] == 4
     assert meta["excluded_members"] == [bad["run_id"]]
-    from sphcli.models import load_scenario
     from sphcli.models.ddr.spec import nominal_spacing
 
-    dx = nominal_spacing(load_scenario(pool / good[0]["scenario"]).scenario)
+    dx = nominal_spacing(member_scenario(pool, good[0]))
     assert meta["dx"] == pytest.approx(dx, rel=1e-12)
     assert meta["default_connectivity_radius"] == pytest.approx(1.45 * dx, rel=1e-2)
     by_split = {"train": good[:4], "valid": good[4:6], "test": good[6:]}
@@ -188,22 +287,19 @@ def test_lagrangebench_export_reads_back_as_the_loader_does(pool, tmp_path):
         for (pos, ptype), (dtype, comp), row in zip(trajs, info, by_split[split]):
             assert pos.dtype == np.float32 and dtype == np.float32 and comp == "gzip"
             assert pos.shape == (5, n, 2) and ptype.dtype == np.int64 and ptype.shape == (n,)
-            assert np.all(ptype == 0)
-            np.testing.assert_array_equal(pos, member_positions(pool, row))
-            (lo_x, hi_x), (lo_y, hi_y) = meta["bounds"]
-            assert pos[..., 0].min() >= lo_x and pos[..., 0].max() <= hi_x
-            assert pos[..., 1].min() >= lo_y and pos[..., 1].max() <= hi_y
-            everything.append(pos[:, ptype == 0])
-    expected = published_statistics(everything)
-    for key, value in expected.items():
-        np.testing.assert_allclose(meta[key], value, rtol=0, atol=1e-6)
+            assert ptype.tolist() == [0] * 60 + [1] * n_walls
+            np.testing.assert_array_equal(pos[:, :60], member_positions(pool, row, [6.0, 6.0]))
+            for t in range(5):
+                np.testing.assert_array_equal(pos[t, 60:], ddr_walls(pool, row, meta))
+        everything += trajs
+    check_metadata(meta, everything, "lagrangebench")
     spec = importlib.util.spec_from_file_location("force_module", ds / "force.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     force = np.asarray(module.force_fn(np.array([10.0, 5.0])))
     assert force.shape == (2,) and force.tolist() == pytest.approx([0.0, -GRAVITY])
     card = (ds / "README.md").read_text()
-    assert bad["run_id"] in card and "| train | 4 | 5 | 60 | 1-4 |" in card
+    assert bad["run_id"] in card and f"| train | 4 | 5 | {n} | 1-4 |" in card
     assert "fluid_scale = [0.9, 1.1]" in card  # the generating scenario with its ranges
     assert "export test pool" in card and "vel_std" in card
 
@@ -218,7 +314,8 @@ def test_gns_export_loads_with_allow_pickle(pool, tmp_path):
     for key in ("bounds", "sequence_length", "default_connectivity_radius", "dim", "dt",
                 "vel_mean", "vel_std", "acc_mean", "acc_std"):
         assert key in meta, key
-    assert meta["dt"] == 10.0 and meta["sequence_length"] == 4 and meta["dim"] == 2
+    assert meta["dt"] == 2.0 and meta["sequence_length"] == 4 and meta["dim"] == 2
+    n_walls = meta["num_wall_particles"]
     good = usable(pool)
     by_split = {"train": good[:4], "valid": good[4:6], "test": good[6:]}
     everything = []
@@ -227,14 +324,104 @@ def test_gns_export_loads_with_allow_pickle(pool, tmp_path):
             data = f["gns_data"]
         assert data.dtype == object and len(data) == len(by_split[split])
         for (positions, ptype), row in zip(data, by_split[split]):
-            assert positions.dtype == np.float32 and positions.shape == (5, 60, 2)
-            assert ptype.shape == (60,) and np.all(ptype == 5)
-            np.testing.assert_array_equal(positions, member_positions(pool, row))
-            everything.append(positions)
+            assert positions.dtype == np.float32 and positions.shape == (5, 60 + n_walls, 2)
+            assert ptype.tolist() == [5] * 60 + [3] * n_walls
+            np.testing.assert_array_equal(positions[:, :60],
+                                          member_positions(pool, row, meta["position_offset"]))
+            np.testing.assert_array_equal(positions[0, 60:], ddr_walls(pool, row, meta))
+            everything.append((positions, ptype))
     assert data[0][0].shape[-1] == 2  # the loader's dimension
-    expected = published_statistics(everything)
-    for key, value in expected.items():
-        np.testing.assert_allclose(meta[key], value, rtol=0, atol=1e-6)
+    check_metadata(meta, everything, "gns")
+
+
+def test_ddr_walls_and_obstacles_are_wall_particles_the_fluid_sees(pool, tmp_path):
+    """The thesis model's penalty walls and its obstacle (moved per seed) become wall
+    particles: a layer on every surface and layers as deep as the connectivity radius R.
+    Of the fluid particle-frames within R of a wall or obstacle surface, the share with a
+    wall particle within R (before: none, the export held fluid only)."""
+    r = invoke("export", pool, "--format", "lagrangebench", "-o", tmp_path / "ds", "-q")
+    assert r.exit_code == 0, r.output
+    (ds,) = (tmp_path / "ds").iterdir()
+    meta = json.loads((ds / "metadata.json").read_text())
+    good = usable(pool)
+    rows = {"train": good[:4], "valid": good[4:6], "test": good[6:]}
+    obstacle_x = set()
+    for split in SPLITS:
+        _, _, trajs, _ = read_lagrangebench_split(ds / f"{split}.h5")
+        for row, (pos, ptype) in zip(rows[split], trajs):
+            sc = member_scenario(pool, row)
+            walls = pos[0, ptype == 1].astype(np.float64) - 6.0
+            d = surface_distance(sc, walls)
+            assert d.max() <= 1e-4  # on a surface or inside a wall / the obstacle
+            assert d.min() >= -meta["default_connectivity_radius"] - 1e-4  # at most R deep
+            x0, y0, x1, y1 = sc.obstacles[0].region
+            on_top = walls[(np.abs(walls[:, 1] - y1) < 1e-4) & (walls[:, 0] >= x0 - 1e-4)
+                           & (walls[:, 0] <= x1 + 1e-4)]
+            assert len(on_top) >= round((x1 - x0) / meta["dx"])  # the step's top is sampled
+            obstacle_x.add(round(x0, 6))
+            for side in (walls[:, 0], 40.0 - walls[:, 0], walls[:, 1], 30.0 - walls[:, 1]):
+                assert (np.abs(side) < 1e-4).sum() >= round(30.0 / meta["dx"])  # every side
+    assert len(obstacle_x) == 8  # the step stands elsewhere in every seed
+
+
+def test_fluid_at_a_wall_or_obstacle_has_wall_particles_within_the_radius(tmp_path):
+    """Of the fluid particle-frames within the connectivity radius R of a wall or obstacle
+    surface (signed distance <= R), the share with a wall particle within R: a block
+    resting on the floor and the left wall, R/2 from a step (before: 0, fluid only)."""
+    scene = tmp_path / "corner.toml"
+    scene.write_text(TINY.replace("region = [12.0, 10.0, 26.0, 24.0]",
+                                  "region = [1.0, 0.5, 15.0, 14.5]")
+                     .replace("region = [28.0, 0.0, 34.0, 4.0]", "region = [17.5, 0.0, 23.5, 4.0]")
+                     .replace("fluid_offset = { x = [-6.0, 2.0], y = [-4.0, 4.0] }",
+                              "fluid_offset = { x = [0.0, 0.5], y = [0.0, 0.5] }")
+                     .replace("obstacle_offset = { x = [-2.0, 2.0] }",
+                              "obstacle_offset = { x = [0.0, 0.5] }"))
+    sweep = tmp_path / "sweep"
+    r = invoke("sweep", scene, "--seeds", 3, "-o", sweep, "--jobs", 1, "--threads", 1, "-q")
+    assert r.exit_code == 0, r.output
+    r = invoke("export", sweep, "--format", "lagrangebench", "-o", tmp_path / "ds", "-q")
+    assert r.exit_code == 0, r.output
+    (ds,) = (tmp_path / "ds").iterdir()
+    meta = json.loads((ds / "metadata.json").read_text())
+    good = usable(sweep)
+    rows = dict(zip(SPLITS, ([g] for g in good)))
+    near = seen = 0
+    for split in SPLITS:
+        _, _, trajs, _ = read_lagrangebench_split(ds / f"{split}.h5")
+        a, b = wall_visibility(sweep, rows[split], trajs, meta)
+        near, seen = near + a, seen + b
+    n_frames = 3 * 5 * 60
+    assert near > 0.1 * n_frames  # the scene puts the fluid at the walls (135 of 900)
+    assert seen / near >= 0.95, (near, seen)  # 131 of 135 measured
+    print(f"wall visibility: {seen} of {near} fluid particle-frames within R of a surface")
+
+
+def test_sparse_frames_are_refused_naming_the_figure(tmp_path):
+    """A frame every 10 steps of the tiny pool: the fluid moves a median of more than 0.5
+    connectivity radii per frame; refused (exit 2, one line, nothing written) unless
+    --allow-sparse-frames, and then the figure is in the metadata and the card."""
+    scene = tmp_path / "sparse.toml"
+    scene.write_text(TINY.replace("steps = 8\noutput_every = 2", "steps = 40\noutput_every = 10"))
+    sweep = tmp_path / "sweep"
+    r = invoke("sweep", scene, "--seeds", 3, "-o", sweep, "--jobs", 1, "--threads", 1, "-q")
+    assert r.exit_code == 0, r.output
+    r = invoke("export", sweep, "--format", "lagrangebench", "-o", tmp_path / "ds")
+    assert r.exit_code == 2 and len(r.stderr.splitlines()) == 1
+    line = r.stderr
+    assert line.startswith(f"error: {sweep}: fluid particles move a median ")
+    median = float(line.split("a median ")[1].split()[0])
+    assert median > 0.5
+    assert "connectivity radii per frame (p90 " in line and line.endswith(
+        "a learned simulator cannot follow them from frame to frame; write frames closer "
+        "together (simulation.output_every or output.interval) or pass --allow-sparse-frames\n")
+    assert not (tmp_path / "ds").exists()
+    r = invoke("export", sweep, "--format", "gns", "-o", tmp_path / "gns", "--split", "1:1:1",
+               "--allow-sparse-frames", "-q")
+    assert r.exit_code == 0, r.output
+    meta = json.loads((tmp_path / "gns" / "metadata.json").read_text())
+    assert meta["frame_displacement"]["median"] == pytest.approx(median, abs=0.006)
+    assert f"median {meta['frame_displacement']['median']:g} connectivity radii" in (
+        tmp_path / "gns" / "README.md").read_text()
 
 
 def add_walls(path: Path, walls: np.ndarray) -> None:
@@ -250,26 +437,31 @@ def add_walls(path: Path, walls: np.ndarray) -> None:
 
 
 def test_wall_particles_are_kinematic_and_repeat_every_frame(sweep_copy, tmp_path):
+    """A solver's own wall particles (the file's particles/walls) are exported as they are,
+    after the fluid, the same in every frame; the export adds none of its own then; the
+    bounds hold them with half a spacing to spare and start at 0."""
     walls = np.stack([np.linspace(-2.0, 42.0, 23), np.full(23, -8.0)], axis=1)
     for row in usable(sweep_copy):
         add_walls(sweep_copy / row["path"], walls)
     r = invoke("export", sweep_copy, "--format", "lagrangebench", "-o", tmp_path / "lb")
     assert r.exit_code == 0, r.output
-    ds = tmp_path / "lb" / "2D_DDR_83_5every10"
+    ds = tmp_path / "lb" / "2D_DDR_83_5every2"
     meta = json.loads((ds / "metadata.json").read_text())
-    assert meta["num_particles_max"] == 83
-    assert meta["bounds"] == [[-6.0, 46.0], [-8.0, 36.0]]  # the walls lie below the margin
+    assert meta["num_particles_max"] == 83 and meta["num_wall_particles"] == 23
+    assert meta["wall_particles"] == "the solver's own boundary particles (particles/walls)"
+    half = meta["dx"] / 2  # the walls lie below the margin (6): y from -8 - dx/2
+    assert meta["position_offset"] == [6.0, pytest.approx(8.0 + half)]
+    assert meta["bounds"] == [[0.0, 52.0], [0.0, pytest.approx(44.0 + half)]]
     keys, _, trajs, _ = read_lagrangebench_split(ds / "train.h5")
     pos, ptype = trajs[0]
     assert pos.shape == (5, 83, 2)
     assert ptype.tolist() == [0] * 60 + [1] * 23
+    shifted = (walls + np.asarray(meta["position_offset"])).astype(np.float32)
     for t in range(5):
-        np.testing.assert_array_equal(pos[t, 60:], walls.astype(np.float32))
-    fluid_only = [tr[0][:, tr[1] == 0] for split in SPLITS
-                  for tr in read_lagrangebench_split(ds / f"{split}.h5")[2]]
-    expected = published_statistics(fluid_only)
-    for key, value in expected.items():
-        np.testing.assert_allclose(meta[key], value, rtol=0, atol=1e-6)
+        np.testing.assert_array_equal(pos[t, 60:], shifted)
+    check_metadata(meta, [tr for split in SPLITS
+                          for tr in read_lagrangebench_split(ds / f"{split}.h5")[2]],
+                   "lagrangebench")
     r = invoke("export", sweep_copy, "--format", "gns", "-o", tmp_path / "gns", "-q")
     assert r.exit_code == 0, r.output
     with np.load(tmp_path / "gns" / "train.npz", allow_pickle=True) as f:
@@ -413,10 +605,17 @@ def test_wcsph_sweep_exports_with_its_wall_particles(tmp_path):
     pos, ptype = trajs[0]
     assert length == 4 and pos.shape == (4, n_fluid + n_walls, 2)
     assert ptype.tolist() == [0] * n_fluid + [1] * n_walls
+    # the outer wall layer 2.5 dx behind the box sides: shifted by 3 dx, bounds from 0 to
+    # the box plus 6 dx (LagrangeBench's 2D_DAM: [0, L + 6 dx] with its walls 3 dx deep)
+    assert meta["position_offset"] == [pytest.approx(0.3), pytest.approx(0.3)]
+    assert np.allclose(meta["bounds"], [[0.0, 4.6], [0.0, 4.6]])
+    assert meta["wall_particles"] == "the solver's own boundary particles (particles/walls)"
     for t in range(4):
-        np.testing.assert_array_equal(pos[t, n_fluid:], walls.astype(np.float32))
-    lo, hi = np.array(meta["bounds"]).T
-    assert np.all(pos >= lo) and np.all(pos <= hi)
+        np.testing.assert_array_equal(
+            pos[t, n_fluid:], (walls + np.asarray(meta["position_offset"])).astype(np.float32))
+    check_metadata(meta, [tr for split in SPLITS
+                          for tr in read_lagrangebench_split(ds / f"{split}.h5")[2]],
+                   "lagrangebench")
     spec_force = importlib.util.spec_from_file_location("force", ds / "force.py")
     force = importlib.util.module_from_spec(spec_force)
     spec_force.loader.exec_module(force)
@@ -437,13 +636,16 @@ def test_lagrangebench_refuses_members_of_different_particle_counts(tmp_path):
         with h5py.File(sweep / row["path"], "r") as f:
             counts.add(f["particles/fluid/position/value"].shape[1])
     assert len(counts) > 1
+    r = invoke("export", sweep, "--format", "gns", "-o", tmp_path / "gns")
+    assert r.exit_code == 0, r.output
+    walls = json.loads((tmp_path / "gns" / "metadata.json").read_text())["num_wall_particles"]
+    assert isinstance(walls, int) and walls > 0  # the same walls and step in every seed
     r = invoke("export", sweep, "--format", "lagrangebench", "-o", tmp_path / "ds")
     assert r.exit_code == 2
-    assert r.stderr == (f"error: {sweep}: members hold {min(counts)} to {max(counts)} "
+    assert r.stderr == (f"error: {sweep}: members hold {min(counts) + walls} to "
+                        f"{max(counts) + walls} "
                         "particles; a LagrangeBench dataset needs one particle count (its "
                         "Trainer stacks trajectories): keep the count per seed (randomize."
                         "fluid_scale = [1.0, 1.0], or count with spacing = \"rest\" for the "
                         "thesis model), or export --format gns\n")
     assert not (tmp_path / "ds").exists()
-    r = invoke("export", sweep, "--format", "gns", "-o", tmp_path / "gns")
-    assert r.exit_code == 0, r.output

@@ -3,6 +3,7 @@ stability facts (docs/models/ddr.md)."""
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -211,6 +212,56 @@ def pointer_problems(sc: Scenario) -> list[tuple[str, str]]:
     return out
 
 
+def _lattice(a: float, b: float, dx: float, before: int = 0, after: int = 0) -> np.ndarray:
+    """Points a + j ds, j = -before .. n + after, ds = (b - a) / n the spacing nearest dx
+    that fits [a, b] exactly (both ends are points)."""
+    n = max(1, int(round((b - a) / dx)))
+    ds = (b - a) / n
+    return a + np.arange(-before, n + after + 1) * ds
+
+
+def export_wall_particles(sc: Scenario, dx: float, reach: float) -> np.ndarray:
+    """[M, 2] static particles a dataset export writes for the penalty walls and obstacles
+    (the model has no wall particles): lattices at the dataset's spacing dx whose first layer
+    lies on the surface (the four box sides, every obstacle's outline), then layers every
+    ds into the wall / obstacle as deep as `reach`: every wall point within `reach` of a
+    fluid particle on or above a surface is there, as in a half-space of particles. Box
+    layers run round the corners; obstacle points within dx/2 of the box sides or outside
+    it are left to the box layers."""
+    w, h = sc.domain.size
+    out = []
+    kx = int(math.floor(reach / (w / max(1, round(w / dx))) + 1e-9))  # layers <= reach deep
+    ky = int(math.floor(reach / (h / max(1, round(h / dx))) + 1e-9))
+    gx, gy = np.meshgrid(_lattice(0.0, w, dx, kx, kx), _lattice(0.0, h, dx, ky, ky))
+    gx, gy = gx.ravel(), gy.ravel()
+    eps = 1e-9 * max(w, h)
+    outside = (gx <= eps) | (gx >= w - eps) | (gy <= eps) | (gy >= h - eps)
+    out.append(np.stack([gx[outside], gy[outside]], 1))
+    for o in sc.obstacles:
+        if o.shape == "rectangle":
+            x0, y0, x1, y1 = o.region
+            ox, oy = np.meshgrid(_lattice(x0, x1, dx), _lattice(y0, y1, dx))
+            ox, oy = ox.ravel(), oy.ravel()
+            depth = np.minimum.reduce([ox - x0, x1 - ox, oy - y0, y1 - oy])
+            pts = np.stack([ox[depth <= reach + eps], oy[depth <= reach + eps]], 1)
+        else:
+            cx, cy = o.center
+            rings, k = [], 0
+            while o.radius - k * dx > 0.5 * dx and k * dx <= reach + eps:
+                r = o.radius - k * dx
+                m = max(3, int(round(2 * math.pi * r / dx)))
+                ang = 2 * math.pi * np.arange(m) / m
+                rings.append(np.stack([cx + r * np.cos(ang), cy + r * np.sin(ang)], 1))
+                k += 1
+            if o.radius - k * dx <= 0.5 * dx:  # the band reaches the centre
+                rings.append(np.array([[cx, cy]]))
+            pts = np.concatenate(rings)
+        keep = ((pts[:, 0] >= 0.5 * dx) & (pts[:, 0] <= w - 0.5 * dx)
+                & (pts[:, 1] >= 0.5 * dx) & (pts[:, 1] <= h - 0.5 * dx))
+        out.append(pts[keep])
+    return np.concatenate(out)
+
+
 class DDRSpec(ModelSpec):
     name = "ddr"
     summary = ("the thesis's double density relaxation liquid (Clavet 2005), screen units")
@@ -386,7 +437,8 @@ class DDRSpec(ModelSpec):
             "sphcli ddr: Clavet double density relaxation (thesis model)",
             units="thesis model: screen units (length), time in steps",
             gravity_note=f"ddr.gravity = {g!r} along -y, in screen length per step^2 "
-                         f"(a displacement per step squared)")
+                         f"(a displacement per step squared)",
+            kinematic_particles=functools.partial(export_wall_particles, sc))
 
     def stability_facts(self, sc: Scenario) -> StabilityFacts:
         return StabilityFacts(length=float(sc.ddr.radius), leak_fraction=_leak_fraction,
