@@ -1,10 +1,13 @@
 """`export_sweep`: a sweep folder -> a LagrangeBench or GNS dataset with a dataset card.
 
 Steps: scan the members (usable / excluded), check frame spacing and model facts agree,
-split by seed, check equal lengths per split, then write every trajectory (each checked for
-non-finite and out-of-bounds positions) into a temporary folder beside the target, add
-metadata.json (statistics), force.py and README.md, and only then move it into place. A
-refusal at any point leaves the target as it was.
+give a model without wall particles its export wall particles (ExportFacts.
+kinematic_particles), split by seed, check equal lengths per split, then write every
+trajectory (shifted so the bounds start at 0, each checked for non-finite and out-of-bounds
+positions) into a temporary folder beside the target, refuse a median fluid displacement per
+frame above SPARSE_LIMIT connectivity radii (unless allowed), add metadata.json (statistics,
+layout), force.py and README.md, and only then move it into place. A refusal at any point
+leaves the target as it was.
 
 Units (metadata `dt`, `write_every`, `dx`): `write_every` is the number of solver steps
 between frames (from the files' step counters), `dt` the time of one step (frame time
@@ -128,13 +131,40 @@ def _bounds(usable: list[Member], dx: float) -> list[list[float]]:
     return [[float(lo[d]), float(hi[d])] for d in range(2)]
 
 
-def _shifted(bounds: list[list[float]]) -> tuple[list[float], list[list[float]]]:
+def _shifted(bounds: list[list[float]], radius: float) -> tuple[list[float], list[list[float]]]:
     """(offset, exported bounds): positions are written plus offset = -lower bound, so the
     bounds start at 0. LagrangeBench's neighbour search (jax_md's cell list) bins absolute
     positions into cells covering [0, upper - lower) and misses the pairs of particles
-    outside it; its wall-distance feature uses the bounds as given."""
-    offset = [-lo for lo, _ in bounds]
-    return offset, [[0.0, hi - lo] for lo, hi in bounds]
+    outside it; its wall-distance feature uses the bounds as given. The upper bounds are
+    raised to the nearest cell-grid-safe float32 (_cell_grid_safe)."""
+    offset = [_round_sig(-lo, 12) for lo, _ in bounds]  # 0.15, not 0.15000000000000002
+    return offset, [[0.0, _cell_grid_safe(_round_sig(hi + off, 12), radius)]
+                    for (_, hi), off in zip(bounds, offset)]
+
+
+def _cell_grid_safe(upper: float, radius: float) -> float:
+    """The smallest float32 upper bound >= `upper` on which LagrangeBench's neighbour
+    search counts the cells it fills as it lays them out. jax_md's neighbor_list casts
+    the box to float32; its cell list lays out n = floor(box / R) cells of size box / n,
+    but sizes its cells' capacity by recounting floor(box / size) cells: for a box such as
+    132 with R = 2.09 that is 62, not 63, the capacity is estimated on the wrong grid, and
+    LagrangeBench reallocates its neighbour list forever (measured with lagrangebench
+    0.2.0 / jax-sph 0.0.3)."""
+    r = np.float32(radius)
+
+    def safe(value: float) -> bool:
+        box = np.float32(value)
+        cells = np.floor(box / r)
+        return bool(cells < 1 or np.floor(box / (box / cells)) == cells)
+
+    if safe(upper) or upper <= 0:
+        return upper
+    step = 10.0 ** (math.floor(math.log10(upper)) - 6)  # 132 -> 132.0003
+    for k in range(1, 100_000):
+        value = float(f"{upper + k * step:.12g}")
+        if safe(value):
+            return value
+    return upper
 
 
 def _frame_spacing(moved: list[np.ndarray], radius: float) -> dict:
@@ -323,7 +353,7 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
     _equal_lengths(splits)
     ref = usable[0]
     sim_bounds = _bounds(usable, dx)
-    offset, bounds = _shifted(sim_bounds)
+    offset, bounds = _shifted(sim_bounds, radius)
     n_max = max(m.n_particles for m in usable)
     frames = {name: ms[0].n_frames for name, ms in splits.items()}
     out = Path(out)

@@ -649,3 +649,26 @@ def test_lagrangebench_refuses_members_of_different_particle_counts(tmp_path):
                         "fluid_scale = [1.0, 1.0], or count with spacing = \"rest\" for the "
                         "thesis model), or export --format gns\n")
     assert not (tmp_path / "ds").exists()
+
+
+def test_upper_bounds_are_safe_for_lagrangebench_cell_grid():
+    """jax_md (LagrangeBench's neighbour search) casts the box to float32, lays out
+    floor(box / R) cells and sizes their capacity on floor(box / size) recounted cells: for
+    ddr_pool's 132 with R = 2.09 that recount is 62 of 63 and LagrangeBench reallocated its
+    neighbour list forever in the validation rollout. The export raises such an upper
+    bound to the nearest safe decimal and leaves safe ones alone."""
+    from sphcli.export.api import _cell_grid_safe
+
+    def recount(box, r):
+        b, r = np.float32(box), np.float32(r)
+        cells = np.floor(b / r)
+        return int(cells), int(np.floor(b / (b / cells)))
+
+    assert recount(132.0, 2.09) == (63, 62)  # the case LagrangeBench looped on
+    assert _cell_grid_safe(132.0, 2.09) == 132.0003
+    assert recount(132.0003, 2.09) == (63, 63)
+    for box, r in ((92.0, 2.09), (4.3, 0.0725), (4.6, 0.145), (52.0, 2.25)):
+        assert _cell_grid_safe(box, r) == box and recount(box, r)[0] == recount(box, r)[1]
+    for box in np.linspace(10.0, 500.0, 97):
+        safe = _cell_grid_safe(float(box), 2.09)
+        assert box <= safe < box + 0.1 and recount(safe, 2.09)[0] == recount(safe, 2.09)[1]

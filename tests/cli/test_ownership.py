@@ -196,7 +196,8 @@ def test_two_exports_at_once(work, big_sweep):
     assert json.loads((out / "metadata.json").read_text())["num_trajs_train"] == 1
     with np.load(out / "train.npz", allow_pickle=True) as z:
         ((positions, ptype),) = z["gns_data"]
-    assert positions.shape == (41, 18240, 2) and np.isfinite(positions).all()
+    assert positions.shape[0] == 41 and (ptype == 5).sum() == 18240  # + the box's walls
+    assert np.isfinite(positions).all()
     no_leftovers(out)
 
 

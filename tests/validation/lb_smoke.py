@@ -142,8 +142,8 @@ def run(args, report: dict) -> None:
     case = case_builder(box=box, metadata=metadata, input_seq_length=isl,
                         external_force_fn=data_train.external_force_fn,
                         dtype=getattr(jnp, args.dtype))
-    report["cell_grid"] = cell_grid(box, metadata["default_connectivity_radius"],
-                                    np.float64 if args.dtype == "float64" else np.float32)
+    # jax_md's neighbor_list casts the box to float32 whatever the dtype
+    report["cell_grid"] = cell_grid(box, metadata["default_connectivity_radius"], np.float32)
     case = guard_reallocation(case, report)
 
     # the graph LagrangeBench builds for one sample against a brute-force count of pairs
@@ -158,7 +158,13 @@ def run(args, report: dict) -> None:
     expected = int((d2 < metadata["default_connectivity_radius"] ** 2).sum())  # self included
     fluid = np.asarray(ptype) == NodeType.FLUID
     bound = np.asarray(features.get("bound", np.ones((n, 1))))
+    receivers, senders = (np.asarray(i) for i in nbrs.idx)
+    real = (receivers < n) & (senders < n)
+    kinds = np.asarray(ptype)
+    fluid_wall = int((real & (kinds[np.minimum(receivers, n - 1)] == NodeType.FLUID)
+                      & (kinds[np.minimum(senders, n - 1)] != NodeType.FLUID)).sum())
     report["graph"] = {"particles": int(n), "edges": edges, "edges_brute_force": expected,
+                       "fluid_wall_edges": fluid_wall,
                        "overflow": bool(nbrs.did_buffer_overflow),
                        "fluid_near_bounds": float((np.abs(bound[fluid]) < 1).any(1).mean())
                        if fluid.any() else 0.0}

@@ -94,6 +94,7 @@ def smoke(dataset: Path, *args) -> tuple[dict, str]:
 
 
 def assert_trained(report: dict, tail: str) -> None:
+    assert not report["cell_grid"]["mismatch"], report["cell_grid"]  # see lb_smoke.cell_grid
     assert report["exit"] == 0 and report["ok"], (
         f"LagrangeBench training failed at {report.get('stage')}: {report.get('error')}\n{tail}")
     losses = report["losses"]
@@ -105,9 +106,12 @@ def assert_trained(report: dict, tail: str) -> None:
 
 @pytest.fixture(scope="module")
 def ddr_pool(tmp_path_factory) -> Path:
-    """ddr_pool.toml, 100 steps (11 frames every 10 steps), 4 seeds: 256 fluid particles."""
+    """ddr_pool.toml, 20 steps with a frame every step (21 frames), 4 seeds: 256 fluid
+    particles and the export's wall particles along the box and the step. (Its first 100
+    steps at the recipe's frame every 5 steps are the block's fall: a median 1.00
+    connectivity radii per frame, refused by the export; over the recipe's 1000 steps 0.18.)"""
     r, ds = sweep_and_export(tmp_path_factory.mktemp("ddr_pool"), "ddr_pool.toml",
-                             "simulation.steps=100")
+                             "simulation.steps=20", "simulation.output_every=1")
     assert r.exit_code == 0 and ds is not None, f"sphcli export failed:\n{r.output}"
     return ds
 
@@ -128,11 +132,37 @@ def wcsph_report(wcsph) -> tuple[dict, str]:
     return smoke(wcsph, "--batch-size", "2")
 
 
-def test_lagrangebench_trains_on_the_ddr_pool_export(ddr_pool):
-    report, tail = smoke(ddr_pool, "--batch-size", "1")
+@pytest.fixture(scope="module")
+def ddr_report(ddr_pool) -> tuple[dict, str]:
+    return smoke(ddr_pool, "--batch-size", "1")
+
+
+def test_lagrangebench_trains_on_the_ddr_pool_export(ddr_report):
+    report, tail = ddr_report
     assert_trained(report, tail)
     assert report["name"] == "ddr2d"
-    assert report["splits"]["train"]["types"] == [0]
+    assert all(report["splits"][s]["types"] == [0, 1] for s in ("train", "valid", "test"))
+
+
+def assert_whole_graph(report: dict) -> None:
+    """The graph LagrangeBench's neighbour search (jax_md's free-space cell list, which
+    covers [0, box) in each dimension) builds for the first training sample holds every
+    pair within the connectivity radius, walls included."""
+    g = report.get("graph")
+    assert g, report.get("error")
+    assert g["edges"] == g["edges_brute_force"], (
+        f"LagrangeBench's graph misses {g['edges_brute_force'] - g['edges']} of "
+        f"{g['edges_brute_force']} edges (self edges included) within the connectivity radius; "
+        f"its cell list covers [0, box), the export's bounds are "
+        f"{json.loads((Path(report['dataset']) / 'metadata.json').read_text())['bounds']}")
+    assert not g["overflow"]
+
+
+def test_lagrangebench_builds_the_whole_radius_graph_of_the_ddr_export(ddr_report):
+    """...and the fluid at the walls and the step is connected to wall particles."""
+    report, _ = ddr_report
+    assert_whole_graph(report)
+    assert report["graph"]["fluid_wall_edges"] > 0
 
 
 def test_lagrangebench_trains_on_the_wcsph_dam_break_export(wcsph_report):
@@ -142,21 +172,13 @@ def test_lagrangebench_trains_on_the_wcsph_dam_break_export(wcsph_report):
     assert all(report["splits"][s]["types"] == [0, 1] for s in ("train", "valid", "test"))
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19 point 2, open: the export's bounds start below 0 "
-                   "(wall layers), LagrangeBench's cell list covers [0, box): 60 of 4974 "
-                   "wall-wall edges missed (measured 2026-12-17)")
 def test_lagrangebench_builds_the_whole_radius_graph_of_the_wcsph_export(wcsph_report):
-    """The graph LagrangeBench's neighbour search (jax_md's free-space cell list, which
-    covers [0, box) in each dimension) builds for the first training sample holds every
-    pair within the connectivity radius, walls included."""
+    """The export's positions start at 0 (shifted by the wall depth, as LagrangeBench's
+    2D_DAM): before, the bounds started below 0 and 60 of 4974 wall-wall edges were missed
+    (measured 2026-12-17)."""
     report, _ = wcsph_report
-    g = report.get("graph")
-    assert g, report.get("error")
-    assert g["edges"] == g["edges_brute_force"], (
-        f"LagrangeBench's graph misses {g['edges_brute_force'] - g['edges']} of "
-        f"{g['edges_brute_force']} edges (self edges included) within the connectivity radius; "
-        f"its cell list covers [0, box) but the export's bounds start at "
-        f"{json.loads((Path(report['dataset']) / 'metadata.json').read_text())['bounds']}")
+    assert_whole_graph(report)
+    assert report["graph"]["fluid_wall_edges"] > 0
 
 
 def test_the_wcsph_recipe_as_shipped_gives_a_dataset_lagrangebench_can_train(tmp_path):
