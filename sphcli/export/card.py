@@ -31,7 +31,7 @@ GNS: `python -m gns.train --data_path=<this folder>/`.""",
 
 
 def _vec(v) -> str:
-    return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
+    return "[" + ", ".join(f"{x:.10g}" for x in v) + "]"
 
 
 def _read(path: Path) -> str | None:

@@ -107,11 +107,18 @@ def assert_trained(report: dict, tail: str) -> None:
 @pytest.fixture(scope="module")
 def ddr_pool(tmp_path_factory) -> Path:
     """ddr_pool.toml, 20 steps with a frame every step (21 frames), 4 seeds: 256 fluid
-    particles and the export's wall particles along the box and the step. (Its first 100
-    steps at the recipe's frame every 5 steps are the block's fall: a median 1.00
-    connectivity radii per frame, refused by the export; over the recipe's 1000 steps 0.18.)"""
+    particles and the export's wall particles along the box and the step; the block starts
+    on the floor, the step 5 to 9 units to its left, so the first sample has fluid at the
+    walls. (The recipe's first 100 steps at its frame every 5 steps are the block's fall: a
+    median 1.00 connectivity radii per frame, refused by the export; over the recipe's 1000
+    steps 0.18.)"""
     r, ds = sweep_and_export(tmp_path_factory.mktemp("ddr_pool"), "ddr_pool.toml",
-                             "simulation.steps=20", "simulation.output_every=1")
+                             "simulation.steps=20", "simulation.output_every=1",
+                             "fluid.0.region=[20.0,0.5,50.0,30.5]",
+                             "randomize.fluid_offset.x=[0.0,2.0]",
+                             "randomize.fluid_offset.y=[0.0,0.5]",
+                             "obstacles.0.region=[2.0,0.0,12.0,12.0]",
+                             "randomize.obstacle_offset.x=[0.0,1.0]")
     assert r.exit_code == 0 and ds is not None, f"sphcli export failed:\n{r.output}"
     return ds
 
