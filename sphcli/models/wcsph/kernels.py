@@ -4,14 +4,24 @@ One time step (kick-drift-kick leapfrog, symplectic; Monaghan 2005 sec. 9):
     v += dt/2 a;  x += dt v                         (kick_drift)
     sort fluid particles into the cell grid          (grid.sort_state)
     rho_i = m sum_j W_ij  over fluid and wall j      (density; Monaghan 1992 eq. 2.6)
+      or, sph.density = "continuity", rho integrated like v (trapezoid, one evaluation):
+    drho_i/dt = rho_i sum_j m/rho_j v_ij . grad_i W_ij          (Monaghan 1992 eq. 2.9)
+              + delta h c0 sum_j m/rho_j psi_ij . grad_i W_ij   (delta-SPH, fluid j only)
+    psi_ij = 2 (rho_j - rho_i) x_ji / r^2 (Molteni & Colagrossi 2009)
+             - (<grad rho>_i + <grad rho>_j)  (Antuono et al. 2010, renormalised gradient)
     p_i = B ((rho_i / rho0)^gamma - 1), B = rho0 c0^2 / gamma      (Tait; Monaghan 1994)
     wall pressure p_w = (sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf) / sum_f W_wf
                                                      (Adami, Hu, Adams 2012 eq. 27; a_w = 0)
     a_i = g - sum_j m (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij   (forces)
     Pi_ij = -alpha c0 mu_ij / rho_ij,  mu_ij = h v_ij.r_ij / (r_ij^2 + 0.01 h^2) if v_ij.r_ij < 0
                                                      (Monaghan 1992 eq. 4.1, beta = 0)
+    + sum_j m nu (rho_i + rho_j) / (rho_i rho_j) x_ij . grad_i W_ij / (r^2 + 0.01 h^2) v_ij
+                                     (laminar viscosity, Morris, Fox & Zhu 1997; fluid j only)
     v += dt/2 a                                      (kick)
-    dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0))   (next_dt)
+    dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0), h^2 / (8 nu))
+                                                     (next_dt)
+Terms that are keys arrive as None when off (`viscous`, `continuity`, `renorm`, `laminar`),
+so numba compiles them out of the loops.
 
 Every pass gathers per particle over the neighbours in a fixed scan order, so the result
 does not depend on the thread count. Wall particles are static and sorted once.
@@ -54,17 +64,23 @@ from sphcli.numerics.sph_kernels import (
 
 P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_SUPPORT2, P_MASS, P_RHO0, P_B = 0, 1, 2, 3, 4, 5, 6, 7
 P_GAMMA, P_C0, P_ALPHA, P_ETA2, P_GX, P_GY, P_RAMP, P_CFL = 8, 9, 10, 11, 12, 13, 14, 15
-P_DT_FIXED, P_CLAMP, P_MAX_DISP = 16, 17, 18
-N_PARAMS = 19
+P_DT_FIXED, P_CLAMP, P_MAX_DISP, P_DELTA, P_NU = 16, 17, 18, 19, 20
+N_PARAMS = 21
 
 # time-step limiters (observable dt_limit)
-LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_FIXED = 0, 1, 2, 3
+LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_FIXED, LIMIT_LAMINAR = 0, 1, 2, 3, 4
+# the renormalisation matrix of a particle with too few neighbours (det below this; 1 in
+# the interior, about 1/4 at a flat free surface) is not inverted: its gradient is 0
+MIN_RENORM_DET = 1e-2
+# the inverse Tait equation rho = rho0 (p / B + 1)^(1/gamma) has no root for p <= -B: a
+# wall pressure below that of rho = RHO_MIN_WALL rho0 is raised to it
+RHO_MIN_WALL = 0.5
 # divergence codes
 OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
 # rows of the padded structure-of-arrays scratch of the fluid (`lanes`) and of the walls
 # (`wlanes`; positions set once, density and p / rho^2 by wall_pressure)
-L_X, L_Y, L_VX, L_VY, L_RHO, L_POR2 = ROW_X, ROW_Y, ROW_VX, ROW_VY, 4, 5
-N_LANE_ROWS = 6
+L_X, L_Y, L_VX, L_VY, L_RHO, L_POR2, L_GX, L_GY = ROW_X, ROW_Y, ROW_VX, ROW_VY, 4, 5, 6, 7
+N_LANE_ROWS = 8
 W_X, W_Y, W_RHO, W_POR2 = 0, 1, 2, 3
 N_WALL_ROWS = 4
 
@@ -210,7 +226,8 @@ def density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall
 def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, reach,
                   cell_start, wall_rho, wall_p_over_rho2, wlanes):
     """Adami 2012 eq. 27 for static walls: p_w extrapolated from the fluid around it with
-    the hydrostatic correction; rho_w from the inverse Tait equation. Walls with no fluid
+    the hydrostatic correction; rho_w from the inverse Tait equation, which needs p > -B:
+    p_w is kept at or above the pressure of rho = RHO_MIN_WALL rho0. Walls with no fluid
     in reach get p = 0, rho = rho0."""
     inv_h = prm[P_INV_H]
     sigma = prm[P_SIGMA]
@@ -219,6 +236,7 @@ def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, r
     b = prm[P_B]
     inv_gamma = 1.0 / prm[P_GAMMA]
     clamp = prm[P_CLAMP] > 0.0
+    p_min = b * (power(RHO_MIN_WALL, prm[P_GAMMA]) - 1.0)
     for w in prange(xw.shape[0]):
         xi = xw[w, 0]
         yi = xw[w, 1]
@@ -243,6 +261,8 @@ def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, r
             p = (sp + gx * srx + gy_acc * sry) / sw
             if clamp and p < 0.0:
                 p = 0.0
+            if p < p_min:  # no density for p <= -B (NaN before 2026-12-17)
+                p = p_min
             r = rho0 * (p / b + 1.0) ** inv_gamma
         else:
             p = 0.0
@@ -254,43 +274,37 @@ def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, r
 
 
 @njit(cache=True, inline="always")
-def _force_span(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, vxi, vyi, rho_i,
-                por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, moving, acc_x, acc_y):
-    """_force_span_of with the kernel id as a compile-time constant (see _kernel_sum)."""
+def _force_span(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef, viscous,
+                laminar, moving, acc_x, acc_y):
+    """_force_span_of with the kernel id as a compile-time constant (see _kernel_sum).
+    pi = (x, y, vx, vy, rho, p / rho^2) of particle i, coef = (1/h, sigma_d, eta^2,
+    visc_coef, nu) (tuples: CPython passes a call of more than 30 arguments as *args, which
+    numba cannot inline)."""
     if kid == WENDLAND:
-        _force_span_of(WENDLAND, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, vxi,
-                       vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, moving,
-                       acc_x, acc_y)
+        _force_span_of(WENDLAND, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
+                       viscous, laminar, moving, acc_x, acc_y)
     elif kid == CUBIC:
-        _force_span_of(CUBIC, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, vxi,
-                       vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, moving,
-                       acc_x, acc_y)
+        _force_span_of(CUBIC, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
+                       viscous, laminar, moving, acc_x, acc_y)
     elif kid == GAUSSIAN:
-        _force_span_of(GAUSSIAN, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, vxi,
-                       vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, moving,
-                       acc_x, acc_y)
+        _force_span_of(GAUSSIAN, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
+                       viscous, laminar, moving, acc_x, acc_y)
     else:
-        _force_span_of(POLY6_SPIKY, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi,
-                       vxi, vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous,
-                       moving, acc_x, acc_y)
+        _force_span_of(POLY6_SPIKY, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
+                       viscous, laminar, moving, acc_x, acc_y)
 
 
 @njit(cache=True, inline="always")
-def _force_span_of(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, vxi, vyi,
-                   rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, moving, acc_x,
-                   acc_y):
-    """acc[k] += (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) (dW/dr / r) (x_i - x_j) for the lane-k
-    candidates of one span (lanes.py), branch-free: the kernel factor is 0 beyond the
-    support and the pair vector is 0 for the particle itself. Pi_ij = -alpha c0 h
-    min(v_ij.x_ij, 0) / ((r^2 + eta^2) rho_ij) with rho_ij = (rho_i + rho_j)/2
-    (visc_coef = 2 alpha c0 h). `moving` is False for walls (v_j = 0, pvx/pvy unused);
-    `viscous` None compiles Pi out. The Gaussian sums one by one into lane 0 (see
-    _kernel_sum_of)."""
+def _force_span_of(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef, viscous,
+                   laminar, moving, acc_x, acc_y):
+    """acc[k] += f_ij (_pair_force) for the lane-k candidates of one span (lanes.py),
+    branch-free: the kernel factor is 0 beyond the support and the pair vector is 0 for the
+    particle itself. `moving` is False for walls (v_j = 0, pvx/pvy unused). The Gaussian
+    sums one by one into lane 0 (see _kernel_sum_of)."""
     if kid == GAUSSIAN:
         for j in range(j_first, j_last):
-            fx, fy = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, xi, yi, vxi, vyi,
-                                 rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous,
-                                 moving)
+            fx, fy = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, pi, coef, viscous,
+                                 laminar, moving)
             acc_x[0] += fx
             acc_y[0] += fy
         return
@@ -298,17 +312,23 @@ def _force_span_of(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, xi, yi, 
         m = j_last - j0
         ju = np.uint64(j0)
         for k in range(LANES):
-            fx, fy = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, ju + np.uint64(k), xi,
-                                 yi, vxi, vyi, rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef,
-                                 viscous, moving)
+            fx, fy = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, ju + np.uint64(k), pi,
+                                 coef, viscous, laminar, moving)
             acc_x[k] += fx if k < m else 0.0
             acc_y[k] += fy if k < m else 0.0
 
 
 @njit(cache=True, inline="always")
-def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, xi, yi, vxi, vyi, rho_i, por2_i, inv_h,
-                sigma_d, eta2, visc_coef, viscous, moving):
-    """(p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) (dW/dr / r) (x_i - x_j) of one pair."""
+def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, pi, coef, viscous, laminar, moving):
+    """f_ij of one pair (a_i = g - m sum_j f_ij), F = (dW/dr) / r, x_ij = x_i - x_j,
+    v_ij = v_i - v_j:
+        f_ij = (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) F x_ij
+               - nu (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + eta^2) v_ij
+    Pi_ij = -alpha c0 h min(v_ij.x_ij, 0) / ((r^2 + eta^2) rho_ij), rho_ij the mean density
+    (visc_coef = 2 alpha c0 h; Monaghan 1992 eq. 4.1); the laminar term (Morris, Fox & Zhu
+    1997 eq. 8, mu = rho nu) for fluid pairs only: free-slip walls."""
+    xi, yi, vxi, vyi, rho_i, por2_i = pi
+    inv_h, sigma_d, eta2, visc_coef, nu = coef
     dx = xi - px[j]
     dy = yi - py[j]
     r2 = dx * dx + dy * dy
@@ -321,18 +341,23 @@ def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, xi, yi, vxi, vyi, rho_i, 
             vdotr = vxi * dx + vyi * dy
         term -= visc_coef * min(vdotr, 0.0) / ((r2 + eta2) * (rho_i + prho[j]))
     c = term * f
-    return c * dx, c * dy
+    fx = c * dx
+    fy = c * dy
+    if laminar is not None and moving:
+        rho_j = prho[j]
+        lv = nu * (rho_i + rho_j) / (rho_i * rho_j) * f * r2 / (r2 + eta2)
+        fx -= lv * (vxi - pvx[j])
+        fy -= lv * (vyi - pvy[j])
+    return fx, fy
 
 
 @njit(cache=True, parallel=True)
 def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_start,
-           wall_start, viscous, a):
-    """a_i = g - m sum_j (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij, fluid and walls."""
-    inv_h = prm[P_INV_H]
-    sigma_d = prm[P_SIGMA_D]
+           wall_start, viscous, laminar, a):
+    """a_i = g - m sum_j f_ij (_pair_force) over fluid and wall neighbours."""
+    coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_ETA2], 2.0 * prm[P_ALPHA] * prm[P_C0] * prm[P_H],
+            prm[P_NU])
     mass = prm[P_MASS]
-    eta2 = prm[P_ETA2]
-    visc_coef = 2.0 * prm[P_ALPHA] * prm[P_C0] * prm[P_H]
     n = a.shape[0]
     px = lanes[L_X]
     py = lanes[L_Y]
@@ -348,27 +373,209 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
         acc_x = np.empty(LANES)
         acc_y = np.empty(LANES)
         for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
-            xi = px[i]
-            yi = py[i]
-            vxi = pvx[i]
-            vyi = pvy[i]
-            rho_i = prho[i]
-            por2_i = ppor2[i]
-            cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
+            pi = (px[i], py[i], pvx[i], pvy[i], prho[i], ppor2[i])
+            cx, cy = cell_of(px[i], py[i], inv_cell, ncx, ncy)
             for k in range(LANES):
                 acc_x[k] = 0.0
                 acc_y[k] = 0.0
             for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
                 j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
-                _force_span(kid, px, py, pvx, pvy, prho, ppor2, j0, j1, xi, yi, vxi, vyi,
-                            rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, True,
-                            acc_x, acc_y)
+                _force_span(kid, px, py, pvx, pvy, prho, ppor2, j0, j1, pi, coef, viscous,
+                            laminar, True, acc_x, acc_y)
                 j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
-                _force_span(kid, wx, wy, wx, wy, wrho, wpor2, j0, j1, xi, yi, vxi, vyi,
-                            rho_i, por2_i, inv_h, sigma_d, eta2, visc_coef, viscous, False,
-                            acc_x, acc_y)
+                _force_span(kid, wx, wy, wx, wy, wrho, wpor2, j0, j1, pi, coef, viscous,
+                            laminar, False, acc_x, acc_y)
             a[i, 0] = gx - mass * lane_total(acc_x)
             a[i, 1] = gy_acc - mass * lane_total(acc_y)
+
+
+@njit(cache=True, inline="always")
+def _drho_span(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, diffusion,
+               renorm, moving, acc):
+    """acc[k] += F / rho_j (rho_i v_ij.x_ij - dcoef (2 (rho_j - rho_i)
+    + (<grad rho>_i + <grad rho>_j).x_ij)) for the lane-k candidates of one span; the
+    diffusion for fluid pairs only, the gradients only with `renorm` (without: Molteni &
+    Colagrossi's form); walls (moving False) have v_j = 0. The Gaussian sums one by one
+    into lane 0."""
+    xi, yi, vxi, vyi, rho_i, gxi, gyi = pi
+    inv_h, sigma_d, dcoef = coef
+    one_by_one = kid == GAUSSIAN
+    width = 1 if one_by_one else LANES
+    for j0 in range(j_first, j_last, width):
+        m = j_last - j0
+        ju = np.uint64(j0)
+        for k in range(width):
+            jk = ju + np.uint64(k)
+            dx = xi - px[jk]
+            dy = yi - py[jk]
+            f = kernel_slope_over_r(kid, np.sqrt(dx * dx + dy * dy), inv_h, sigma_d)
+            if moving:
+                s = rho_i * ((vxi - pvx[jk]) * dx + (vyi - pvy[jk]) * dy)
+            else:
+                s = rho_i * (vxi * dx + vyi * dy)
+            if diffusion is not None and moving:
+                dif = 2.0 * (prho[jk] - rho_i)
+                if renorm is not None:
+                    dif += (gxi + pgx[jk]) * dx + (gyi + pgy[jk]) * dy
+                s -= dcoef * dif
+            acc[k] += f * s / prho[jk] if k < m else 0.0
+
+
+@njit(cache=True, inline="always")
+def _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, diffusion,
+              renorm, moving, acc):
+    """_drho_span with the kernel id as a compile-time constant (see _kernel_sum)."""
+    if kid == WENDLAND:
+        _drho_span(WENDLAND, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
+                   diffusion, renorm, moving, acc)
+    elif kid == CUBIC:
+        _drho_span(CUBIC, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
+                   diffusion, renorm, moving, acc)
+    elif kid == GAUSSIAN:
+        _drho_span(GAUSSIAN, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
+                   diffusion, renorm, moving, acc)
+    else:
+        _drho_span(POLY6_SPIKY, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
+                   diffusion, renorm, moving, acc)
+
+
+@njit(cache=True, parallel=True)
+def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
+                       wall_start, diffusion, renorm, dt, rho, drho, press, p_over_rho2):
+    """drho_i/dt = m sum_j F / rho_j (rho_i v_ij.x_ij - delta h c0 psi-term) over fluid and
+    wall j (_drho_span; Monaghan 1992 eq. 2.9 with the delta-SPH diffusion), from the
+    step's drifted positions and half-step velocities and the densities in lanes (rho_n);
+    then rho_n+1 = rho_n + dt drho (the density drifts like the position: a leapfrog for
+    the (v, rho) pair), its Tait pressure and p / rho^2, also into `lanes`."""
+    coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_DELTA] * prm[P_H] * prm[P_C0])
+    mass = prm[P_MASS]
+    rho0 = prm[P_RHO0]
+    b = prm[P_B]
+    gamma = prm[P_GAMMA]
+    clamp = prm[P_CLAMP] > 0.0
+    n = rho.shape[0]
+    px = lanes[L_X]
+    py = lanes[L_Y]
+    pvx = lanes[L_VX]
+    pvy = lanes[L_VY]
+    prho = lanes[L_RHO]
+    pgx = lanes[L_GX]
+    pgy = lanes[L_GY]
+    wx = wlanes[W_X]
+    wy = wlanes[W_Y]
+    wrho = wlanes[W_RHO]
+    for blk in prange((n + BLOCK - 1) // BLOCK):
+        acc = np.empty(LANES)
+        for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
+            pi = (px[i], py[i], pvx[i], pvy[i], prho[i], pgx[i], pgy[i])
+            cx, cy = cell_of(px[i], py[i], inv_cell, ncx, ncy)
+            for k in range(LANES):
+                acc[k] = 0.0
+            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
+                _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j0, j1, pi, coef, diffusion,
+                          renorm, True, acc)
+                j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
+                _drho_sum(kid, wx, wy, wx, wy, wrho, wx, wy, j0, j1, pi, coef, diffusion,
+                          renorm, False, acc)
+            d = mass * lane_total(acc)
+            drho[i] = d
+            rho[i] = prho[i] + dt * d
+    for i in prange(n):  # after every particle has read rho_n from lanes
+        r = rho[i]
+        p = tait(r, rho0, b, gamma, clamp)
+        press[i] = p
+        p_over_rho2[i] = p / (r * r)
+        lanes[L_RHO, i] = r
+        lanes[L_POR2, i] = p / (r * r)
+
+
+@njit(cache=True, inline="always")
+def _renorm_span(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d, acc):
+    """Lane sums of one span for the renormalised density gradient (renormalised_gradient):
+    acc[0..4][k] += F/rho_j (dx dx, dx dy, dy dy, (rho_j - rho_i) dx, (rho_j - rho_i) dy)."""
+    for j0 in range(j_first, j_last, LANES):
+        m = j_last - j0
+        ju = np.uint64(j0)
+        for k in range(LANES):
+            jk = ju + np.uint64(k)
+            dx = xi - px[jk]
+            dy = yi - py[jk]
+            f = kernel_slope_over_r(kid, np.sqrt(dx * dx + dy * dy), inv_h, sigma_d)
+            w = f / prho[jk] if k < m else 0.0
+            d = prho[jk] - rho_i
+            acc[0, k] += w * dx * dx
+            acc[1, k] += w * dx * dy
+            acc[2, k] += w * dy * dy
+            acc[3, k] += w * d * dx
+            acc[4, k] += w * d * dy
+
+
+@njit(cache=True, inline="always")
+def _renorm_sum(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d, acc):
+    if kid == WENDLAND:
+        _renorm_span(WENDLAND, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d,
+                     acc)
+    elif kid == CUBIC:
+        _renorm_span(CUBIC, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d, acc)
+    elif kid == GAUSSIAN:
+        _renorm_span(GAUSSIAN, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d,
+                     acc)
+    else:
+        _renorm_span(POLY6_SPIKY, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h,
+                     sigma_d, acc)
+
+
+@njit(cache=True, parallel=True)
+def renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start):
+    """<grad rho>_i = L_i sum_j (rho_j - rho_i) grad_i W_ij V_j, L_i = (sum_j x_ji (x)
+    grad_i W_ij V_j)^-1, V_j = m / rho_j, over fluid j (Antuono et al. 2010 eq. 9; exact
+    for a linear density field), into lanes rows L_GX, L_GY; 0 where det L_i^-1 <
+    MIN_RENORM_DET (too few neighbours)."""
+    inv_h = prm[P_INV_H]
+    sigma_d = prm[P_SIGMA_D]
+    mass = prm[P_MASS]
+    n = lanes.shape[1] - LANES
+    px = lanes[L_X]
+    py = lanes[L_Y]
+    prho = lanes[L_RHO]
+    for blk in prange((n + BLOCK - 1) // BLOCK):
+        acc = np.empty((5, LANES))
+        for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
+            xi = px[i]
+            yi = py[i]
+            rho_i = prho[i]
+            cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
+            acc[:, :] = 0.0
+            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
+                _renorm_sum(kid, px, py, prho, j0, j1, xi, yi, rho_i, inv_h, sigma_d, acc)
+            # x_ji (x) F x_ij = -F x_ij x_ij^T
+            a11 = -mass * lane_total(acc[0])
+            a12 = -mass * lane_total(acc[1])
+            a22 = -mass * lane_total(acc[2])
+            b1 = mass * lane_total(acc[3])
+            b2 = mass * lane_total(acc[4])
+            det = a11 * a22 - a12 * a12
+            gx = 0.0
+            gy_ = 0.0
+            if det > MIN_RENORM_DET:
+                gx = (a22 * b1 - a12 * b2) / det
+                gy_ = (a11 * b2 - a12 * b1) / det
+            lanes[L_GX, i] = gx
+            lanes[L_GY, i] = gy_
+
+
+@njit(cache=True, parallel=True)
+def density_lanes(order, rho, tmp, lanes):
+    """rho into the cell order of sort_state (slot k <- old index order[k]) and into
+    lanes row L_RHO (continuity density)."""
+    n = rho.shape[0]
+    for k in prange(n):
+        tmp[k] = rho[order[k]]
+    for k in prange(n):
+        rho[k] = tmp[k]
+        lanes[L_RHO, k] = tmp[k]
 
 
 @njit(cache=True, parallel=True)
@@ -389,8 +596,8 @@ def _chunk_max(v, a, chunk_out):
 
 @njit(cache=True)
 def next_dt(v, a, prm, chunk_out):
-    """(dt, limiter): the smallest of the CFL, force and viscous conditions
-    (Monaghan 1992; Morris, Fox, Zhu 1997), or the fixed dt."""
+    """(dt, limiter): the smallest of the CFL, force, artificial-viscous and laminar
+    (h^2 / (8 nu)) conditions (Monaghan 1992; Morris, Fox, Zhu 1997), or the fixed dt."""
     if prm[P_DT_FIXED] > 0.0:
         return prm[P_DT_FIXED], LIMIT_FIXED
     _chunk_max(v, a, chunk_out)
@@ -414,6 +621,11 @@ def next_dt(v, a, prm, chunk_out):
         if dt_visc < dt:
             dt = dt_visc
             limiter = LIMIT_VISCOUS
+    if prm[P_NU] > 0.0:
+        dt_lam = 0.125 * h * h / prm[P_NU]
+        if dt_lam < dt:
+            dt = dt_lam
+            limiter = LIMIT_LAMINAR
     return dt, limiter
 
 
@@ -430,27 +642,38 @@ def gravity_at(prm, t):
 
 @njit(cache=True)
 def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start,
-                  x_tmp, v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, press, p_over_rho2,
-                  wall_rho, wall_p_over_rho2, viscous, t, a):
-    """Sort the fluid into the grid, then density, wall pressure and forces at time t."""
+                  x_tmp, v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp,
+                  press, p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity,
+                  diffusion, renorm, laminar, t, dt, a):
+    """Sort the fluid into the grid, then the density (summation; or with `continuity`
+    rho += dt drho/dt, delta-SPH diffusion and the renormalised gradient as given), the
+    wall pressure and the forces at time t."""
     ncx = grid_i[0]
     ncy = grid_i[1]
     reach = grid_i[2]
     sort_state(x, v, ids, inv_cell, ncx, ncy, keys, order, cell_start, x_tmp, v_tmp, ids_tmp)
     fill_lanes(x, v, lanes)
-    density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho,
-            press, p_over_rho2)
+    if continuity is None:
+        density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start,
+                rho, press, p_over_rho2)
+    else:
+        density_lanes(order, rho, rho_tmp, lanes)
+        if renorm is not None:
+            renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start)
+        continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
+                           wall_start, diffusion, renorm, dt, rho, drho, press, p_over_rho2)
     gx, gy = gravity_at(prm, t)
     wall_pressure(kid, xw, x, rho, press, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start,
                   wall_rho, wall_p_over_rho2, wlanes)
     forces(kid, lanes, wlanes, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start, wall_start,
-           viscous, a)
+           viscous, laminar, a)
 
 
 @njit(cache=True)
 def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
-            v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, press, p_over_rho2, wall_rho,
-            wall_p_over_rho2, viscous, clock, max_steps, t_stop, flag, chunk_out):
+            v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp, press,
+            p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity, diffusion, renorm,
+            laminar, clock, max_steps, t_stop, flag, chunk_out):
     """Up to `max_steps` leapfrog steps, the last one shortened to land on t_stop exactly.
 
     clock = [t, dt_next, limiter, dt_last] (float64) is read and updated. Returns
@@ -468,8 +691,9 @@ def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start
             return s, False, n_bad
         t = t_stop if landed else t + dt
         accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
-                      v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, press, p_over_rho2,
-                      wall_rho, wall_p_over_rho2, viscous, t, a)
+                      v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp, press,
+                      p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity, diffusion,
+                      renorm, laminar, t, dt, a)
         kick(v, a, dt)
         clock[0] = t
         clock[3] = dt

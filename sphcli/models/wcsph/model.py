@@ -17,7 +17,11 @@ from sphcli.core import Divergence, Frame
 from sphcli.models.base import Model
 from sphcli.models.state import check_state
 from sphcli.models.wcsph import kernels as K
-from sphcli.models.wcsph.reference import front_excess, hydrostatic_error
+from sphcli.models.wcsph.reference import (
+    front_excess,
+    hydrostatic_error,
+    hydrostatic_error_max,
+)
 from sphcli.models.wcsph.walls import wall_layers, wall_particles
 from sphcli.numerics.grid import counting_sort, grid_shape
 from sphcli.numerics.lanes import padded_rows
@@ -48,7 +52,7 @@ def cells_per_support(kernel: str) -> int:
 CELLS_PER_PARTICLE = 16
 MAX_CHUNKS = 64
 LIMITERS = {K.LIMIT_CFL: "cfl", K.LIMIT_FORCE: "force", K.LIMIT_VISCOUS: "viscous",
-            K.LIMIT_FIXED: "fixed"}
+            K.LIMIT_FIXED: "fixed", K.LIMIT_LAMINAR: "laminar"}
 BASE_OBSERVABLES = ("kinetic_energy", "max_compression", "surge_front", "dt", "dt_limit",
                     "leaks", "wall_penetration")
 UNITS = {"time": "s", "position": "m", "velocity": "m s-1", "density": "kg m-3",
@@ -58,7 +62,8 @@ UNITS = {"time": "s", "position": "m", "velocity": "m s-1", "density": "kg m-3",
 def observables_for(sc: Scenario) -> tuple[str, ...]:
     extra = ()
     if sc.reference is not None:
-        extra = {"hydrostatic": ("hydrostatic_error",), "dam_break": ("front_excess",)}[
+        extra = {"hydrostatic": ("hydrostatic_error", "hydrostatic_error_max"),
+                 "dam_break": ("front_excess",)}[
             sc.reference.case]
     return BASE_OBSERVABLES + extra
 
@@ -76,12 +81,13 @@ def sound_speed(sc: Scenario) -> tuple[float, float]:
     return c0, v_max
 
 
-def fluid_particles(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def fluid_particles(sc: Scenario, rng: np.random.Generator, with_blocks: bool = False):
     """Square lattices of spacing dx filling each block from its lower-left corner, minus
-    the points within dx/2 of an obstacle; velocities = block velocity (+ jitter)."""
+    the points within dx/2 of an obstacle; velocities = block velocity (+ jitter); with
+    `with_blocks` also each particle's block index."""
     dx = sc.simulation.spacing
-    pos, vel = [], []
-    for b in sc.fluid:
+    pos, vel, blocks = [], [], []
+    for k, b in enumerate(sc.fluid):
         x0, y0, x1, y1 = b.region
         nx = int(math.floor((x1 - x0) / dx + 1e-9))
         ny = int(math.floor((y1 - y0) / dx + 1e-9))
@@ -93,9 +99,12 @@ def fluid_particles(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray,
             v = v + rng.uniform(-1.0, 1.0, size=p.shape) * jitter
         pos.append(p)
         vel.append(v)
+        blocks.append(np.full(len(p), k, np.int64))
     x = np.concatenate(pos)
     v = np.concatenate(vel)
     keep = ~inside_obstacles(sc, x, 0.5 * dx)
+    if with_blocks:
+        return x[keep], v[keep], np.concatenate(blocks)[keep]
     return x[keep], v[keep]
 
 
@@ -124,7 +133,38 @@ def parameter_vector(sc: Scenario, kid: int, h: float, support: float, mass: flo
     prm[K.P_DT_FIXED] = p.dt or 0.0
     prm[K.P_CLAMP] = 1.0 if p.negative_pressure == "clamp" else 0.0
     prm[K.P_MAX_DISP] = h
+    prm[K.P_DELTA] = p.delta
+    prm[K.P_NU] = p.viscosity
     return prm
+
+
+def hydrostatic_start(sc: Scenario, x: np.ndarray, c0: float, block: np.ndarray,
+                      g0: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """The continuity density's start, a column at rest in equilibrium: (x, rho) with
+    p = rho0 max(-g_y(0), 0) (top - y) the weight above a lattice site at height y of its
+    block [x0, y0, x1, top], rho = rho0 (p / B + 1)^(1/gamma), and the lattice compressed
+    vertically to match, y' = y0 + int_y0^y rho0 / rho(s) ds (mass per column kept: the
+    volume m / rho of every particle is its share of the column; a density raised without
+    moving the particles steepened the profile by 1.2 % at dx = 0.04, measured). With
+    g(0) = 0 (a gravity ramp) it is the lattice at rho0."""
+    p = sc.sph
+    rho0 = p.rest_density
+    b = rho0 * c0**2 / p.gamma
+    g = max(-g0[1], 0.0)
+    x = x.copy()
+    rho = np.full(len(x), rho0)
+    if g == 0.0:
+        return x, rho
+    for k, bl in enumerate(sc.fluid):
+        y0, top = bl.region[1], bl.region[3]
+        mine = block == k
+        s = np.linspace(y0, top, 4097)
+        inv = (rho0 * g * (top - s) / b + 1.0) ** (-1.0 / p.gamma)
+        lift = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(s))])
+        y = x[mine, 1]
+        x[mine, 1] = y0 + np.interp(y, s, lift)
+        rho[mine] = rho0 * (rho0 * g * np.maximum(top - y, 0.0) / b + 1.0) ** (1.0 / p.gamma)
+    return x, rho
 
 
 class WCSPHModel(Model):
@@ -146,7 +186,7 @@ class WCSPHModel(Model):
         self.support = SUPPORT_FACTOR[self.kid] * self.h
         self.c0, self.v_max = sound_speed(sc)
         rng = np.random.default_rng(sc.simulation.seed)
-        x, v = fluid_particles(sc, rng)
+        x, v, block = fluid_particles(sc, rng, with_blocks=True)
         xw = wall_particles(sc)
         self.n = x.shape[0]
         self.n_walls = xw.shape[0]
@@ -160,6 +200,10 @@ class WCSPHModel(Model):
                                            grid_cells_per_support, CELLS_PER_PARTICLE)
         self.inv_cell = 1.0 / cell
         self.grid_i = np.array([ncx, ncy, reach], np.int64)
+        rho_start = None
+        if p.density == "continuity":
+            g0 = (p.gravity[0], p.gravity[1] * (0.0 if p.gravity_ramp > 0 else 1.0))
+            x, rho_start = hydrostatic_start(sc, x, self.c0, block, g0)
         self.x = np.ascontiguousarray(x + self.offset)
         self.v = np.ascontiguousarray(v, dtype=np.float64)
         self.a = np.zeros_like(self.x)
@@ -177,6 +221,8 @@ class WCSPHModel(Model):
         self.keys = np.empty(self.n, np.int64)
         self.order = np.empty(self.n, np.int64)
         self.rho = np.zeros(self.n)
+        self.rho_tmp = np.empty(self.n)
+        self.drho = np.zeros(self.n)  # continuity density: drho/dt of the last step
         self.press = np.zeros(self.n)
         self.p_over_rho2 = np.zeros(self.n)
         self.wall_rho = np.full(self.n_walls, p.rest_density)
@@ -185,7 +231,15 @@ class WCSPHModel(Model):
         self.chunk_out = np.zeros((max(1, min(MAX_CHUNKS, self.n // 256)), 2))
         # a term the scene does not declare is passed as None: compiled out of the loop
         self.viscous = np.zeros(1) if p.alpha > 0 else None
+        self.continuity = np.zeros(1) if p.density == "continuity" else None
+        continuity = self.continuity is not None
+        self.diffusion = np.zeros(1) if continuity and p.delta > 0 else None
+        self.renorm = (np.zeros(1) if self.diffusion is not None and p.delta_form == "antuono"
+                       else None)
+        self.laminar = np.zeros(1) if p.viscosity > 0 else None
         self.prm = self.parameter_vector()
+        if rho_start is not None:
+            self.rho[:] = rho_start
         self.clock = np.zeros(4)  # t, dt_next, limiter, dt_last
         self.step = 0
         self.max_steps = sc.simulation.steps
@@ -215,11 +269,13 @@ class WCSPHModel(Model):
         self.clock[:] = (0.0, dt, limiter, 0.0)
 
     def _accelerations(self, t: float) -> None:
+        """a (and drho/dt) at time t of the current state (continuity: rho kept, dt = 0)."""
         K.accelerations(self.kid, self.x, self.v, self.ids, self.xw, self.prm, self.grid_i,
                         self.inv_cell, self.cell_start, self.wall_start, self.x_tmp, self.v_tmp,
                         self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes,
-                        self.rho, self.press, self.p_over_rho2, self.wall_rho, self.wall_p_over_rho2, self.viscous, t,
-                        self.a)
+                        self.rho, self.drho, self.rho_tmp, self.press, self.p_over_rho2,
+                        self.wall_rho, self.wall_p_over_rho2, self.viscous, self.continuity,
+                        self.diffusion, self.renorm, self.laminar, t, 0.0, self.a)
 
     # --- the driver's interface ------------------------------------------------------------
     @property
@@ -274,10 +330,11 @@ class WCSPHModel(Model):
         done, landed, n_bad = K.advance(
             self.kid, self.x, self.v, self.a, self.ids, self.xw, self.prm, self.grid_i,
             self.inv_cell, self.cell_start, self.wall_start, self.x_tmp, self.v_tmp,
-            self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes, self.rho, self.press,
-            self.p_over_rho2, self.wall_rho, self.wall_p_over_rho2, self.viscous, self.clock,
-            n_steps,
-            self._next_output_time(), self.flag, self.chunk_out)
+            self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes, self.rho,
+            self.drho, self.rho_tmp, self.press, self.p_over_rho2, self.wall_rho,
+            self.wall_p_over_rho2, self.viscous, self.continuity, self.diffusion, self.renorm,
+            self.laminar, self.clock, n_steps, self._next_output_time(), self.flag,
+            self.chunk_out)
         self.step += int(done)
         self._frame_due = bool(landed)
         if n_bad == 0:
@@ -305,14 +362,15 @@ class WCSPHModel(Model):
         return Divergence(step, criterion, value, self.h, ids[:1000], msg)
 
     # --- checkpoints ---------------------------------------------------------------------------
-    _STATE = ("x", "v", "a", "ids", "rho", "press", "p_over_rho2", "wall_rho",
+    _STATE = ("x", "v", "a", "ids", "rho", "drho", "press", "p_over_rho2", "wall_rho",
               "wall_p_over_rho2", "clock")
 
     def checkpoint_state(self) -> dict[str, np.ndarray]:
         """Everything that evolves, as copies; `restore_state` of it continues the run bit
         for bit: x, v, a (the leapfrog's last acceleration) and ids in internal cell order,
         the fluid and wall densities/pressures (frames write them), the clock (t, the next
-        adaptive dt, its limiter, the last dt) and step. Wall positions are fixed; the grid
+        adaptive dt, its limiter, the last dt) and step; drho/dt (continuity density; 0
+        otherwise). Wall positions are fixed; the grid
         and scratch arrays are rewritten before they are read each step."""
         out = {name: getattr(self, name).copy() for name in self._STATE}
         out["step"] = np.array(self.step, dtype=np.int64)
@@ -331,7 +389,9 @@ class WCSPHModel(Model):
         """Start from a stored frame (fluid in id order, SI velocity) at (step, time) when no
         checkpoint exists for it: accelerations and densities recomputed for that state, the
         next dt chosen afresh. Not bitwise the run that wrote the frame (its internal order
-        and the file's float32 positions differ)."""
+        and the file's float32 positions differ). A continuity density restarts from the
+        summation density of the frame's positions, raised to rho0 where it is lower (a
+        free surface's summation density is deficient by construction)."""
         if position.shape != (self.n, 2) or velocity.shape != (self.n, 2):
             raise ValueError(f"expected {self.n} particles, the frame has {position.shape[0]}")
         problem = frame_value_problem(position, velocity, np.float64)
@@ -341,9 +401,22 @@ class WCSPHModel(Model):
         self.v[...] = velocity
         self.ids[...] = np.arange(self.n)
         self.step = int(step)
+        if self.continuity is not None:
+            self._restart_density(float(time))
         self._accelerations(float(time))
         dt, limiter = K.next_dt(self.v, self.a, self.prm, self.chunk_out)
         self.clock[:] = (float(time), dt, limiter, 0.0)
+
+    def _restart_density(self, t: float) -> None:
+        ncx, ncy, reach = (int(v) for v in self.grid_i)
+        K.sort_state(self.x, self.v, self.ids, self.inv_cell, ncx, ncy, self.keys, self.order,
+                     self.cell_start, self.x_tmp, self.v_tmp, self.ids_tmp)
+        K.fill_lanes(self.x, self.v, self.lanes)
+        prm = self.prm.copy()
+        prm[K.P_CLAMP] = 0.0
+        K.density(self.kid, self.lanes, self.wlanes, prm, self.inv_cell, ncx, ncy, reach,
+                  self.cell_start, self.wall_start, self.rho, self.press, self.p_over_rho2)
+        np.maximum(self.rho, self.scenario.sph.rest_density, out=self.rho)
 
     # --- output ------------------------------------------------------------------------------
     def wall_positions(self) -> np.ndarray:
@@ -406,6 +479,8 @@ class WCSPHModel(Model):
             g_now = math.hypot(*K.gravity_at(self.prm, self.time))
             obs["hydrostatic_error"] = hydrostatic_error(self.scenario, x, press, self.support,
                                                          g_now)
+            obs["hydrostatic_error_max"] = hydrostatic_error_max(self.scenario, x, press,
+                                                                 self.support, g_now)
         elif ref is not None and ref.case == "dam_break":
             obs["front_excess"] = front_excess(self.scenario, obs["surge_front"], self.time)
         return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)

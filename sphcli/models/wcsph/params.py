@@ -12,8 +12,9 @@ _Strict = Strict
 
 
 class SPH(_Strict):
-    """Weakly compressible SPH (model = "wcsph"): Tait EOS, summation density, Monaghan
-    artificial viscosity, Adami 2012 wall particles, kick-drift-kick leapfrog."""
+    """Weakly compressible SPH (model = "wcsph"): Tait EOS, summation or continuity density
+    (with delta-SPH diffusion), Monaghan artificial and Morris laminar viscosity, Adami 2012
+    wall particles, kick-drift-kick leapfrog."""
 
     kernel: Literal["wendland", "cubic", "gaussian", "poly6_spiky"] = F("wendland", "Smoothing kernel: Wendland C2, cubic spline (Monaghan 1992), Gaussian truncated at 3h and renormalised, or poly6 density with spiky gradient (Mueller 2003). Support 2h (Gaussian 3h).")
     h_factor: Finite = F(1.3, "Smoothing length h = h_factor * simulation.spacing.", "-", gt=0.5, le=4)
@@ -26,6 +27,10 @@ class SPH(_Strict):
     gravity_ramp: Finite = F(0.0, "Gravity rises smoothly from 0 over this time (damps the start-up transient of a tank at rest).", "s", ge=0)
     cfl: Finite = F(0.3, "Time-step factor: dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0)). 0.3 as Monaghan 1992 and PySPH: measured flat: the dam break's surge front from 0.1 to 0.4, the hydrostatic error from 0.25 to 0.4, the wall penetration from 0.25 to 0.3 (docs/benchmarks.md).", "-", gt=0)
     dt: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Fixed time step instead of the adaptive one.", "s")
+    density: Literal["summation", "continuity"] = F("summation", "summation: rho_i = m sum_j W_ij (Monaghan 1992 eq. 2.6); continuity: drho_i/dt = rho_i sum_j m/rho_j v_ij . grad W_ij (Monaghan 1992 eq. 2.9), started from the hydrostatic density of each block under g(0).")
+    delta: Finite = F(0.0, "delta-SPH density diffusion coefficient (Molteni & Colagrossi 2009; 0 = the term is compiled out; needs density = \"continuity\"). 0.1 is the usual value.", "-", ge=0, le=1)
+    delta_form: Literal["antuono", "molteni"] = F("antuono", "Density diffusion psi_ij: antuono (Antuono et al. 2010: 2 (rho_j - rho_i) x_ji / r^2 minus the sum of the two renormalised density gradients, zero for a hydrostatic profile) or molteni (the first part only; diffuses the hydrostatic profile at a free surface).")
+    viscosity: Finite = F(0.0, "Kinematic viscosity nu of the laminar term (Morris, Fox & Zhu 1997), fluid-fluid pairs; walls are free-slip for it (0 = the term is compiled out). Water: 1e-6.", "m^2/s", ge=0)
     negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps); allow: the EOS as is.")
     walls: list[Literal["left", "right", "bottom", "top"]] = F(["left", "right", "bottom", "top"], "Box sides lined with wall particles (others are open).")
 
@@ -33,4 +38,4 @@ class SPH(_Strict):
 class Reference(_Strict):
     """A validation case's analytic reference; its error measure becomes an observable."""
 
-    case: Literal["hydrostatic", "dam_break"] = F(..., "hydrostatic: pressure vs rho0 |g| (H - y) in the interior (observable hydrostatic_error, relative to rho0 |g| H); dam_break: surge front vs the shallow-water bound x - a <= 2 sqrt(|g| H) t (observable front_excess, <= 0).")
+    case: Literal["hydrostatic", "dam_break"] = F(..., "hydrostatic: pressure vs rho0 |g| (H - y) in the interior, relative to rho0 |g| H: observable hydrostatic_error (the largest error of a particle row's mean) and hydrostatic_error_max (of a single particle); dam_break: surge front vs the shallow-water bound x - a <= 2 sqrt(|g| H) t (observable front_excess, <= 0).")

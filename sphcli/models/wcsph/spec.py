@@ -76,6 +76,8 @@ def time_step(sc: Scenario) -> float:
             dt = min(dt, cfl * np.sqrt(h / g))
         if p.alpha > 0:
             dt = min(dt, h / (np.float64(p.alpha) * c0))
+        if p.viscosity > 0:
+            dt = min(dt, 0.125 * h * h / np.float64(p.viscosity))
     return float(dt)
 
 
@@ -89,6 +91,9 @@ def _limiter(sc: Scenario) -> str:
     with np.errstate(all="ignore"):
         cfl_dt = np.float64(p.cfl) * h / (np.float64(c0) + v_max)
         visc_dt = h / (np.float64(p.alpha) * c0) if p.alpha > 0 else math.inf
+        lam_dt = 0.125 * h * h / np.float64(p.viscosity) if p.viscosity > 0 else math.inf
+    if lam_dt < min(cfl_dt, visc_dt):
+        return "sph.viscosity"
     return "sph.alpha" if visc_dt < cfl_dt else "sph.cfl"
 
 
@@ -324,6 +329,10 @@ class WCSPHSpec(ModelSpec):
             out.append(("output.fields", f"expected fields of model \"wcsph\" "
                         f"({', '.join(FIELDS)}), got {', '.join(bad)}"))
         p = sc.sph
+        if p.delta > 0 and p.density != "continuity":
+            out.append(("sph.delta", "expected sph.density = \"continuity\" with a density "
+                        f"diffusion sph.delta > 0 (summation density has none), got "
+                        f"density = \"{p.density}\""))
         if p.dt is not None and "cfl" in p.model_fields_set:
             out.append(("sph.dt", "expected either sph.dt (fixed) or sph.cfl (adaptive), "
                         "not both"))
@@ -491,7 +500,8 @@ class WCSPHSpec(ModelSpec):
         doc["fluid"] = [{"region": [0.0, 0.0, 7 * dx, 13 * dx], "velocity": [0.0, 0.0]}]
         doc.pop("reference", None)
         key = ("wcsph", sc.sph.kernel, sc.sph.alpha > 0, sim.spacing, sc.sph.h_factor,
-               tuple(sc.sph.walls))
+               tuple(sc.sph.walls), sc.sph.density, sc.sph.delta > 0, sc.sph.delta_form,
+               sc.sph.viscosity > 0)
         w, h = sc.domain.size
         _, support, pad, _ = geometry(sc)
         _, ncx, ncy, _ = grid_shape(w + 2 * pad, h + 2 * pad, support, n + n_walls,
