@@ -203,16 +203,18 @@ def test_dam_break_is_identical_with_one_and_two_threads():
 
 
 def test_reduced_hydrostatic_tank():
-    """dx = 0.05 (400 particles, 20 deep, h = 2 dx): the pressure profile within 2.5 % of
-    rho g H (measured 1.7 %; 1 % at the full size in make validate), the start-up
-    transient's kinetic energy below half its peak at the end, no leaks."""
+    """dx = 0.05 (400 particles, 20 deep, h = 2 dx, continuity density, delta-SPH): the
+    per-row and per-particle pressure errors within 1 % of rho g H (measured 0.21 % both;
+    with summation density 17 %), the start-up transient's kinetic energy below 1 % of its
+    peak at the end (measured 0.1 %), no leaks."""
     sc = load_scenario(TANK, [("simulation.spacing", 0.05), ("simulation.t_end", 2.0)]).scenario
     result, frames = run_model(WCSPHModel(sc))
     assert result.status == "completed"
     err = frames[-1].observables["hydrostatic_error"]
-    assert err < 0.025, err
+    assert err < 0.01, err
+    assert frames[-1].observables["hydrostatic_error_max"] < 0.01
     ke = np.array([f.observables["kinetic_energy"] for f in frames])
-    assert ke[-1] < 0.5 * ke.max()
+    assert ke[-1] < 0.01 * ke.max()
     assert all(f.observables["leaks"] == 0 for f in frames)
 
 
@@ -327,3 +329,108 @@ def test_martin_moyce_comparison_interpolates_the_run_at_the_experiment_times():
     ahead = surge_front_vs_martin_moyce(t, pts[:, 1] * a + 0.1 * a, a, g)
     np.testing.assert_allclose(ahead["a = 2.25 in"], 0.1, atol=1e-12)
     assert len(ahead["a = 1.125 in"]) == 4  # its last point (T 2.95) is after T = 2.547
+
+
+TANK_AT_REST = ROOT / "scenarios" / "validation" / "tank_at_rest.toml"
+# the terms that hold a tank at rest (docs/validation.md, "WCSPH terms and the tank at rest")
+HELD = [("sph.density", "continuity"), ("sph.delta", 0.1), ("sph.h_factor", 2.0)]
+
+
+def test_reduced_tank_at_rest_holds_still():
+    """tank_at_rest.toml at dx = 0.05 (400 particles) for 3 s with continuity density,
+    delta-SPH 0.1 and h = 2 dx (measured 2026-12-17: kinetic energy at most 1.04x its
+    running minimum from t = 2 s, drift 0.027 dx from 2 s to 3 s, per-row and per-particle
+    error 0.25 %). The full size is in make validate."""
+    dx = 0.05
+    sc = load_scenario(TANK_AT_REST, [("simulation.spacing", dx), ("simulation.t_end", 3.0)]
+                       + HELD).scenario
+    m = WCSPHModel(sc)
+    result, frames = run_model(m)
+    assert result.status == "completed"
+    t = np.array([f.time for f in frames])
+    ke = np.array([f.observables["kinetic_energy"] for f in frames])
+    after = t >= 2.0 - 1e-9
+    assert np.max(ke[after] / np.minimum.accumulate(ke[after])) <= 2.0
+    x2 = frames[int(np.argmin(np.abs(t - 2.0)))].position
+    drift = np.max(np.hypot(*(frames[-1].position - x2).T)) / dx
+    assert drift < 0.2, drift
+    row = frames[-1].observables["hydrostatic_error"]
+    part = frames[-1].observables["hydrostatic_error_max"]
+    assert row < 0.01, row
+    assert row <= part < 0.01, part
+    assert all(f.observables["leaks"] == 0 for f in frames)
+
+
+def test_summation_default_tank_drifts_where_the_held_terms_do_not():
+    """The same reduced tank with summation density at h = 1.3 dx: its pressure profile is
+    80x worse (measured 20 % per row at t = 1 s, the held terms 0.25 %), so the reduced
+    test above can fail."""
+    sc = load_scenario(TANK_AT_REST, [("simulation.spacing", 0.05), ("simulation.t_end", 1.0),
+                                      ("sph.density", "summation"), ("sph.delta", 0.0),
+                                      ("sph.h_factor", 1.3)]).scenario
+    result, frames = run_model(WCSPHModel(sc))
+    assert result.status == "completed"
+    assert frames[-1].observables["hydrostatic_error"] > 0.05
+
+
+def test_delta_needs_continuity_density():
+    r = CliRunner().invoke(main, ["validate", str(TANK_AT_REST), "--set",
+                                  "sph.density=\"summation\"", "--set", "sph.delta=0.1"])
+    assert r.exit_code == 2, r.output
+    assert r.output == (f"error: {TANK_AT_REST}: sph.delta: expected sph.density = "
+                        "\"continuity\" with a density diffusion sph.delta > 0 (summation "
+                        "density has none), got density = \"summation\" (set by --set)\n")
+
+
+def test_wall_density_is_finite_under_tension():
+    """negative_pressure = "allow": a fluid pressure below -B has no inverse Tait density;
+    the wall pressure is raised to that of rho = rho0 / 2 (NaN wall densities before)."""
+    from sphcli.models.wcsph import kernels as K
+
+    sc = load_scenario(TANK_AT_REST, [("simulation.spacing", 0.1),
+                                      ("sph.negative_pressure", "allow")]).scenario
+    m = WCSPHModel(sc)
+    b = m.prm[K.P_B]
+    press = np.full(m.n, -3.0 * b)
+    ncx, ncy, reach = (int(v) for v in m.grid_i)
+    K.wall_pressure(m.kid, m.xw, m.x, m.rho, press, m.prm, 0.0, 0.0, m.inv_cell, ncx, ncy,
+                    reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2, m.wlanes)
+    assert np.all(np.isfinite(m.wall_rho)) and np.all(np.isfinite(m.wall_p_over_rho2))
+    near = m.wall_rho < 1000.0  # walls with fluid in reach
+    assert near.any()
+    np.testing.assert_allclose(m.wall_rho[near], 500.0, rtol=1e-12)
+
+
+def test_laminar_viscosity_decays_a_shear_wave_at_nu_k2():
+    """A free blob (no walls, gravity or artificial viscosity; continuity density) with
+    v_x = U sin(k y): the Morris term damps the mode at exp(-nu k^2 t) (the Navier-Stokes
+    rate; the pressure stays uniform in a divergence-free shear). Measured: within 1 % at
+    t = 0.2 s; the bound is 5 %; without the term the amplitude stays within 1 %."""
+    k = 2 * np.pi / 0.5
+    doc = FREE_BLOB.replace("jitter = 0.5\n", "").replace("[0.3, 0.3, 0.7, 0.7]",
+                                                          "[0.0, 0.0, 1.0, 1.0]")
+    doc = doc.replace("t_end = 0.05", "t_end = 0.2").replace("size = [1.0, 1.0]",
+                                                             "size = [1.0, 1.0]")
+
+    def amplitude(m):
+        fr = m.frame(["velocity"])
+        x, v = fr.position, fr.fields["velocity"]
+        inner = np.all((x > 0.2) & (x < 0.8), axis=1)
+        s = np.sin(k * x[inner, 1])
+        return float(np.dot(s, v[inner, 0]) / np.dot(s, s))
+
+    decay = {}
+    for nu in (0.0, 0.01):
+        sc = scenario(doc, [("sph.density", "continuity"), ("sph.viscosity", nu)])
+        m = WCSPHModel(sc)
+        y = m.x[:, 1] - m.offset[1]
+        m.v[:, 0] = 0.01 * np.sin(k * y)
+        m.v[:, 1] = 0.0
+        m.start_from_frame(m.frame([]).position, m.frame(["velocity"]).fields["velocity"], 0,
+                           0.0)
+        a0 = amplitude(m)
+        result, _ = run_model(m)
+        assert result.status == "completed"
+        decay[nu] = amplitude(m) / a0
+    assert decay[0.0] == pytest.approx(1.0, abs=0.01)
+    assert decay[0.01] == pytest.approx(np.exp(-0.01 * k * k * 0.2), rel=0.05)

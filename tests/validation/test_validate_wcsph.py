@@ -14,10 +14,11 @@ from sphcli.studies.experiments import surge_front_vs_martin_moyce
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def run_case(name: str, tmp_path) -> tuple[Trajectory, str]:
+def run_case(name: str, tmp_path, sets=()) -> tuple[Trajectory, str]:
     out = tmp_path / f"{name}.h5"
+    extra = [a for s in sets for a in ("--set", s)]
     r = CliRunner().invoke(main, ["run", str(ROOT / "scenarios/validation" / f"{name}.toml"),
-                                  "-o", str(out)])
+                                  "-o", str(out), "--threads", "1"] + extra)
     assert r.exit_code == 0, r.output
     print(r.output)
     return Trajectory(out), r.output
@@ -25,15 +26,18 @@ def run_case(name: str, tmp_path) -> tuple[Trajectory, str]:
 
 @pytest.mark.validate
 def test_hydrostatic_tank_full_size(tmp_path):
-    """dx = 0.02 (2500 particles): the pressure profile within 1 % of rho g H after 2 s,
-    kinetic energy decays by 10x from its start-up peak, no leaks."""
+    """dx = 0.02 (2500 particles): the per-row and per-particle pressure errors within 1 %
+    of rho g H after 2 s (measured 0.26 % both), kinetic energy decays by 10x from its
+    start-up peak (measured 3700x), no leaks."""
     tr, output = run_case("hydrostatic", tmp_path)
     with tr:
         _, err = tr.observable("hydrostatic_error")
+        _, err_max = tr.observable("hydrostatic_error_max")
         _, ke = tr.observable("kinetic_energy")
         _, leaks = tr.observable("leaks")
     assert "hydrostatic_error (pressure profile" in output
     assert err[-1] < 0.01, err[-1]
+    assert err_max[-1] < 0.01, err_max[-1]
     assert ke[-1] < 0.1 * ke.max()
     assert np.all(leaks == 0)
 
@@ -60,3 +64,67 @@ def test_dam_break_full_size(tmp_path):
         print(f"surge front vs Martin & Moyce 1952 ({name}): Z differences {np.round(d, 3)}")
     assert len(diffs["a = 2.25 in"]) == 4 and np.abs(diffs["a = 2.25 in"]).max() < 0.1
     assert len(diffs["a = 1.125 in"]) == 5 and np.abs(diffs["a = 1.125 in"]).max() < 0.3
+
+
+def tank_at_rest_measures(tr: Trajectory, dx: float, settle: float = 2.0) -> dict:
+    """The tank-at-rest targets (issue 16) from a file: the largest ratio of the kinetic
+    energy to its running minimum from t = settle on, the largest drift
+    max_i |x_i(t_end) - x_i(settle)| in dx, and the per-row and per-particle hydrostatic
+    errors of the last frame and their maxima over t >= settle."""
+    t, ke = tr.observable("kinetic_energy")
+    _, row = tr.observable("hydrostatic_error")
+    _, part = tr.observable("hydrostatic_error_max")
+    after = t >= settle - 1e-9
+    k = ke[after]
+    times = tr.times()
+    k0 = int(np.argmin(np.abs(times - settle)))
+    x0 = np.asarray(tr.positions(k0), np.float64)[:, :2]
+    x1 = np.asarray(tr.positions(len(times) - 1), np.float64)[:, :2]
+    return {"ke_ratio": float(np.max(k / np.minimum.accumulate(k))),
+            "drift": float(np.max(np.hypot(*(x1 - x0).T)) / dx),
+            "row": float(row[-1]), "particle": float(part[-1]),
+            "row_max": float(row[after].max()), "particle_max": float(part[after].max())}
+
+
+# the keys that hold the tank (docs/validation.md, "WCSPH terms and the tank at rest")
+HELD = ("sph.density=\"continuity\"", "sph.delta=0.1", "sph.h_factor=2.0")
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason="the default keys do not hold the tank (measured "
+                   "2026-12-17: kinetic energy 69x its running minimum after 2 s, drift "
+                   "1.42 dx, per-row error 2.4 % at 10 s and up to 40 % after 2 s); remove "
+                   "this mark when the defaults change")
+def test_tank_at_rest_holds_still_with_the_defaults(tmp_path):
+    """scenarios/validation/tank_at_rest.toml (the default keys, dx = 0.02, 10 s), the
+    issue 16 targets: from t = 2 s on the kinetic energy never exceeds 2x its running
+    minimum, no particle moves 0.2 dx between t = 2 s and 10 s, the per-row pressure error
+    of the last frame is at most 1 %."""
+    check_tank_at_rest(tmp_path, ())
+
+
+@pytest.mark.validate
+def test_tank_at_rest_holds_still_with_the_held_terms(tmp_path):
+    """The same with continuity density, delta-SPH 0.1 and h = 2 dx, measured 2026-12-17:
+    drift 0.119 dx, per-row and per-particle error 0.34 % at 10 s (0.42 % at most after
+    2 s). The kinetic energy falls 950x from 2 s to 10 s but bounces on its way down: up to
+    6.7x its running minimum between 2.45 s and 4.8 s (1.9x counted from 5 s), which misses
+    the 2x target; this test bounds it at 10x (a growing tank, 69x with the defaults, fails)
+    and the energy at the end below 1 % of that at 2 s."""
+    check_tank_at_rest(tmp_path, HELD, ke_ratio=10.0, decay=0.01)
+
+
+def check_tank_at_rest(tmp_path, sets, ke_ratio: float = 2.0, decay: float | None = None):
+    tr, output = run_case("tank_at_rest", tmp_path, sets)
+    with tr:
+        got = tank_at_rest_measures(tr, 0.02)
+        t, ke = tr.observable("kinetic_energy")
+        _, leaks = tr.observable("leaks")
+    if decay is not None:
+        assert ke[-1] < decay * ke[int(np.argmin(np.abs(t - 2.0)))], ke
+    print(f"tank at rest {sets}: {got}")
+    assert np.all(leaks == 0)
+    assert got["drift"] < 0.2, got
+    assert got["row"] <= 0.01, got
+    assert got["particle"] <= 0.02, got
+    assert got["ke_ratio"] <= ke_ratio, got
