@@ -434,3 +434,34 @@ def test_laminar_viscosity_decays_a_shear_wave_at_nu_k2():
         decay[nu] = amplitude(m) / a0
     assert decay[0.0] == pytest.approx(1.0, abs=0.01)
     assert decay[0.01] == pytest.approx(np.exp(-0.01 * k * k * 0.2), rel=0.05)
+
+
+def test_continuity_terms_are_identical_with_one_and_two_threads_and_resume_bit_for_bit():
+    """The held terms (continuity density, Antuono delta-SPH, laminar viscosity) on the
+    reduced dam break: 1 vs 2 threads bitwise, and a checkpoint restored into a fresh model
+    continues identically (the density is state)."""
+    sets = [("simulation.spacing", 0.1), ("simulation.t_end", 0.3),
+            ("output.interval", 0.05), ("sph.viscosity", 1e-3)] + HELD
+    sc = load_scenario(DAM, sets).scenario
+    out = []
+    for threads in (1, 2):
+        set_threads(threads)
+        try:
+            m = WCSPHModel(sc)
+            m.advance(10**9)
+            m.advance(10**9)
+            state = m.checkpoint_state()
+            while not m.done():
+                m.advance(37)
+            out.append(m.frame(["density", "pressure"]))
+        finally:
+            set_threads(None)
+    assert np.array_equal(out[0].position, out[1].position)
+    assert np.array_equal(out[0].fields["density"], out[1].fields["density"])
+    b = WCSPHModel(sc)
+    b.restore_state(state)
+    while not b.done():
+        b.advance(37)
+    fb = b.frame(["density", "pressure"])
+    assert np.array_equal(fb.position, out[1].position)
+    assert np.array_equal(fb.fields["density"], out[1].fields["density"])

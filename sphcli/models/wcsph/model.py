@@ -381,6 +381,9 @@ class WCSPHModel(Model):
         check_state(self.checkpoint_state(), state, self.n)
         for name in self._STATE:
             getattr(self, name)[...] = state[name]
+        # the continuity pass reads the walls' density of the last step from wlanes
+        self.wlanes[K.W_RHO, :self.n_walls] = self.wall_rho
+        self.wlanes[K.W_POR2, :self.n_walls] = self.wall_p_over_rho2
         self.step = int(state["step"])
         self._frame_due = False
 
