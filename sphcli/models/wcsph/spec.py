@@ -47,6 +47,20 @@ DENSITY_MARGIN = 2.0  # stored density up to 2 rho0 (far beyond weak compression
 # term.
 RATE_T0, RATE_T1 = 7.2e-8, 9.0e-9
 KERNEL_FACTOR = {"gaussian": 3.3}
+# the optional terms' cost on top, as measured 2026-12-17 (2e4 resting tank, Wendland
+# 1.3 dx, 1 thread, particle-steps/s against summation density's 1.94e6: continuity 1.68e6,
+# with Molteni delta 1.47e6, with Antuono delta 0.98e6; laminar viscosity 1.42e6)
+TERM_FACTOR = {"continuity": 1.16, "molteni": 1.32, "antuono": 2.0, "laminar": 1.36}
+
+
+def term_factor(p: SPH) -> float:
+    """The cost of the declared optional terms relative to summation density alone."""
+    f = 1.0
+    if p.density == "continuity":
+        f = TERM_FACTOR[p.delta_form] if p.delta > 0 else TERM_FACTOR["continuity"]
+    if p.viscosity > 0:
+        f *= TERM_FACTOR["laminar"]
+    return f
 DENSITY_RANGE = 0.05  # live colour range of density: rho0 (1 -+ this)
 
 
@@ -506,7 +520,8 @@ class WCSPHSpec(ModelSpec):
         _, support, pad, _ = geometry(sc)
         _, ncx, ncy, _ = grid_shape(w + 2 * pad, h + 2 * pad, support, n + n_walls,
                                     cells_per_support(sc.sph.kernel), CELLS_PER_PARTICLE)
-        return CostFacts(t0=RATE_T0, t1=RATE_T1, factor=KERNEL_FACTOR.get(sc.sph.kernel, 1.0),
+        factor = KERNEL_FACTOR.get(sc.sph.kernel, 1.0) * term_factor(sc.sph)
+        return CostFacts(t0=RATE_T0, t1=RATE_T1, factor=factor,
                          steps=steps, substeps=1, frames=frames, dt=dt, open_lattice=True,
                          reach_name="kernel support", calibration=doc, calibration_key=key,
                          grid_bytes=2.0 * 8 * (ncx * ncy + 1),
