@@ -105,13 +105,12 @@ def test_tank_at_rest_holds_still_with_the_defaults(tmp_path):
 
 @pytest.mark.validate
 def test_tank_at_rest_holds_still_with_the_held_terms(tmp_path):
-    """The same with continuity density, delta-SPH 0.1 and h = 2 dx, measured 2026-12-17:
-    drift 0.119 dx, per-row and per-particle error 0.34 % at 10 s (0.42 % at most after
-    2 s). The kinetic energy falls 950x from 2 s to 10 s but bounces on its way down: up to
-    6.7x its running minimum between 2.45 s and 4.8 s (1.9x counted from 5 s), which misses
-    the 2x target; this test bounds it at 10x (a growing tank, 69x with the defaults, fails)
-    and the energy at the end below 1 % of that at 2 s."""
-    check_tank_at_rest(tmp_path, HELD, ke_ratio=10.0, decay=0.01)
+    """The same with continuity density, delta-SPH 0.1, h = 2 dx and gravity ramped in over
+    0.5 s, every target (measured 2026-12-17: kinetic energy at most 1.83x its running
+    minimum from 2 s, drift 0.144 dx, per-row and per-particle error 0.35 %). Without the
+    ramp the kinetic energy bounces to 6.7x its running minimum between 2.45 and 4.8 s
+    (drift 0.119 dx, 0.34 %): docs/validation.md."""
+    check_tank_at_rest(tmp_path, HELD + ("sph.gravity_ramp=0.5",), decay=0.01)
 
 
 def check_tank_at_rest(tmp_path, sets, ke_ratio: float = 2.0, decay: float | None = None):
