@@ -55,6 +55,20 @@ DENSITY_MARGIN = 2.0  # stored density up to 2 rho0 (far beyond weak compression
 # term.
 RATE_T0, RATE_T1 = 7.2e-8, 9.0e-9
 KERNEL_FACTOR = {"gaussian": 3.3}
+# the optional terms' cost on top, as measured 2026-12-17 (2e4 resting tank, Wendland
+# 1.3 dx, 1 thread, particle-steps/s against summation density's 1.94e6: continuity 1.68e6,
+# with Molteni delta 1.47e6, with Antuono delta 0.98e6; laminar viscosity 1.42e6)
+TERM_FACTOR = {"continuity": 1.16, "molteni": 1.32, "antuono": 2.0, "laminar": 1.36}
+
+
+def term_factor(p: SPH) -> float:
+    """The cost of the declared optional terms relative to summation density alone."""
+    f = 1.0
+    if p.density == "continuity":
+        f = TERM_FACTOR[p.delta_form] if p.delta > 0 else TERM_FACTOR["continuity"]
+    if p.viscosity > 0:
+        f *= TERM_FACTOR["laminar"]
+    return f
 DENSITY_RANGE = 0.05  # live colour range of density: rho0 (1 -+ this)
 
 
@@ -84,6 +98,8 @@ def time_step(sc: Scenario) -> float:
             dt = min(dt, cfl * np.sqrt(h / g))
         if p.alpha > 0:
             dt = min(dt, h / (np.float64(p.alpha) * c0))
+        if p.viscosity > 0:
+            dt = min(dt, 0.125 * h * h / np.float64(p.viscosity))
     return float(dt)
 
 
@@ -97,6 +113,9 @@ def _limiter(sc: Scenario) -> str:
     with np.errstate(all="ignore"):
         cfl_dt = np.float64(p.cfl) * h / (np.float64(c0) + v_max)
         visc_dt = h / (np.float64(p.alpha) * c0) if p.alpha > 0 else math.inf
+        lam_dt = 0.125 * h * h / np.float64(p.viscosity) if p.viscosity > 0 else math.inf
+    if lam_dt < min(cfl_dt, visc_dt):
+        return "sph.viscosity"
     return "sph.alpha" if visc_dt < cfl_dt else "sph.cfl"
 
 
@@ -332,6 +351,10 @@ class WCSPHSpec(ModelSpec):
             out.append(("output.fields", f"expected fields of model \"wcsph\" "
                         f"({', '.join(FIELDS)}), got {', '.join(bad)}"))
         p = sc.sph
+        if p.delta > 0 and p.density != "continuity":
+            out.append(("sph.delta", "expected sph.density = \"continuity\" with a density "
+                        f"diffusion sph.delta > 0 (summation density has none), got "
+                        f"density = \"{p.density}\""))
         if p.dt is not None and "cfl" in p.model_fields_set:
             out.append(("sph.dt", "expected either sph.dt (fixed) or sph.cfl (adaptive), "
                         "not both"))
@@ -499,12 +522,14 @@ class WCSPHSpec(ModelSpec):
         doc["fluid"] = [{"region": [0.0, 0.0, 7 * dx, 13 * dx], "velocity": [0.0, 0.0]}]
         doc.pop("reference", None)
         key = ("wcsph", sc.sph.kernel, sc.sph.alpha > 0, sim.spacing, sc.sph.h_factor,
-               tuple(sc.sph.walls))
+               tuple(sc.sph.walls), sc.sph.density, sc.sph.delta > 0, sc.sph.delta_form,
+               sc.sph.viscosity > 0)
         w, h = sc.domain.size
         _, support, pad, _ = geometry(sc)
         _, ncx, ncy, _ = grid_shape(w + 2 * pad, h + 2 * pad, support, n + n_walls,
                                     cells_per_support(sc.sph.kernel), CELLS_PER_PARTICLE)
-        return CostFacts(t0=RATE_T0, t1=RATE_T1, factor=KERNEL_FACTOR.get(sc.sph.kernel, 1.0),
+        factor = KERNEL_FACTOR.get(sc.sph.kernel, 1.0) * term_factor(sc.sph)
+        return CostFacts(t0=RATE_T0, t1=RATE_T1, factor=factor,
                          steps=steps, substeps=1, frames=frames, dt=dt, open_lattice=True,
                          reach_name="kernel support", calibration=doc, calibration_key=key,
                          grid_bytes=2.0 * 8 * (ncx * ncy + 1),
