@@ -189,10 +189,15 @@ def run(scenario, output, steps, sets, threads, force, quiet, render_path, value
 
 def report(result, quiet: bool) -> None:
     """The last lines of run and resume, and their exit code."""
+    from sphcli.run.driver import conserved_lines
+
     path = result.extra["path"]
     if result.status == "diverged":
         click.echo(result.divergence.message, err=True)
         click.echo(f"kept {result.frames} frames in {path}", err=True)
+        if not quiet:
+            for line in conserved_lines(result):
+                click.echo(line, err=True)
         sys.exit(EXIT_DIVERGED)
     if result.status == "interrupted":
         click.echo(f"interrupted at step {result.steps_done}; {result.frames} frames flushed "
@@ -205,6 +210,10 @@ def report(result, quiet: bool) -> None:
                    f"({result.particle_steps_per_s:.3g} particle-steps/s)")
         for line in reference_lines(result.extra.get("scenario"), result):
             click.echo(line)
+        for line in conserved_lines(result):
+            click.echo(line)
+    if "heating_warning" in result.extra:  # even with --quiet: the run is not trustworthy
+        click.echo(result.extra["heating_warning"], err=True)
 
 
 @main.command()

@@ -161,6 +161,64 @@ class StabilityFacts:
     rest_density: float | None = None  # density_ratio is measured against it when given
 
 
+@dataclass(frozen=True)
+class Conserved:
+    """A model's conserved observable and the heating criterion on it (`run`, `stability`).
+
+    Growth at a frame is (E - E_ref) / |E_ref|: E the observable, E_ref its value at the
+    first frame at or after `from_step` (the step from which nothing drives the system from
+    outside). A run whose growth exceeds `limit` is heating: `action` "warn" prints one
+    line and the run goes on, "stop" stops it like a divergence (criterion "heating")."""
+
+    observable: str                   # the frame observable that holds it
+    limit: float                      # relative growth above which the run is heating
+    action: str                       # "warn" | "stop"
+    limit_key: str                    # the key paths that set limit and action (messages)
+    action_key: str
+    from_step: int = 0
+    meaning: str = "energy"           # what the observable is, for messages
+
+    def track(self) -> "ConservedTrack":
+        return ConservedTrack(self)
+
+
+@dataclass
+class ConservedTrack:
+    """The drift of a conserved observable over the frames of one run (see Conserved)."""
+
+    conserved: Conserved
+    reference: float | None = None
+    reference_step: int | None = None
+    last: float = 0.0                 # growth at the last frame
+    max_abs: float = 0.0              # largest |growth|
+    max_growth: float = 0.0           # largest growth (heating is growth, not loss)
+    heating_step: int | None = None   # first frame whose growth exceeded the limit
+    heating_growth: float = 0.0
+
+    def add(self, step: int, value: float) -> bool:
+        """Take one frame's value; True when this frame is the first over the limit."""
+        if step < self.conserved.from_step or not np.isfinite(value):
+            return False
+        if self.reference is None:
+            self.reference, self.reference_step = float(value), int(step)
+        scale = abs(self.reference)
+        g = (value - self.reference) / scale if scale > 0 else 0.0
+        self.last = g
+        self.max_abs = max(self.max_abs, abs(g))
+        self.max_growth = max(self.max_growth, g)
+        if self.heating_step is None and g > self.conserved.limit:
+            self.heating_step, self.heating_growth = int(step), g
+            return True
+        return False
+
+    def summary(self) -> dict:
+        c = self.conserved
+        return {"observable": c.observable, "reference_step": self.reference_step,
+                "reference": self.reference, "drift": self.last, "max_abs_drift": self.max_abs,
+                "max_growth": self.max_growth, "limit": c.limit, "limit_key": c.limit_key,
+                "heating_step": self.heating_step}
+
+
 class ModelSpec(ABC):
     """Everything about a model that is not stepping (see the module docstring)."""
 
@@ -235,6 +293,11 @@ class ModelSpec(ABC):
 
     @abstractmethod
     def export_facts(self, sc: Scenario) -> ExportFacts: ...
+
+    def conserved(self, sc: Scenario) -> Conserved | None:
+        """The scene's conserved observable and heating criterion (None: the model declares
+        none, e.g. an adaptive or driven scheme; then nothing checks for heating)."""
+        return None
 
     def stability_facts(self, sc: Scenario) -> StabilityFacts | None:
         """None: `sphcli stability` does not classify this model's cells."""

@@ -51,6 +51,9 @@ class RunResult:
              "particle_steps_per_s": round(self.particle_steps_per_s, 1)}
         if self.divergence is not None:
             d["divergence"] = self.divergence.message
+        track = self.extra.get("conserved")
+        if track is not None and track.reference is not None:
+            d["conserved"] = track.summary()
         return d
 
 
@@ -65,8 +68,8 @@ def set_threads(threads: int | None) -> int:
     return numba.get_num_threads()
 
 
-__all__ = ["Observer", "RunResult", "build_model", "frame_divergence", "observable_names", "run",
-           "set_threads"]
+__all__ = ["Observer", "RunResult", "build_model", "conserved_lines", "frame_divergence",
+           "heating_message", "observable_names", "run", "set_threads"]
 
 
 def build_model(sc: Scenario) -> Model:
@@ -143,9 +146,39 @@ def frame_divergence(sc: Scenario, frame: Frame, start: bool = False) -> Diverge
     return None
 
 
+def _pct(g: float) -> str:
+    return f"{100 * g:+.3g} %"
+
+
+def heating_message(sc: Scenario, track, stopped: bool) -> str:
+    """The one line of a heating run (the model's Conserved criterion, see models/base.py)."""
+    c = track.conserved
+    what = (f"{c.meaning} grew {_pct(track.heating_growth)} above its value at step "
+            f"{track.reference_step} (> {c.limit_key} = {c.limit:g})")
+    if stopped:
+        return (f"heating at step {track.heating_step}: {what} - {knob_advice(sc)}; "
+                f"{c.action_key} = \"warn\" lets it run on")
+    return (f"warning: heating from step {track.heating_step}: {what}; at the end "
+            f"{_pct(track.last)} (max {_pct(track.max_growth)}) - {knob_advice(sc)}; "
+            f"{c.action_key} = \"stop\" stops such a run")
+
+
+def conserved_lines(result: RunResult) -> list[str]:
+    """The end-of-run line on the conserved observable's drift (empty when the model
+    declares none or no frame was measured)."""
+    track = result.extra.get("conserved")
+    if track is None or track.reference is None:
+        return []
+    c = track.conserved
+    return [f"{c.observable} drift (relative to step {track.reference_step}, "
+            f"{c.observable} = {track.reference:.6g}): {_pct(track.last)} at the last frame, "
+            f"max |drift| {100 * track.max_abs:.3g} %"]
+
+
 def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = lambda: False,
         model: Model | None = None, frames_done: int | None = None,
-        on_step: Callable[[object, int], None] | None = None) -> RunResult:
+        on_step: Callable[[object, int], None] | None = None,
+        history: list[tuple[int, dict]] = ()) -> RunResult:
     """Run a scenario to its end (or divergence, or until `should_stop()` is true).
 
     Frame 0 is the initial state; then a frame whenever the model says one is due (ddr:
@@ -153,7 +186,13 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
     is always written.
 
     Continuing a restored model (resume): `frames_done` = frames already written up to
-    and including `model.step`; no initial frame is emitted. `on_step(model, frames)` is
+    and including `model.step`; no initial frame is emitted; `history` = (step,
+    observables) of those frames (the heating criterion's reference and drift so far).
+
+    The model's conserved observable (spec.conserved, when it declares one) is tracked
+    over the frames: its drift goes to extra["conserved"]; past the limit, a "stop" scene
+    ends as diverged (criterion "heating"), a "warn" scene runs on
+    (extra["heating_warning"]). `on_step(model, frames)` is
     called after every chunk of steps (after its frame, if one was due) while the run goes
     on: where checkpoints are taken (never after a divergence).
     """
@@ -164,6 +203,11 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
     last: dict[str, float] = {}
     peak: dict[str, float] = {}
     start_step = model.step
+    conserved = spec_of(sc).conserved(sc)
+    track = conserved.track() if conserved is not None else None
+    if track is not None:
+        for step, obs in history:
+            track.add(step, obs.get(conserved.observable, np.nan))
 
     def emit() -> Divergence | None:
         """Hand the current frame to the observers, unless it cannot be written (then
@@ -180,6 +224,11 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
         last.update(fr.observables)
         for k, v in fr.observables.items():
             peak[k] = max(peak.get(k, v), v)
+        if track is not None and track.add(fr.step, fr.observables.get(conserved.observable,
+                                                                        np.nan)):
+            if conserved.action == "stop":
+                return Divergence(fr.step, "heating", track.heating_growth, conserved.limit, [],
+                                  heating_message(sc, track, stopped=True))
         return None
 
     status, divergence = "completed", None
@@ -212,7 +261,9 @@ def run(sc: Scenario, observers: list = (), should_stop: Callable[[], bool] = la
                 break
         if on_step is not None:
             on_step(model, frames)
+    extra = {"step_time": step_time, "start_step": start_step, "observables_last": last,
+             "observables_max": peak, "conserved": track}
+    if track is not None and track.heating_step is not None and conserved.action == "warn":
+        extra["heating_warning"] = heating_message(sc, track, stopped=False)
     return RunResult(status, model.step, frames, time.perf_counter() - t0, model.n,
-                     model.substeps, divergence,
-                     {"step_time": step_time, "start_step": start_step,
-                      "observables_last": last, "observables_max": peak})
+                     model.substeps, divergence, extra)

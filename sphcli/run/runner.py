@@ -282,7 +282,7 @@ class _StartSaved:
 
 
 def _drive(sc, model, writer: H5MDWriter, observers, should_stop, every: int,
-           frames_done: int | None, save_start: bool = False):
+           frames_done: int | None, save_start: bool = False, history=()):
     """driver.run with checkpoints, then record the outcome in the file. A final checkpoint
     is saved when the run stops on request (always) or completes (with --checkpoint-every):
     never for a diverged state. save_start: a checkpoint with the first frame (--from).
@@ -293,7 +293,7 @@ def _drive(sc, model, writer: H5MDWriter, observers, should_stop, every: int,
     result = None
     try:
         result = driver.run(sc, observers, should_stop=should_stop, model=model,
-                            frames_done=frames_done, on_step=ckpt.on_step)
+                            frames_done=frames_done, on_step=ckpt.on_step, history=history)
         if result.status == "interrupted" or (result.status == "completed" and every):
             ckpt.save(model)
     except OutputError:
@@ -407,6 +407,7 @@ def _resume_claimed(path: Path, *, threads, should_stop, progress_factory, xdmf)
         divergence = tr.divergence
         n_file = tr.n_particles("fluid")
         fields_file = [f for f in tr.fields("fluid") if f != "position"]
+        observed = {name: tr.observable(name)[1] for name in tr.observables()}
     if status == "completed":
         return None
     if status == "diverged":
@@ -438,6 +439,13 @@ def _resume_claimed(path: Path, *, threads, should_stop, progress_factory, xdmf)
             raise InputError(f"{path}: the checkpoint at step {cp.step} does not fit the "
                              f"stored scenario ({exc})") from None
         frames_done = cp.frames
+    # the kept frames' observables: the heating criterion's reference and drift so far
+    conserved = spec_of(sc).conserved(sc)
+    history = []
+    if conserved is not None and frames_done and conserved.observable in observed:
+        values = observed[conserved.observable]
+        history = [(int(steps[k]), {conserved.observable: float(values[k])})
+                   for k in range(min(frames_done, len(values), len(steps)))]
     writer = H5MDWriter.append(path)
     writer.truncate(frames_done or 0)
     writer.set_attrs(status="running", completed=False, resumes=np.int64(resumes + 1))
@@ -445,7 +453,8 @@ def _resume_claimed(path: Path, *, threads, should_stop, progress_factory, xdmf)
     if progress_factory is not None:
         observers.append(progress_factory(model))
     try:
-        result = _drive(sc, model, writer, observers, should_stop, every, frames_done)
+        result = _drive(sc, model, writer, observers, should_stop, every, frames_done,
+                        history=history)
     except OutputError as exc:
         raise _with_hint(exc, path) from None
     result.extra["resumed_from_step"] = start

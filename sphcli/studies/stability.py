@@ -10,6 +10,10 @@ Classes, first match wins (thresholds below, in one place):
   (the spec's StabilityFacts: ddr, more than 1 % of the particles deeper than r/2 past a
   wall or inside an obstacle at some frame; wcsph, a non-zero `leaks` observable: fluid
   centres deeper than dx/2 into a wall or an obstacle);
+- heating: the model's conserved observable (spec.conserved: ddr, the energy) grew by more
+  than its limit (ddr.heating_limit, default 0.10) relative to its reference frame at some
+  frame (`energy_growth`), or the run was stopped for it (ddr.on_heating = "stop"): the
+  time step is too coarse for the scene, even if the liquid still looks like one;
 - oscillating / gas-like: over the second half of the frames, the kinetic energy's std/mean
   (ke_cv) exceeds KE_CV_MAX, or the 98th-percentile height's std exceeds HEIGHT_STD_MAX x r
   (ddr) / the kernel support (wcsph), or the liquid does not hold together: its footprint
@@ -46,6 +50,7 @@ GAS_DENSITY_RATIO = 0.5   # ddr: mean density / rho0 below this = does not conde
 CLASSES = {  # name -> (legend label, colour)
     "stable": ("stable liquid", "#1b9e77"),
     "oscillating": ("oscillating / gas-like", "#e6ab02"),
+    "heating": ("heating (energy growth)", "#e7298a"),
     "leaked": ("leaked", "#7570b3"),
     "diverged": ("diverged", "#d95f02"),
     "failed": ("failed", "#666666"),
@@ -258,6 +263,11 @@ def check_costs(p: Plan, threads: int | None = None, jobs: int = 1) -> None:
 
 # --- measuring and classifying ------------------------------------------------------------
 
+EMPTY_METRICS = {"steps_done": 0, "frames": 0, "ke_cv": math.nan, "height_std": math.nan,
+                 "spread": math.nan, "density_ratio": math.nan, "leak_fraction": math.nan,
+                 "energy_growth": math.nan, "divergence": ""}
+
+
 def cell_metrics(path: Path, sc) -> dict:
     """The measured criteria of one cell's file (see the module docstring)."""
     from sphcli.io.reader import Trajectory
@@ -270,9 +280,8 @@ def cell_metrics(path: Path, sc) -> dict:
     blocks = spec.lattices(sc)
     n0 = sum(b.count for b in blocks)
     s = blocks[0].spacing
-    out = {"steps_done": 0, "frames": 0, "ke_cv": math.nan, "height_std": math.nan,
-           "spread": math.nan, "density_ratio": math.nan, "leak_fraction": math.nan,
-           "divergence": ""}
+    out = dict(EMPTY_METRICS)
+    conserved = spec.conserved(sc)
     with Trajectory(path) as tr:
         n = tr.n_frames
         out["frames"] = n
@@ -283,6 +292,12 @@ def cell_metrics(path: Path, sc) -> dict:
         if n == 0:
             return out
         half = list(range(n // 2, n))
+        if conserved is not None and conserved.observable in tr.observables():
+            track = conserved.track()
+            for step, value in zip(tr.steps(), tr.observable(conserved.observable)[1]):
+                track.add(int(step), float(value))
+            if track.reference is not None:
+                out["energy_growth"] = track.max_growth
         ke = np.asarray(tr.observable("kinetic_energy")[1][n // 2:], np.float64)
         if len(ke) >= 2 and ke.mean() > 0:
             out["ke_cv"] = float(ke.std() / ke.mean())
@@ -300,17 +315,24 @@ def cell_metrics(path: Path, sc) -> dict:
     return out
 
 
-def classify(status: str, m: dict, facts) -> tuple[str, str]:
-    """(class, the criterion that decided it); `facts`: the model's StabilityFacts."""
+def classify(status: str, m: dict, facts, conserved=None) -> tuple[str, str]:
+    """(class, the criterion that decided it); `facts`: the model's StabilityFacts,
+    `conserved`: its Conserved criterion (None: no heating test)."""
     if status == "failed":
         return "failed", "the run failed"
     if status == "diverged":
         if m["divergence"] == "outside the box":
             return "leaked", "stopped: a particle more than r outside the box"
+        if m["divergence"] == "heating":
+            return "heating", "stopped: heating"
         return "diverged", f"stopped: {m['divergence'] or 'divergence'}"
     lf = m["leak_fraction"]
     if lf > facts.leak_limit:
         return "leaked", facts.leak_reason.format(lf=lf)
+    growth = m.get("energy_growth", math.nan)
+    if conserved is not None and growth > conserved.limit:
+        return "heating", (f"energy_growth {growth:.3g} > {conserved.limit_key} "
+                           f"{conserved.limit:g}")
     if m["ke_cv"] > KE_CV_MAX:
         return "oscillating", f"ke_cv {m['ke_cv']:.3g} > {KE_CV_MAX:g}"
     if m["height_std"] > HEIGHT_STD_MAX:
@@ -355,11 +377,10 @@ def measure(p: Plan, out_dir: Path, manifest) -> list[dict]:
                 status, metrics = "failed", {"error": str(exc).splitlines()[0]}
         else:
             status, metrics = "failed", {}
-        base = {"steps_done": 0, "frames": 0, "ke_cv": math.nan, "height_std": math.nan,
-                "spread": math.nan, "density_ratio": math.nan, "leak_fraction": math.nan,
-                "divergence": ""}
+        base = dict(EMPTY_METRICS)
         base.update({k: v for k, v in metrics.items() if k in base})
-        cls, reason = classify(status, base, spec_of(sc).stability_facts(sc))
+        cls, reason = classify(status, base, spec_of(sc).stability_facts(sc),
+                               spec_of(sc).conserved(sc))
         rows.append({"i": i, "j": j, p.x.key: m.params[p.x.key], p.y.key: m.params[p.y.key],
                      "class": cls, "reason": reason, "status": status, **base,
                      "message": mrow["error"], "run_id": m.run_id})
@@ -396,7 +417,8 @@ def run(p: Plan, out_dir, *, jobs: int = 1, threads: int | None = None,
 
 
 COLUMNS = ("class", "reason", "status", "steps_done", "frames", "ke_cv", "height_std",
-           "spread", "density_ratio", "leak_fraction", "divergence", "message", "run_id")
+           "spread", "density_ratio", "leak_fraction", "energy_growth", "divergence",
+           "message", "run_id")
 
 
 def csv_text(p: Plan, rows: list[dict]) -> str:

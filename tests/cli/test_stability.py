@@ -113,6 +113,33 @@ def test_classification(status, kw, wcsph, expected):
     assert classify(status, metrics(**kw), facts) == expected
 
 
+@pytest.mark.parametrize("status,kw,expected", [
+    ("completed", {"energy_growth": 0.25}, ("heating", "energy_growth 0.25 > ddr.heating_limit 0.1")),
+    ("completed", {"energy_growth": 0.09}, ("stable", "no criterion exceeded")),
+    ("completed", {"energy_growth": -0.4}, ("stable", "no criterion exceeded")),  # viscous loss
+    ("diverged", {"divergence": "heating"}, ("heating", "stopped: heating")),
+    # a leak is reported before heating, heating before oscillation
+    ("completed", {"energy_growth": 0.25, "leak_fraction": 0.02},
+     ("leaked", "0.02 of the particles > 0.5 r past a wall")),
+    ("completed", {"energy_growth": 0.25, "ke_cv": 0.8},
+     ("heating", "energy_growth 0.25 > ddr.heating_limit 0.1")),
+])
+def test_heating_classification(status, kw, expected):
+    sc = load_scenario(THESIS).scenario
+    spec = spec_of(sc)
+    assert classify(status, metrics(**kw), spec.stability_facts(sc), spec.conserved(sc)) \
+        == expected
+
+
+def test_no_heating_class_without_a_conserved_observable():
+    """wcsph declares no conserved quantity: energy_growth is never a criterion."""
+    sc = load_scenario(DAM).scenario
+    spec = spec_of(sc)
+    assert spec.conserved(sc) is None
+    assert classify("completed", metrics(energy_growth=5.0), spec.stability_facts(sc),
+                    spec.conserved(sc))[0] == "stable"
+
+
 def read_csv(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))

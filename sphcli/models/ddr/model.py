@@ -33,7 +33,69 @@ KNOBS = {K.NON_FINITE: "lower ddr.stiffness or raise simulation.substeps",
 
 DEFAULT_STEPS = 1000  # simulation.steps when not given
 DEFAULT_JITTER = 0.5  # the thesis's initial velocity jitter
-OBSERVABLES = ("kinetic_energy", "mean_density", "max_density", "outside_box")
+OBSERVABLES = ("kinetic_energy", "mean_density", "max_density", "outside_box", "energy")
+ENERGY = "energy"  # the conserved observable (docs/models/ddr.md "Energy")
+
+
+def pair_potential(p, rho: np.ndarray, rho_near: np.ndarray) -> np.ndarray:
+    """Per-particle share of the pair potential whose negative gradient is the pressure
+    displacement over dt^2 (docs/models/ddr.md "Energy"):
+
+        U = (r/4) k sum_i (rho_i - rho0)^2 + (r/6) kn sum_i rho_near_i^2
+
+    since d(q^2)/dx_i = 2 q e_ij / r and d(q^3)/dx_i = 3 q^2 e_ij / r (q = 1 - d/r)."""
+    r = p.radius
+    return (0.25 * r * p.stiffness) * (rho - p.rest_density) ** 2 \
+        + (r / 6.0) * p.near_stiffness * rho_near ** 2
+
+
+def spring_energy(sc: Scenario, x: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """Per-particle energy of the box-wall and obstacle springs, (c/2) depth^2, for the
+    spring each particle feels now: a rectangle pushes through the side the particle
+    entered by, judged from `previous` (x - v), exactly as kernels.external_displacements."""
+    p = sc.ddr
+    w, h = sc.domain.size
+    cw = 0.5 * p.wall_response
+    e = cw * (np.minimum(x[:, 0], 0.0) ** 2 + np.maximum(x[:, 0] - w, 0.0) ** 2
+              + np.minimum(x[:, 1], 0.0) ** 2 + np.maximum(x[:, 1] - h, 0.0) ** 2)
+    co = 0.5 * p.obstacle_response
+    for o in sc.obstacles:
+        if o.shape == "circle":
+            d = np.hypot(x[:, 0] - o.center[0], x[:, 1] - o.center[1])
+            e += co * np.where(d < o.radius, o.radius - d, 0.0) ** 2
+            continue
+        x0, y0, x1, y1 = o.region
+        xi, yi = x[:, 0], x[:, 1]
+        inside = (xi > x0) & (xi < x1) & (yi > y0) & (yi < y1)
+        if not inside.any():
+            continue
+        px, py = previous[:, 0], previous[:, 1]
+        top, bottom, left, right = y1 - yi, yi - y0, xi - x0, x1 - xi
+        nearest = np.minimum(np.minimum(left, right), np.minimum(bottom, top))
+        depth = np.select(
+            [py >= y1, py <= y0, px <= x0, px >= x1],
+            [top, bottom, left, right], nearest)
+        e += co * np.where(inside, depth, 0.0) ** 2
+    return e
+
+
+def energy_terms(sc: Scenario, x: np.ndarray, v_sub: np.ndarray, D: np.ndarray,
+                 rho: np.ndarray, rho_near: np.ndarray, dt: float) -> dict[str, float]:
+    """The energy per particle (unit mass; length^2 / step^2) of a state, by term.
+
+    Kinetic: the centred (velocity-Verlet) velocity (x_{n+1} - x_{n-1}) / (2 dt) =
+    (v + D/2) / dt, with v = x_n - x_{n-1} and D the pending displacement, so
+    x_{n+1} = x_n + v + D. Gravity G y (zero at the floor), the pair potential and the
+    springs (zero when no particle is past a wall or inside an obstacle): every term >= 0
+    for a particle in the box. Pointers are external driving and are not counted."""
+    p = sc.ddr
+    vc = (v_sub + 0.5 * D) / dt
+    kinetic = 0.5 * np.sum(vc * vc, axis=1)
+    gravity = p.gravity * x[:, 1]
+    pair = pair_potential(p, rho, rho_near)
+    springs = spring_energy(sc, x, x - v_sub)
+    terms = {"kinetic": kinetic, "gravity": gravity, "pair": pair, "springs": springs}
+    return {k: float(np.mean(t)) for k, t in terms.items()}
 
 
 def rest_spacing(radius: float, rest_density: float, stiffness: float,
@@ -353,6 +415,22 @@ class DDRModel(Model):
                             >= math.hypot(*b.velocity) else f"fluid.{i}.velocity")
         return keys
 
+    def energy_terms(self) -> dict[str, float]:
+        """The current state's energy per particle by term (energy_terms), summed in
+        particle-id order (independent of the internal order and the thread count)."""
+        inv = np.empty(self.n, np.int64)
+        inv[self.ids] = np.arange(self.n)
+        f64 = np.float64
+        return energy_terms(self.scenario, self.x[inv].astype(f64), self.v[inv].astype(f64),
+                            self.D[inv].astype(f64), self.fields[0][inv].astype(f64),
+                            self.fields[1][inv].astype(f64), self.dt)
+
+    def energy(self) -> float:
+        """The conserved quantity: kinetic + gravity + pair potential + springs, per
+        particle (docs/models/ddr.md "Energy")."""
+        t = self.energy_terms()
+        return t["kinetic"] + t["gravity"] + t["pair"] + t["springs"]
+
     def frame(self, fields: list[str]) -> Frame:
         """Current state in id order, as float64 copies."""
         inv = np.empty(self.n, np.int64)
@@ -371,5 +449,5 @@ class DDRModel(Model):
                                        | (x[:, 1] > h)))
         obs = {"kinetic_energy": float(0.5 * np.mean(np.sum(v * v, axis=1))),
                "mean_density": float(np.mean(rho)), "max_density": float(np.max(rho)),
-               "outside_box": float(outside)}
+               "outside_box": float(outside), ENERGY: self.energy()}
         return Frame(self.step, self.time, x, {k: sources[k]() for k in fields}, obs)

@@ -22,6 +22,8 @@ class DDR(_Strict):
     obstacle_response: Finite = F(1 / 30, "Obstacle spring, same form as the wall (thesis: 1/30 for the obstacle top).", "1/step^2", ge=0)
     viscosity_linear: Finite = F(0.0, "Clavet 2005 linear viscosity sigma (0 = the thesis exactly).", "-", ge=0)
     viscosity_quadratic: Finite = F(0.0, "Clavet 2005 quadratic viscosity beta (0 = the thesis exactly).", "step/length", ge=0)
+    heating_limit: Finite = F(0.10, "Heating criterion: a run whose energy (the `energy` observable: kinetic + gravity + pair potential + springs) grows by more than this fraction of its first frame's value is heating up (the time step is too coarse for the scene).", "-", ge=0)
+    on_heating: Literal["warn", "stop"] = F("warn", "What a heating run does: `warn` prints one line and runs on (exit 0); `stop` stops it like a divergence (exit 3, criterion \"heating\").")
 
 
 class Interaction(_Strict):

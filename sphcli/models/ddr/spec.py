@@ -7,12 +7,21 @@ import math
 
 import numpy as np
 
-from sphcli.models.base import CostFacts, ExportFacts, Knob, Lattice, ModelSpec, StabilityFacts
+from sphcli.models.base import (
+    Conserved,
+    CostFacts,
+    ExportFacts,
+    Knob,
+    Lattice,
+    ModelSpec,
+    StabilityFacts,
+)
 from sphcli.models.ddr import kernels as K
 from sphcli.models.ddr.model import (
     CELLS_PER_RADIUS,
     DEFAULT_JITTER,
     DEFAULT_STEPS,
+    ENERGY,
     OBSERVABLES,
     DDRModel,
     block_spacing,
@@ -387,6 +396,17 @@ class DDRSpec(ModelSpec):
             units="thesis model: screen units (length), time in steps",
             gravity_note=f"ddr.gravity = {g!r} along -y, in screen length per step^2 "
                          f"(a displacement per step squared)")
+
+    def conserved(self, sc: Scenario) -> Conserved | None:
+        """The energy (kinetic + gravity + pair potential + springs) is conserved by the
+        inviscid step and only lost to viscosity; pointers drive it from outside, so it is
+        measured from the step the last one stops (none when one never stops)."""
+        stops = [it.stop for it in sc.interactions]
+        if any(s is None for s in stops):
+            return None
+        p = sc.ddr
+        return Conserved(ENERGY, float(p.heating_limit), p.on_heating, "ddr.heating_limit",
+                         "ddr.on_heating", from_step=max(stops, default=0))
 
     def stability_facts(self, sc: Scenario) -> StabilityFacts:
         return StabilityFacts(length=float(sc.ddr.radius), leak_fraction=_leak_fraction,
