@@ -28,6 +28,7 @@ def test_matches_stored_snapshot(tmp_path):
     diffs = compare_files(fresh(tmp_path), SNAPSHOT, rtol=RTOL, atol=ATOL)
     names = {d.name for d in diffs}
     assert "particles/fluid/position/value" in names and "observables/kinetic_energy/value" in names
+    assert "observables/energy/value" in names  # the conserved observable is compared too
     assert all(d.ok for d in diffs), [d.line() for d in diffs if not d.ok]
 
 
