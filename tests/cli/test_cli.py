@@ -106,7 +106,7 @@ def test_validate_prints_resolved_scenario():
     import tomllib
 
     doc = tomllib.loads(r.output)
-    assert doc["ddr"]["stiffness"] == 0.02 and doc["simulation"]["substeps"] == 4
+    assert doc["ddr"]["stiffness"] == 0.02 and doc["simulation"]["substeps"] == 32
     assert doc["output"]["compression"] == "gzip"  # defaults are filled in
 
 

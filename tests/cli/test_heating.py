@@ -90,3 +90,24 @@ def test_bad_heating_keys_exit_2(key, value, message):
     r = invoke("validate", THESIS, "--set", f"{key}={value}")
     assert r.exit_code == 2
     assert r.output == f"error: {THESIS}: {key}: {message} (set by --set)\n"
+
+
+def test_resume_keeps_the_reference_and_the_heating_step(tmp_path):
+    """A run stopped before it heats and resumed reports the same drift, reference and
+    heating step as the uninterrupted run (the kept frames reseed the track)."""
+    from sphcli.models import load_scenario
+    from sphcli.run.runner import resume_file, run_to_file
+    from tests.helpers import stop_after
+
+    sets = [("simulation.steps", 600), ("simulation.substeps", 4),
+            ("ddr.heating_limit", 0.005), ("fluid.0.count", 200)]
+    whole = run_to_file(load_scenario(THESIS, sets), tmp_path / "a.h5", threads=1, xdmf=False)
+    progress, stop = stop_after(150)
+    part = run_to_file(load_scenario(THESIS, sets), tmp_path / "b.h5", threads=1, xdmf=False,
+                       progress_factory=progress, should_stop=stop)
+    assert part.status == "interrupted" and part.extra["conserved"].heating_step is None
+    rest = resume_file(tmp_path / "b.h5", threads=1, xdmf=False)
+    a, b = whole.extra["conserved"].summary(), rest.extra["conserved"].summary()
+    assert a["heating_step"] is not None and a["heating_step"] > 150
+    assert a == b
+    assert whole.extra["heating_warning"] == rest.extra["heating_warning"]

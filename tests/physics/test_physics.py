@@ -22,8 +22,9 @@ def run_observed(overrides, steps, every=50):
 
 
 def test_viscous_pool_settles():
-    m, frames = run_observed([("ddr.viscosity_linear", 0.3), ("ddr.viscosity_quadratic", 0.1)],
-                             3000)
+    """The thesis pool with viscosity, at 4 sub-steps (settling, not accuracy, is tested)."""
+    m, frames = run_observed([("ddr.viscosity_linear", 0.3), ("ddr.viscosity_quadratic", 0.1),
+                              ("simulation.substeps", 4)], 3000)
     ke = np.array([f.observables["kinetic_energy"] for f in frames])
     last = frames[-1]
     r = m.scenario.ddr.radius
@@ -36,14 +37,24 @@ def test_viscous_pool_settles():
     assert abs(mean_rho - m.scenario.ddr.rest_density) <= 0.3 * m.scenario.ddr.rest_density, mean_rho
 
 
-def test_thesis_without_viscosity_stays_a_moving_liquid():
-    """The thesis exactly (sigma = beta = 0): 3000 steps, no divergence, never at rest
-    (Stoermer-Verlet on a conservative system), still a liquid (particles keep neighbours)."""
-    m, frames = run_observed([], 3000, every=100)
+def test_thesis_without_viscosity_keeps_its_energy_and_keeps_moving():
+    """The thesis exactly (sigma = beta = 0) at scenarios/thesis.toml's 32 sub-steps:
+    1000 steps, the energy (kinetic + gravity + pair potential + springs) stays within
+    0.1 % of its start (measured max |drift| 0.0094 %; 100,000 steps: tests/validation),
+    never at rest (Stoermer-Verlet on a conservative system), still a liquid. The same
+    1000 steps at 4 sub-steps heat by more than 1 % (measured +2.1 %): the check sees a
+    too-coarse step."""
+    m, frames = run_observed([("simulation.steps", 1000)], 1000, every=100)
+    e0 = DDRModel(load_scenario(THESIS).scenario).energy()  # the same start state
+    drift = np.array([f.observables["energy"] for f in frames]) / e0 - 1.0
+    assert np.abs(drift).max() < 1e-3, drift
     ke = np.array([f.observables["kinetic_energy"] for f in frames])
     assert np.all(ke > 0.02), ke.min()  # keeps moving
     rho = frames[-1].fields["density"]
     assert np.median(rho) > 0.4 * m.scenario.ddr.rest_density  # not a gas
+    coarse, frames4 = run_observed([("simulation.substeps", 4)], 1000, every=1000)
+    e4 = DDRModel(load_scenario(THESIS, [("simulation.substeps", 4)]).scenario).energy()
+    assert frames4[-1].observables["energy"] / e4 - 1.0 > 0.01
 
 
 def test_rest_density_packs_tighter():
