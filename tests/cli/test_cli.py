@@ -52,7 +52,9 @@ def test_run_summary_and_inspect(tmp_path):
                "--threads", 1)
     assert r.exit_code == 0
     assert r.output.startswith(f"wrote 3 frames of 500 particles (20 steps) to {out} in ")
-    assert r.output.rstrip().endswith("particle-steps/s)")
+    first, drift = r.output.splitlines()
+    assert first.endswith("particle-steps/s)")
+    assert drift.startswith("energy drift (relative to step 0, energy = ")
     r = invoke("inspect", out)
     assert r.exit_code == 0
     lines = r.output.splitlines()
@@ -132,7 +134,7 @@ def test_compare_tolerances_and_exit_codes(tmp_path):
     invoke("run", THESIS, "-o", a, "--steps", 10, "-q")
     invoke("run", THESIS, "-o", b, "--steps", 10, "-q", "--set", "ddr.stiffness=0.0500001")
     r = invoke("compare", a, a, "--exact")
-    assert r.exit_code == 0 and r.output.splitlines()[-1] == "10 fields compared (exact): 0 differ"
+    assert r.exit_code == 0 and r.output.splitlines()[-1] == "11 fields compared (exact): 0 differ"
     r = invoke("compare", a, b, "--exact")
     assert r.exit_code == 1 and "DIFF particles/fluid/position/value" in r.output
     r = invoke("compare", a, b, "--rtol", "0", "--atol", "1.0")

@@ -96,8 +96,8 @@ def test_most_accurate_per_knob():
      "simulation.precision, output.precision, simulation.substeps, sph.cfl, sph.dt); vary "
      "those, or use a case with an analytic reference"),
     (["--vary", "simulation.substeps=2,4", "--observable", "height"],
-     "--observable height: expected one of centroid_path, density_profile, final_positions, "
-     "kinetic_energy, max_density, mean_density, outside_box, surge_front"),
+     "--observable height: expected one of centroid_path, density_profile, energy, "
+     "final_positions, kinetic_energy, max_density, mean_density, outside_box, surge_front"),
     (["--vary", "simulation.substeps=2,4", "--observable", "hydrostatic_error"],
      "--observable hydrostatic_error: an analytic reference of the [reference] case = "
      "\"hydrostatic\"; {src} has no [reference]"),

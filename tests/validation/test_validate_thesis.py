@@ -32,3 +32,28 @@ def test_thesis_figures_full_size(tmp_path):
     assert k["height_p98_mean"] > 1.3 * ref["height_p98_mean"]
     assert g["kinetic_energy"] > 10 * ref["kinetic_energy"]  # figure 11: gas-like
     assert g[nn] > 1.2 * ref[nn] and g["height_p98_std"] > 1.5 * ref["height_p98_std"]
+
+
+@pytest.mark.validate
+def test_thesis_scenario_keeps_its_energy_over_100000_steps(tmp_path):
+    """scenarios/thesis.toml (32 sub-steps, no viscosity) runs 100,000 steps without a
+    divergence and its energy stays within 1 % of the first frame at every frame (measured
+    max |drift| 0.52 % with the energy every 10 steps; docs/models/ddr.md "Energy"). The run's own heating criterion
+    is set to stop at +1 %, and the whole series is checked from the file both ways."""
+    import numpy as np
+
+    from sphcli.io.reader import Trajectory
+
+    out = tmp_path / "thesis_100k.h5"
+    r = CliRunner().invoke(main, ["run", str(ROOT / "scenarios/thesis.toml"), "-o", str(out),
+                                  "--steps", "100000", "--threads", "1", "--no-xdmf",
+                                  "--set", "simulation.output_every=100",
+                                  "--set", "ddr.heating_limit=0.01",
+                                  "--set", 'ddr.on_heating="stop"'])
+    assert r.exit_code == 0, r.output
+    assert r.stderr == ""
+    with Trajectory(out) as tr:
+        assert tr.status == "completed" and int(tr.steps()[-1]) == 100_000
+        e = np.asarray(tr.observable("energy")[1], np.float64)
+    drift = e / e[0] - 1.0
+    assert np.abs(drift).max() < 0.01, (drift[-1], np.abs(drift).max())

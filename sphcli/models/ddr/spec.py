@@ -88,10 +88,14 @@ def nominal_spacing(sc: Scenario) -> float:
     return float(np.mean(sp))
 
 
+NOT_IN_KERNELS = ("heating_limit", "on_heating")  # the heating criterion: not kernel inputs
+
+
 def _parameters(sc):
     """(key, value) of every number the ddr kernels take."""
     for name, v in sc.ddr.model_dump().items():
-        yield f"ddr.{name}", v
+        if name not in NOT_IN_KERNELS:
+            yield f"ddr.{name}", v
     yield "domain.size", max(abs(v) for v in sc.domain.size)
     for i, b in enumerate(sc.fluid):
         yield f"fluid.{i}.region", max(abs(v) for v in b.region)
