@@ -225,11 +225,24 @@ def test_negative_and_absurd_parameters_are_rejected(tmp_path, params, message):
     "stiffness = 1e6",
     "stiffness = 0.05\nrest_density = 1e6",
     "stiffness = 0.05\ngravity = 1e6",
-    "stiffness = 0.05\ngravity = 1e300",
     "stiffness = 0.05\nrest_density = 0.0",  # everything repels: a gas through the walls
 ])
 def test_huge_parameters_stop_cleanly(tmp_path, params):
     clean_divergence(tmp_path, ddr(ddr=params))
+
+
+def test_an_energy_beyond_float64_stops_before_the_first_step(tmp_path):
+    """G = 1e300: the start state's energy (its centred velocity holds D/2 = G dt^2 / 2)
+    is beyond float64, so the run stops at step 0 with the observable named, keeping an
+    empty, readable, finite file (the divergence at step 1 used to keep frame 0)."""
+    r, _, out = run(tmp_path, ddr(ddr="stiffness = 0.05\ngravity = 1e300"))
+    assert r.exit_code == 3, r.output
+    assert r.output.splitlines()[0] == ("diverged at step 0: the observable energy is inf - "
+                                        "nothing was stepped yet: check the scenario's "
+                                        "extreme values")
+    with h5py.File(out, "r") as f:
+        assert int(f["parameters"].attrs["frames_committed"]) == 0
+        assert f["parameters"].attrs["status"] == "diverged"
 
 
 @pytest.mark.parametrize("key,value", [("ddr.gravity", "1e300"), ("ddr.stiffness", "1e300"),
