@@ -183,7 +183,7 @@ def test_sigint_prints_how_to_resume_and_resume_finishes_identically(tmp_path):
     r = invoke("resume", out, "--threads", 1, "-q")
     assert r.exit_code == 0, r.output
     r = invoke("compare", out, ref, "--exact")
-    assert r.exit_code == 0 and r.output.splitlines()[-1] == "10 fields compared (exact): 0 differ"
+    assert r.exit_code == 0 and r.output.splitlines()[-1] == "11 fields compared (exact): 0 differ"
 
 
 def test_cli_resume_messages(tmp_path, reference):
