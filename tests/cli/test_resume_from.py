@@ -95,8 +95,11 @@ def test_a_killed_run_from_resumes_to_the_uninterrupted_file(work, case, seed):
         assert tr.checkpoints() and tr.checkpoints()[-1].step >= ref.steps()[0]
     r = invoke("resume", out, "--threads", 1, "-q", "--no-xdmf")
     assert r.exit_code == 0, r.output
-    if killed:
-        assert r.output == ""
+    if killed:  # nothing but the heating warning: the tiny inviscid scene at 4 sub-steps
+        # gains ~50 % energy over 5000 steps (ddr.heating_limit; docs/models/ddr.md)
+        assert r.stdout == ""
+        assert all(line.startswith("warning: heating from step ")
+                   for line in r.stderr.splitlines()), r.stderr
     identical(out, refs[case])
     with Trajectory(out) as tr, Trajectory(refs[case]) as ref:
         assert tr.completed and tr.attrs["started_from"] == ref.attrs["started_from"]

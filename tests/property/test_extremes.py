@@ -231,18 +231,17 @@ def test_huge_parameters_stop_cleanly(tmp_path, params):
     clean_divergence(tmp_path, ddr(ddr=params))
 
 
-def test_an_energy_beyond_float64_stops_before_the_first_step(tmp_path):
-    """G = 1e300: the start state's energy (its centred velocity holds D/2 = G dt^2 / 2)
-    is beyond float64, so the run stops at step 0 with the observable named, keeping an
-    empty, readable, finite file (the divergence at step 1 used to keep frame 0)."""
+def test_an_energy_beyond_float64_is_nan_and_the_run_stops_cleanly(tmp_path):
+    """G = 1e300: the start state's energy (its centred velocity holds D/2 = G dt^2 / 2) is
+    beyond float64, so the energy observable is NaN (documented); everything else is
+    finite and the run stops cleanly on the displacement at step 1, frame 0 kept."""
     r, _, out = run(tmp_path, ddr(ddr="stiffness = 0.05\ngravity = 1e300"))
     assert r.exit_code == 3, r.output
-    assert r.output.splitlines()[0] == ("diverged at step 0: the observable energy is inf - "
-                                        "nothing was stepped yet: check the scenario's "
-                                        "extreme values")
+    assert r.output.splitlines()[0].startswith("diverged at step 1: ")
     with h5py.File(out, "r") as f:
-        assert int(f["parameters"].attrs["frames_committed"]) == 0
-        assert f["parameters"].attrs["status"] == "diverged"
+        assert int(f["parameters"].attrs["frames_committed"]) == 1
+        assert np.isnan(f["observables/energy/value"][()]).all()
+        assert np.isfinite(f["particles/fluid/position/value"][()]).all()
 
 
 @pytest.mark.parametrize("key,value", [("ddr.gravity", "1e300"), ("ddr.stiffness", "1e300"),

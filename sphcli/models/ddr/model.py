@@ -89,13 +89,15 @@ def energy_terms(sc: Scenario, x: np.ndarray, v_sub: np.ndarray, D: np.ndarray,
     springs (zero when no particle is past a wall or inside an obstacle): every term >= 0
     for a particle in the box. Pointers are external driving and are not counted."""
     p = sc.ddr
-    vc = (v_sub + 0.5 * D) / dt
-    kinetic = 0.5 * np.sum(vc * vc, axis=1)
-    gravity = p.gravity * x[:, 1]
-    pair = pair_potential(p, rho, rho_near)
-    springs = spring_energy(sc, x, x - v_sub)
-    terms = {"kinetic": kinetic, "gravity": gravity, "pair": pair, "springs": springs}
-    return {k: float(np.mean(t)) for k, t in terms.items()}
+    # an absurd (validated) state may overflow: inf, which the run reports as a divergence
+    with np.errstate(over="ignore", invalid="ignore"):
+        vc = (v_sub + 0.5 * D) / dt
+        kinetic = 0.5 * np.sum(vc * vc, axis=1)
+        gravity = p.gravity * x[:, 1]
+        pair = pair_potential(p, rho, rho_near)
+        springs = spring_energy(sc, x, x - v_sub)
+        terms = {"kinetic": kinetic, "gravity": gravity, "pair": pair, "springs": springs}
+        return {k: float(np.mean(t)) for k, t in terms.items()}
 
 
 def rest_spacing(radius: float, rest_density: float, stiffness: float,
@@ -429,7 +431,11 @@ class DDRModel(Model):
         """The conserved quantity: kinetic + gravity + pair potential + springs, per
         particle (docs/models/ddr.md "Energy")."""
         t = self.energy_terms()
-        return t["kinetic"] + t["gravity"] + t["pair"] + t["springs"]
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = float(np.float64(t["kinetic"]) + t["gravity"] + t["pair"] + t["springs"])
+        # NaN when absurd (validated) parameters put it beyond float64 while the state is
+        # finite: the frame stays writable and the heating criterion skips it
+        return e if np.isfinite(e) else float("nan")
 
     def frame(self, fields: list[str]) -> Frame:
         """Current state in id order, as float64 copies."""
