@@ -103,7 +103,7 @@ def test_most_accurate_per_knob():
      "final_positions, kinetic_energy, max_density, mean_density, outside_box, surge_front"),
     (["--vary", "simulation.substeps=2,4", "--observable", "hydrostatic_error"],
      "--observable hydrostatic_error: expected one of centroid_path, density_profile, "
-     "final_positions, kinetic_energy, max_density, mean_density, outside_box, surge_front"),
+     "energy, final_positions, kinetic_energy, max_density, mean_density, outside_box, surge_front"),
     (["--vary", "simulation.substeps=0,4"],
      "{src}: simulation.substeps: expected >= 1, got 0 (set by --vary)"),
 ])
