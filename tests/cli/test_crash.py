@@ -226,15 +226,18 @@ def run_limited(limit: int, *args) -> subprocess.CompletedProcess:
                           text=True, timeout=120, env={**os.environ, "COLUMNS": "200"})
 
 
+# the thesis scene at its former 4 sub-steps (the writes are under test; 32 cost 8x)
 RUN = ["run", THESIS, "--threads", "1", "-q", "--no-xdmf", "--steps", "1000",
-       "--set", "fluid.0.count=100", "--set", "simulation.output_every=10"]
+       "--set", "fluid.0.count=100", "--set", "simulation.output_every=10",
+       "--set", "simulation.substeps=4"]
 
 
 @pytest.fixture(scope="module")
 def full_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("full") / "ref.h5"
     run_to_file(load_scenario(THESIS, [("fluid.0.count", 100), ("simulation.steps", 1000),
-                                       ("simulation.output_every", 10)]),
+                                       ("simulation.output_every", 10),
+                                       ("simulation.substeps", 4)]),
                 out, threads=1, xdmf=False)
     return out
 

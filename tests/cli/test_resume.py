@@ -157,10 +157,14 @@ def test_sigint_prints_how_to_resume_and_resume_finishes_identically(tmp_path):
     """Ctrl-C: stop after the current chunk, save a checkpoint, exit 130 with the resume
     command; `sphcli resume` then ends with the uninterrupted run's file."""
     ref, out = tmp_path / "ref.h5", tmp_path / "i.h5"
-    assert run_to_file(small(3000), ref, threads=1, xdmf=False).status == "completed"
+    # the thesis scene at its former 4 sub-steps (the stop is under test; 32 cost 8x)
+    four = [("simulation.substeps", 4)]
+    assert run_to_file(small(3000, extra=four), ref, threads=1,
+                       xdmf=False).status == "completed"
     cmd = [sys.executable, "-m", "sphcli", "run", str(THESIS), "-o", str(out), "-q",
            "--threads", "1", "--checkpoint-every", "100", "--steps", "3000",
-           "--set", "fluid.0.count=100", "--set", "simulation.output_every=10"]
+           "--set", "fluid.0.count=100", "--set", "simulation.output_every=10",
+           "--set", "simulation.substeps=4"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while time.time() < deadline and proc.poll() is None:

@@ -386,6 +386,9 @@ def test_wall_density_is_finite_under_tension():
     np.testing.assert_allclose(m.wall_rho[near], 500.0, rtol=1e-12)
 
 
+@pytest.mark.validate  # in `make validate`: its two solver variants (continuity density with
+# no artificial viscosity, with and without the Morris term) compile for ~50 s on a cold
+# cache, which `make test` cannot afford; the term's determinism stays in `make test` below
 def test_laminar_viscosity_decays_a_shear_wave_at_nu_k2():
     """A free blob (no walls, gravity or artificial viscosity; continuity density) with
     v_x = U sin(k y): the Morris term damps the mode at exp(-nu k^2 t) (the Navier-Stokes

@@ -109,8 +109,10 @@ def test_existing_output_is_not_overwritten(small_run):
     assert small_run.read_bytes() == before
 
 
+# the thesis scene at its former 4 sub-steps: the file mechanics are under test, not the
+# physics, and its 32 sub-steps cost 8x
 KILL_SCENE = ["--steps", "3000", "--set", "fluid.0.count=100", "--set",
-              "simulation.output_every=10", "--threads", "1"]
+              "simulation.output_every=10", "--set", "simulation.substeps=4", "--threads", "1"]
 DAM = Path(__file__).resolve().parents[2] / "scenarios" / "validation" / "dam_break.toml"
 # the WCSPH dam break, coarse: 200 fluid particles, about 11,000 adaptive steps, 301 frames
 WCSPH_KILL_SCENE = ["--set", "simulation.spacing=0.1", "--set", "simulation.t_end=6.0",
