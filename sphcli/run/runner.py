@@ -412,6 +412,9 @@ def _resume_claimed(path: Path, *, threads, should_stop, progress_factory, xdmf)
         return None
     if status == "diverged":
         msg = divergence["message"] if divergence else "diverged"
+        if divergence and divergence.get("criterion") == "heating":  # stopped on purpose
+            raise InputError(f"{path}: the run stopped heating ({msg}); resuming would heat "
+                             f"again")
         raise InputError(f"{path}: the run diverged ({msg}); resuming would diverge again")
     if not toml_text:
         raise InputError(f"{path}: no stored scenario (parameters/scenario): cannot resume")

@@ -73,6 +73,11 @@ def test_stop_exits_3_and_names_the_key(tmp_path):
         assert tr.status == "diverged"
         assert tr.divergence["criterion"] == "heating"
         assert tr.divergence["message"] == lines[0]
+    # resuming it is refused in one line that says why it stopped (not "diverged")
+    r = invoke("resume", out)
+    assert r.exit_code == 2
+    assert r.output == (f"error: {out}: the run stopped heating ({lines[0]}); resuming "
+                        f"would heat again\n")
 
 
 def test_no_warning_below_the_limit(tmp_path):
