@@ -4,6 +4,7 @@ spec through the scenario type's catalog (sphcli/models/registry.py)."""
 from __future__ import annotations
 
 from sphcli.scenario import limits, randomize
+from sphcli.scenario.reading import shared_with
 from sphcli.scenario.schema import MAX_PARTICLES, Scenario
 
 MANY = 10**12  # particle totals beyond this are only "more than"
@@ -40,12 +41,22 @@ def foreign_keys(sc: Scenario) -> list[tuple[str, str]]:
     """Keys that belong to another model: declaring them is an error, so a scene never
     silently carries physics it does not run."""
     model = sc.simulation.model
+    mine = set(type(sc).catalog.spec(model).owned_keys)
     out = []
     for owner in type(sc).catalog.specs():
         if owner.name == model:
             continue
         for table, key in owner.owned_keys:
-            if key is None:
+            whole, shared = shared_with(mine, table, key)
+            if whole:
+                continue
+            if key is None and shared:
+                value = getattr(sc, table)
+                for k in sorted(value.model_fields_set - shared if value is not None else ()):
+                    out.append((f"{table}.{k}", f"expected no {table}.{k} with "
+                                f"simulation.model = \"{model}\" (it belongs to model "
+                                f"\"{owner.name}\")"))
+            elif key is None:
                 if table in sc.model_fields_set and getattr(sc, table) not in (None, []):
                     out.append((table, f"expected no [{table}] with simulation.model = "
                                 f"\"{model}\" (it belongs to model \"{owner.name}\")"))

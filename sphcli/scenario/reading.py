@@ -32,6 +32,14 @@ MAX_DEPTH = 32
 BOM = "\ufeff"
 
 
+def shared_with(mine, table: str, key: str | None) -> tuple[bool, set[str]]:
+    """(the current model owns all of it, the keys of `table` it owns) for another model's
+    owned (table, key): a key two models own belongs to both (two solvers of one kind
+    share the keys that mean the same to them: the spacing, the kernel, the walls)."""
+    whole = (table, None) in mine or (key is not None and (table, key) in mine)
+    return whole, {k for t, k in mine if t == table and k is not None}
+
+
 def dump_toml(scenario) -> str:
     """The resolved scenario (every default filled in) as TOML text. Keys that belong to
     another model than the scenario's are left out, so the text reloads as the same
@@ -39,11 +47,17 @@ def dump_toml(scenario) -> str:
     doc = scenario.model_dump(mode="python", exclude_none=True)
     catalog = type(scenario).catalog
     model = scenario.simulation.model
+    mine = set(catalog.spec(model).owned_keys) if catalog is not None else set()
     for owner in (catalog.specs() if catalog is not None else ()):
         if owner.name == model:
             continue
         for table, key in owner.owned_keys:
-            if key is None:
+            whole, shared = shared_with(mine, table, key)
+            if whole:
+                continue
+            if key is None and shared and isinstance(doc.get(table), dict):
+                doc[table] = {k: v for k, v in doc[table].items() if k in shared}
+            elif key is None:
                 doc.pop(table, None)
             else:
                 doc.get(table, {}).pop(key, None)

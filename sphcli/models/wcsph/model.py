@@ -18,7 +18,7 @@ from sphcli.models.base import Model
 from sphcli.models.state import check_state
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.reference import front_excess, hydrostatic_error
-from sphcli.models.wcsph.walls import wall_layers, wall_particles
+from sphcli.models.walls import wall_layers, wall_particles
 from sphcli.numerics.grid import counting_sort, grid_shape
 from sphcli.numerics.lanes import padded_rows
 from sphcli.numerics.sph_kernels import (

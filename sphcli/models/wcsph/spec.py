@@ -21,7 +21,7 @@ from sphcli.models.wcsph.model import (
     sound_speed,
 )
 from sphcli.models.wcsph.params import SPH, Reference
-from sphcli.models.wcsph.walls import wall_layers, wall_particles
+from sphcli.models.walls import wall_layers, wall_particles
 from sphcli.numerics.grid import grid_shape
 from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR, lattice_sum
 from sphcli.scenario.checks import total_errors

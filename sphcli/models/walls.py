@@ -1,6 +1,8 @@
-"""WCSPH boundaries: the layers of static wall particles behind the box sides and inside
-obstacles (Adami, Hu & Adams 2012: their pressure is extrapolated from the fluid each step,
-see kernels.py)."""
+"""SPH boundaries shared by the SI models (wcsph, dfsph): the layers of static wall
+particles behind the box sides in `sph.walls` and inside obstacles, on the fluid lattice
+spacing, as many layers as fill the kernel support (sph.kernel, sph.h_factor). What a
+model does with them is its own: wcsph extrapolates their pressure (Adami, Hu & Adams
+2012), dfsph mirrors the fluid pressure onto them (Akinci et al. 2012)."""
 
 from __future__ import annotations
 
