@@ -14,7 +14,7 @@ from typing import Iterable, Literal
 from pydantic import create_model
 
 from sphcli.errors import InputError
-from sphcli.models import ddr, wcsph
+from sphcli.models import ddr, dfsph, wcsph
 from sphcli.models.base import Knob, Model, ModelSpec
 from sphcli.scenario.schema import CommonTables, F, Output, Scenario, Simulation
 
@@ -99,7 +99,7 @@ class Registry:
         return schema
 
 
-REGISTRY = Registry([ddr.SPEC, wcsph.SPEC])
+REGISTRY = Registry([ddr.SPEC, wcsph.SPEC, dfsph.SPEC])
 
 
 def spec_of(sc: Scenario) -> ModelSpec:

@@ -14,7 +14,7 @@ PKG = ROOT / "sphcli"
 LAYER = {"core": 0, "errors": 0, "jit_cache": 0, "numerics": 0, "scenario": 1, "models": 2, "run": 4,
          "cost": 5, "io": 3, "render": 3, "sweep": 5, "export": 5, "studies": 5, "cli": 6,
          "__init__": 0, "__main__": 7}
-MODEL_NAMES = ("ddr", "wcsph")
+MODEL_NAMES = ("ddr", "wcsph", "dfsph")
 
 
 def modules():

@@ -1,0 +1,423 @@
+"""Divergence-free SPH ("dfsph") in SI units: set-up from a scenario, stepping, frames.
+
+Equations in kernels.py (docs/models/dfsph.md). The geometry is wcsph's, from the keys
+they share: dx = simulation.spacing, h = sph.h_factor dx, wall layers filling the kernel
+support (models/walls.py), the particle mass m = rho0 / sum_j W_ij on the initial lattice
+(the interior starts at rest density); wall particles carry the same mass.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sphcli.core import Divergence, Frame
+from sphcli.models.base import Model
+from sphcli.models.dfsph import kernels as K
+from sphcli.models.state import check_state
+from sphcli.models.walls import wall_layers, wall_particles
+from sphcli.numerics.grid import counting_sort, grid_shape
+from sphcli.numerics.lanes import padded_rows
+from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR, lattice_sum, normalisation
+from sphcli.scenario.geometry import inside_obstacles, obstacle_depth
+from sphcli.scenario.limits import frame_value_problem
+from sphcli.scenario.schema import Scenario
+
+# wide cells (one support): long row spans fill the 16-lane chunks (as wcsph measured)
+CELLS_PER_SUPPORT = 1
+CELLS_PER_PARTICLE = 16
+MAX_CHUNKS = 64
+LIMITERS = {K.LIMIT_CFL: "cfl", K.LIMIT_FORCE: "force", K.LIMIT_VISCOUS: "viscous",
+            K.LIMIT_CAP: "dt_max", K.LIMIT_FIXED: "fixed"}
+BASE_OBSERVABLES = ("kinetic_energy", "density_error_mean", "density_error_max",
+                    "divergence_error", "solver_density_error", "density_iterations",
+                    "divergence_iterations", "capped_steps", "surge_front", "dt", "dt_limit",
+                    "leaks", "wall_penetration")
+UNITS = {"time": "s", "position": "m", "velocity": "m s-1", "density": "kg m-3",
+         "pressure": "Pa"}
+
+
+def observables_for(sc: Scenario) -> tuple[str, ...]:
+    extra = ()
+    if sc.reference is not None:
+        extra = {"hydrostatic": ("hydrostatic_error",), "dam_break": ("front_excess",)}[
+            sc.reference.case]
+    return BASE_OBSERVABLES + extra
+
+
+def velocity_scale(sc: Scenario) -> tuple[float, float]:
+    """(c, v_max): the viscosity's speed c = 10 v_max, v_max = dfsph.max_velocity or
+    sqrt(2 |g| H) (H the highest fluid top) or the fastest block, as wcsph's c0."""
+    v_max = sc.dfsph.max_velocity
+    if v_max is None:
+        g = math.hypot(*sc.sph.gravity)
+        top = max(b.region[3] for b in sc.fluid)
+        v_max = max(math.sqrt(2.0 * g * top), *(math.hypot(*b.velocity) for b in sc.fluid))
+    return 10.0 * v_max, v_max
+
+
+def geometry(sc: Scenario) -> tuple[float, float, float, int]:
+    """(h, support, pad, wall layers)."""
+    dx = sc.simulation.spacing
+    h = sc.sph.h_factor * dx
+    support = SUPPORT_FACTOR[KERNEL_IDS[sc.sph.kernel]] * h
+    layers = wall_layers(sc)
+    return h, support, (layers + 1) * dx, layers
+
+
+def fluid_particles(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Square lattices of spacing dx from each block's lower-left corner, minus the sites
+    within dx/2 of an obstacle; velocities = the block's (+ jitter)."""
+    dx = sc.simulation.spacing
+    pos, vel = [], []
+    for b in sc.fluid:
+        x0, y0, x1, y1 = b.region
+        nx = int(math.floor((x1 - x0) / dx + 1e-9))
+        ny = int(math.floor((y1 - y0) / dx + 1e-9))
+        gx, gy = np.meshgrid(x0 + (np.arange(nx) + 0.5) * dx, y0 + (np.arange(ny) + 0.5) * dx)
+        p = np.stack([gx.ravel(), gy.ravel()], 1)
+        v = np.tile(np.asarray(b.velocity, float), (len(p), 1))
+        if (b.jitter or 0.0) > 0:
+            v = v + rng.uniform(-1.0, 1.0, size=p.shape) * b.jitter
+        pos.append(p)
+        vel.append(v)
+    x, v = np.concatenate(pos), np.concatenate(vel)
+    keep = ~inside_obstacles(sc, x, 0.5 * dx)
+    return x[keep], v[keep]
+
+
+def parameter_vector(sc: Scenario, kid: int, h: float, mass: float) -> np.ndarray:
+    """Every number the kernels take (kernels.P_*)."""
+    p, d = sc.sph, sc.dfsph
+    sigma, sigma_d = normalisation(kid, h)
+    c, _ = velocity_scale(sc)
+    prm = np.zeros(K.N_PARAMS)
+    prm[K.P_INV_H] = 1.0 / h
+    prm[K.P_H] = h
+    prm[K.P_SIGMA] = sigma
+    prm[K.P_SIGMA_D] = sigma_d
+    prm[K.P_MASS] = mass
+    prm[K.P_RHO0] = p.rest_density
+    prm[K.P_ALPHA] = p.alpha
+    prm[K.P_C] = c
+    prm[K.P_ETA2] = 0.01 * h * h
+    prm[K.P_GX], prm[K.P_GY] = p.gravity
+    prm[K.P_CFL] = d.cfl
+    prm[K.P_DX] = sc.simulation.spacing
+    prm[K.P_DT_MAX] = d.dt_max
+    prm[K.P_DT_FIXED] = d.dt or 0.0
+    prm[K.P_TOL] = d.tolerance
+    prm[K.P_TOL_V] = d.divergence_tolerance
+    prm[K.P_MAX_IT] = d.max_iterations
+    prm[K.P_MIN_IT] = d.min_iterations
+    prm[K.P_WARM] = 1.0 if d.warm_start else 0.0
+    prm[K.P_DIV_ON] = 1.0 if d.divergence_solve else 0.0
+    prm[K.P_MAX_DISP] = h
+    return prm
+
+
+def row_pressure_error(sc: Scenario, x: np.ndarray, press: np.ndarray, margin: float) -> float:
+    """max over rows of height dx of |mean_row (p_i - rho0 |g| (H - y_i))| / (rho0 |g| H),
+    for the particles more than `margin` (one support) from the side walls, the floor and
+    the surface H (the first block's top). Rows, not thick layers: a checkerboard between
+    neighbouring rows is not averaged away (issue 16)."""
+    p = sc.sph
+    dx = sc.simulation.spacing
+    w, _ = sc.domain.size
+    top = sc.fluid[0].region[3]
+    g = math.hypot(*p.gravity)
+    scale = p.rest_density * g * top
+    inner = ((x[:, 0] > margin) & (x[:, 0] < w - margin) & (x[:, 1] > margin)
+             & (x[:, 1] < top - margin))
+    if not np.any(inner) or scale == 0:
+        return float("nan")
+    y = x[inner, 1]
+    err = press[inner] - p.rest_density * g * (top - y)
+    row = np.floor(y / dx).astype(np.int64)
+    row -= row.min()
+    counts = np.bincount(row)
+    sums = np.bincount(row, weights=err)
+    means = sums[counts > 0] / counts[counts > 0]
+    return float(np.max(np.abs(means)) / scale)
+
+
+class DFSPHModel(Model):
+    """Owns the particle state of one DFSPH run and advances it with the compiled kernels."""
+
+    name = "dfsph"
+    substeps = 1
+    can_checkpoint = True
+    can_start_from_frame = True
+
+    def __init__(self, sc: Scenario):
+        self.scenario = sc
+        p = sc.sph
+        dx = self.dx = sc.simulation.spacing
+        self.kid = KERNEL_IDS[p.kernel]
+        self.h, self.support, pad, _ = geometry(sc)
+        rng = np.random.default_rng(sc.simulation.seed)
+        x, v = fluid_particles(sc, rng)
+        xw = wall_particles(sc)
+        self.n = x.shape[0]
+        self.n_walls = xw.shape[0]
+        self.mass = p.rest_density / lattice_sum(self.kid, self.h, dx)
+        w, hgt = sc.domain.size
+        self.offset = np.array([pad, pad])  # internal coordinates: the padded box from 0
+        cell, ncx, ncy, reach = grid_shape(w + 2 * pad, hgt + 2 * pad, self.support,
+                                           self.n + self.n_walls, CELLS_PER_SUPPORT,
+                                           CELLS_PER_PARTICLE)
+        self.inv_cell = 1.0 / cell
+        self.grid_i = np.array([ncx, ncy, reach], np.int64)
+        self.x = np.ascontiguousarray(x + self.offset)
+        self.v = np.ascontiguousarray(v, dtype=np.float64)
+        self.a = np.zeros_like(self.x)
+        self.ids = np.arange(self.n, dtype=np.int64)
+        self.cell_start = np.zeros(ncx * ncy + 1, np.int64)
+        self.xw, self.wall_start = self._sorted_walls(xw + self.offset, ncx, ncy)
+        self.lanes = padded_rows(K.N_LANE_ROWS, self.n, np.float64)
+        self.wlanes = padded_rows(K.N_WALL_ROWS, self.n_walls, np.float64)
+        self.wlanes[K.W_X, :self.n_walls] = self.xw[:, 0]
+        self.wlanes[K.W_Y, :self.n_walls] = self.xw[:, 1]
+        self.wlanes[K.W_RHO, :] = p.rest_density
+        self.x_tmp = np.empty_like(self.x)
+        self.v_tmp = np.empty_like(self.v)
+        self.ids_tmp = np.empty_like(self.ids)
+        self.s_tmp = np.empty(self.n)
+        self.s_tmp2 = np.empty(self.n)
+        self.keys = np.empty(self.n, np.int64)
+        self.order = np.empty(self.n, np.int64)
+        self.rho = np.zeros(self.n)
+        self.afac = np.zeros(self.n)
+        self.drho = np.zeros(self.n)
+        self.res = np.zeros(self.n)
+        self.beta_d = np.zeros(self.n)  # the last solves' total beta = p / rho^2
+        self.beta_v = np.zeros(self.n)
+        self.flag = np.zeros(self.n, np.int8)
+        n_chunks = max(1, min(MAX_CHUNKS, self.n // 256))
+        self.chunk_out = np.zeros(n_chunks)
+        self.chunk_max = np.zeros((n_chunks, 2))
+        # a term the scene does not declare is passed as None: compiled out
+        self.viscous = np.zeros(1) if p.alpha > 0 else None
+        self.prm = parameter_vector(sc, self.kid, self.h, self.mass)
+        self.clock = np.zeros(3)  # t, dt of the last step, its limiter
+        self.stats = np.zeros(K.N_STATS)
+        self.step = 0
+        self.max_steps = sc.simulation.steps
+        self.t_end = sc.simulation.t_end
+        self.interval = sc.output.interval
+        self.every = sc.simulation.output_every
+        self._frame_due = False
+        self._neighbourhood()
+        self._initial_errors()
+
+    # --- set-up ----------------------------------------------------------------------------
+    def _sorted_walls(self, xw, ncx, ncy):
+        n = xw.shape[0]
+        keys = np.empty(n, np.int64)
+        order = np.empty(n, np.int64)
+        start = np.zeros(ncx * ncy + 1, np.int64)
+        if n:
+            counting_sort(np.ascontiguousarray(xw), self.inv_cell, ncx, ncy, keys, order, start)
+        return np.ascontiguousarray(xw[order] if n else xw.reshape(0, 2)), start
+
+    def _neighbourhood(self) -> None:
+        K.neighbourhood(self.kid, self.x, self.v, self.ids, self.beta_d, self.beta_v, self.prm,
+                        self.grid_i, self.inv_cell, self.cell_start, self.wall_start,
+                        self.x_tmp, self.v_tmp, self.ids_tmp, self.s_tmp, self.s_tmp2,
+                        self.keys, self.order, self.lanes, self.wlanes, self.rho, self.afac,
+                        self.drho)
+
+    def _initial_errors(self) -> None:
+        """The divergence error of the initial state over the step the run would take."""
+        dt = self.prm[K.P_DT_FIXED] or self.prm[K.P_DT_MAX]
+        self.stats[K.S_ERR_V] = float(np.sum(np.maximum(self.drho, 0.0)) * dt
+                                      / self.prm[K.P_RHO0] / max(1, self.n))
+
+    # --- the driver's interface ------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return float(self.clock[0])
+
+    def _next_output_time(self) -> float:
+        t = self.time
+        stops = []
+        if self.t_end is not None:
+            stops.append(self.t_end)
+        if self.interval is not None:
+            k = math.floor(t / self.interval) + 1
+            if k * self.interval <= t * (1.0 + 1e-12):  # t landed just below a multiple
+                k += 1
+            stops.append(k * self.interval)
+        return min(stops) if stops else math.inf
+
+    def done(self) -> bool:
+        if self.max_steps is not None and self.step >= self.max_steps:
+            return True
+        return self.t_end is not None and self.time >= self.t_end
+
+    def steps_to_next_frame(self) -> int:
+        cap = 2**62 if self.max_steps is None else self.max_steps - self.step
+        if self.interval is None:
+            cap = min(cap, (self.step // self.every + 1) * self.every - self.step)
+        return cap
+
+    def frame_due(self) -> bool:
+        if self.done():
+            return True
+        if self.interval is None:
+            return self.step % self.every == 0
+        return self._frame_due
+
+    def progress(self) -> tuple[float, float, str]:
+        if self.t_end is not None:
+            return self.time, self.t_end, "s"
+        return float(self.step), float(self.max_steps or 0), "step"
+
+    def frames_remaining(self) -> int:
+        value, total, unit = self.progress()
+        remaining = max(0.0, total - value)
+        if unit == "s":
+            if self.interval:
+                return int(remaining / self.interval) + 2
+            dt = float(self.clock[1]) or float(self.prm[K.P_DT_MAX])
+            return int(remaining / dt) // self.every + 2
+        return int(remaining) // self.every + 2
+
+    def advance(self, n_steps: int) -> Divergence | None:
+        done, landed, n_bad = K.advance(
+            self.kid, self.x, self.v, self.a, self.ids, self.beta_d, self.beta_v, self.prm,
+            self.grid_i, self.inv_cell, self.cell_start, self.wall_start, self.x_tmp,
+            self.v_tmp, self.ids_tmp, self.s_tmp, self.s_tmp2, self.keys, self.order,
+            self.lanes, self.wlanes, self.rho, self.afac, self.drho, self.res, self.viscous,
+            self.clock, self.stats, n_steps, self._next_output_time(), self.flag,
+            self.chunk_out, self.chunk_max)
+        self.step += int(done)
+        self._frame_due = bool(landed)
+        if n_bad == 0:
+            return None
+        return self._divergence(self.step + 1)
+
+    def _divergence(self, step: int) -> Divergence:
+        slots = np.nonzero(self.flag)[0]
+        code = int(self.flag[slots].min())
+        slots = slots[self.flag[slots] == code]
+        ids = np.sort(self.ids[slots]).tolist()
+        if code == K.DISPLACEMENT:
+            speed = np.hypot(self.v[slots, 0], self.v[slots, 1])
+            what = f"particle {ids[0]} moved more than h = {self.h:.3g} m in one step"
+            value = float(speed.max())
+            criterion = "displacement"
+        else:
+            what, value, criterion = f"non-finite position of particle {ids[0]}", math.nan, \
+                "non-finite position"
+        msg = (f"diverged at step {step} (t = {self.time:.6g} s): {what} - lower dfsph.cfl "
+               f"or dfsph.dt_max, or raise dfsph.max_iterations")
+        return Divergence(step, criterion, value, self.h, ids[:1000], msg)
+
+    # --- checkpoints ---------------------------------------------------------------------------
+    _STATE = ("x", "v", "ids", "beta_d", "beta_v", "rho", "afac", "drho", "clock", "stats")
+
+    def checkpoint_state(self) -> dict[str, np.ndarray]:
+        """Everything that evolves, as copies: x, v, ids in internal cell order, the
+        warm-start pressures, rho / A / Drho/Dt of the current positions, the clock and the
+        solver counters; `restore_state` continues bit for bit (the lanes are refilled)."""
+        out = {name: getattr(self, name).copy() for name in self._STATE}
+        out["step"] = np.array(self.step, dtype=np.int64)
+        return out
+
+    def restore_state(self, state: dict[str, np.ndarray]) -> None:
+        check_state(self.checkpoint_state(), state, self.n)
+        for name in self._STATE:
+            getattr(self, name)[...] = state[name]
+        self.step = int(state["step"])
+        self._frame_due = False
+        # the grid and lanes of the restored (already sorted) state: sorting sorted data is
+        # the identity, and rho / A / Drho/Dt come out the same
+        self._neighbourhood()
+
+    def start_from_frame(self, position: np.ndarray, velocity: np.ndarray, step: int,
+                         time: float) -> None:
+        """Start from a stored frame (fluid in id order, SI velocity): densities afresh, no
+        warm start. Not bitwise the run that wrote the frame."""
+        if position.shape != (self.n, 2) or velocity.shape != (self.n, 2):
+            raise ValueError(f"expected {self.n} particles, the frame has {position.shape[0]}")
+        problem = frame_value_problem(position, velocity, np.float64)
+        if problem is not None:
+            raise ValueError(problem)
+        self.x[...] = np.asarray(position, np.float64) + self.offset
+        self.v[...] = velocity
+        self.ids[...] = np.arange(self.n)
+        self.beta_d[...] = 0.0
+        self.beta_v[...] = 0.0
+        self.step = int(step)
+        self.clock[:] = (float(time), 0.0, 0.0)
+        self._neighbourhood()
+        self._initial_errors()
+
+    # --- output ------------------------------------------------------------------------------
+    def wall_positions(self) -> np.ndarray:
+        return self.xw - self.offset
+
+    def static_groups(self) -> dict[str, np.ndarray]:
+        return {"walls": self.wall_positions()}
+
+    def wall_depth(self, x: np.ndarray) -> np.ndarray:
+        """Depth past a lined side of the box (only when every side it is past is lined: a
+        splash over an open top is outside the box, not in a wall) or inside an obstacle."""
+        w, h = self.scenario.domain.size
+        sides = set(self.scenario.sph.walls)
+        past = {"left": -x[:, 0], "right": x[:, 0] - w, "bottom": -x[:, 1], "top": x[:, 1] - h}
+        depth = np.zeros(len(x))
+        through_open = np.zeros(len(x), bool)
+        for side, d in past.items():
+            if side in sides:
+                depth = np.maximum(depth, d)
+            else:
+                through_open |= d > 0
+        depth[through_open] = 0.0
+        return np.maximum(depth, obstacle_depth(self.scenario, x))
+
+    def pressure(self) -> np.ndarray:
+        """p_i = (beta_density + beta_divergence)_i rho_i^2: the pressure of the
+        p / rho^2 form the two solves applied in the last step (internal order)."""
+        return (self.beta_d + self.beta_v) * self.rho * self.rho
+
+    def frame(self, fields: list[str]) -> Frame:
+        inv = np.empty(self.n, np.int64)
+        inv[self.ids] = np.arange(self.n)
+        x = self.x[inv] - self.offset
+        v = self.v[inv]
+        rho = self.rho[inv]
+        press = self.pressure()[inv]
+        available = {"velocity": v, "density": rho, "pressure": press}
+        rho0 = self.scenario.sph.rest_density
+        # compression only: summation density is deficient at a free surface by
+        # construction (missing neighbours), which is no error of the solver
+        comp = np.maximum(rho / rho0 - 1.0, 0.0)
+        depth = self.wall_depth(x)
+        st = self.stats
+        steps = max(1.0, st[K.S_STEPS])
+        obs = {"kinetic_energy": float(0.5 * self.mass * np.sum(v * v)),
+               "density_error_mean": float(np.mean(comp)),
+               "density_error_max": float(np.max(comp)),
+               "divergence_error": float(st[K.S_ERR_V]),
+               "solver_density_error": float(st[K.S_ERR_D]),
+               "density_iterations": float(st[K.S_ITER_D] / steps),
+               "divergence_iterations": float(st[K.S_ITER_V] / steps),
+               "capped_steps": float(st[K.S_CAPPED]),
+               "surge_front": float(np.percentile(x[:, 0], 99)),
+               "dt": float(self.clock[1]),
+               "dt_limit": float(self.clock[2]),
+               "leaks": float(np.count_nonzero(depth > 0.5 * self.dx)),
+               "wall_penetration": float(np.max(depth, initial=0.0))}
+        st[K.S_STEPS] = st[K.S_ITER_D] = st[K.S_ITER_V] = st[K.S_CAPPED] = 0.0
+        ref = self.scenario.reference
+        if ref is not None and ref.case == "hydrostatic":
+            obs["hydrostatic_error"] = row_pressure_error(self.scenario, x, press, self.support)
+        elif ref is not None and ref.case == "dam_break":
+            x0, y0, a, top = self.scenario.fluid[0].region
+            g = math.hypot(*self.scenario.sph.gravity)
+            obs["front_excess"] = float((obs["surge_front"] - a)
+                                        - 2.0 * math.sqrt(g * (top - y0)) * self.time)
+        return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)

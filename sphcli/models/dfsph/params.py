@@ -1,0 +1,29 @@
+"""The [dfsph] table: the DFSPH solver's own keys, with type, unit and default.
+
+The keys it shares with wcsph mean the same there and are read from their tables:
+simulation.spacing, t_end, output.interval, [reference], and of [sph] the kernel, h_factor,
+rest_density, alpha, gravity and walls (spec.SHARED_SPH)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import Field
+
+from sphcli.scenario.schema import F, Finite, Strict
+
+
+class DFSPH(Strict):
+    """Divergence-free SPH (model = "dfsph"; Bender & Koschier 2015, 2017): a constant-density
+    solve and a divergence-free solve per step, a time step from the flow speed."""
+
+    tolerance: Finite = F(0.0005, "Constant-density solve: iterate until the mean predicted compression mean_i max(rho*_i / rho0 - 1, 0) is at most this (0.0005 = 0.05 %, Bender & Koschier's value).", "-", gt=0, lt=1)
+    divergence_tolerance: Finite = F(0.001, "Divergence-free solve: iterate until the mean compression rate over one step mean_i dt max(Drho_i/Dt, 0) / rho0 is at most this (0.001 = 0.1 %, as SPlisHSPlasH).", "-", gt=0, lt=1)
+    max_iterations: int = F(100, "Most iterations of each solve in one step (a solve that reaches it stops there; the observables report the error it left).", "-", ge=1, le=100000)
+    min_iterations: int = F(2, "Fewest iterations of the constant-density solve (Bender & Koschier: 2); the divergence solve does at least 1.", "-", ge=1, le=100)
+    cfl: Finite = F(0.4, "Time step on particle speed: dt = cfl dx / |v|max (Bender & Koschier 2017 eq. 14, factor 0.4), also <= cfl sqrt(dx / |a|max) of the non-pressure acceleration and <= h / (alpha c) with viscosity.", "-", gt=0, le=1)
+    dt_max: Finite = F(0.005, "Upper bound of the time step.", "s", gt=0)
+    dt: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Fixed time step instead of the adaptive one.", "s")
+    warm_start: bool = F(True, "Start each solve from the previous step's pressure (Bender & Koschier 2017 sec. 4.4), scaled to the new dt.")
+    divergence_solve: bool = F(True, "Run the divergence-free solve (off: the constant-density solve alone, which is then the only pressure; for measuring what the solve buys).")
+    max_velocity: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Velocity scale c = 10 max_velocity of the artificial viscosity (as wcsph's sound speed, so sph.alpha damps alike); none = sqrt(2 |g| H), H the highest fluid top.", "m/s")
