@@ -52,7 +52,8 @@ from sphcli.numerics.sph_kernels import WENDLAND, kernel_slope_over_r, kernel_va
 P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_MASS, P_RHO0, P_ALPHA, P_C = 0, 1, 2, 3, 4, 5, 6, 7
 P_ETA2, P_GX, P_GY, P_CFL, P_DX, P_DT_MAX, P_DT_FIXED, P_TOL = 8, 9, 10, 11, 12, 13, 14, 15
 P_TOL_V, P_MAX_IT, P_MIN_IT, P_WARM, P_DIV_ON, P_MAX_DISP = 16, 17, 18, 19, 20, 21
-N_PARAMS = 22
+P_WARM_ALL, P_SIGNED, P_OMEGA = 22, 23, 24
+N_PARAMS = 25
 
 LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_CAP, LIMIT_FIXED = 0, 1, 2, 3, 4
 OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
@@ -269,8 +270,10 @@ def viscous_accelerations(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, ce
 
 
 @njit(cache=True, parallel=True)
-def _residual_chunks(rho, drho, dt, rho0, density_mode, res, chunk_out):
-    """res_i = e_i (clamped at 0: compression only) and its per-chunk sums (fixed chunks)."""
+def _residual_chunks(rho, drho, beta, dt, rho0, density_mode, signed, res, chunk_out):
+    """res_i = e_i (signed, or clamped at 0: compression only) and the per-chunk sums
+    (fixed chunks) of the residual: max(e_i, 0), and with signed residuals |e_i| where
+    beta_i > 0 (there the constraint holds with equality)."""
     n = rho.shape[0]
     n_chunks = chunk_out.shape[0]
     size = (n + n_chunks - 1) // n_chunks
@@ -279,18 +282,22 @@ def _residual_chunks(rho, drho, dt, rho0, density_mode, res, chunk_out):
         s = 0.0
         for i in range(c * size, min(n, (c + 1) * size)):
             if density_mode:
-                e = max(rho[i] + dt * drho[i] - rho0, 0.0) * inv
+                e = (rho[i] + dt * drho[i] - rho0) * inv
             else:
-                e = dt * max(drho[i], 0.0) * inv
+                e = dt * drho[i] * inv
+            if signed:
+                s += abs(e) if beta[i] > 0.0 else max(e, 0.0)
+            else:
+                e = max(e, 0.0)
+                s += e
             res[i] = e
-            s += e
         chunk_out[c] = s
 
 
 @njit(cache=True)
-def _mean(rho, drho, dt, rho0, density_mode, res, chunk_out):
-    """mean_i e_i: chunk sums (in parallel), then the chunks in order."""
-    _residual_chunks(rho, drho, dt, rho0, density_mode, res, chunk_out)
+def _mean(rho, drho, beta, dt, rho0, density_mode, signed, res, chunk_out):
+    """The mean residual: chunk sums (in parallel), then the chunks in order."""
+    _residual_chunks(rho, drho, beta, dt, rho0, density_mode, signed, res, chunk_out)
     total = 0.0
     for c in range(chunk_out.shape[0]):
         total += chunk_out[c]
@@ -298,21 +305,22 @@ def _mean(rho, drho, dt, rho0, density_mode, res, chunk_out):
 
 
 @njit(cache=True, parallel=True)
-def _stiffness(res, afac, scale, lanes, beta):
-    """beta_i += e_i rho0 / dt^2 A_i (>= 0: the pressure only grows within a solve); the
-    increment goes to the lanes for the kick."""
+def _stiffness(res, afac, scale, omega, lanes, beta):
+    """beta_i <- max(beta_i + omega e_i rho0 / dt^2 A_i, 0) (with clamped e_i the pressure
+    only grows within a solve; with signed e_i it is projected Jacobi); the change goes to
+    the lanes for the kick."""
     for i in prange(res.shape[0]):
-        b = res[i] * scale * afac[i]
-        lanes[L_B, i] = b
-        beta[i] += b
+        b = max(beta[i] + omega * res[i] * scale * afac[i], 0.0)
+        lanes[L_B, i] = b - beta[i]
+        beta[i] = b
 
 
 @njit(cache=True, parallel=True)
-def _warm(beta, res, lanes):
-    """beta_i = WARM x the previous solve's beta_i where the state before any pressure is
-    compressed (res_i > 0), else 0 (SPlisHSPlasH's warm start)."""
+def _warm(beta, res, frac, everywhere, lanes):
+    """beta_i = frac x the previous solve's beta_i, everywhere or only where the state
+    before any pressure is compressed (res_i > 0; SPlisHSPlasH: frac 0.5 there)."""
     for i in prange(beta.shape[0]):
-        b = WARM * beta[i] if res[i] > 0.0 else 0.0
+        b = frac * beta[i] if (everywhere or res[i] > 0.0) else 0.0
         beta[i] = b
         lanes[L_B, i] = b
 
@@ -330,25 +338,27 @@ def solve(kid, density_mode, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell
     if not rate_known:
         density_rate(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                      wall_start, drho)
-    err = _mean(rho, drho, dt, rho0, density_mode, res, chunk_out)
+    signed = prm[P_SIGNED] > 0.0
+    omega = prm[P_OMEGA]
+    err = _mean(rho, drho, beta, dt, rho0, density_mode, signed, res, chunk_out)
     if prm[P_WARM] > 0.0:
-        _warm(beta, res, lanes)
+        _warm(beta, res, prm[P_WARM], prm[P_WARM_ALL] > 0.0, lanes)
         pressure_kick(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                       wall_start, dt, v)
         density_rate(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                      wall_start, drho)
-        err = _mean(rho, drho, dt, rho0, density_mode, res, chunk_out)
+        err = _mean(rho, drho, beta, dt, rho0, density_mode, signed, res, chunk_out)
     else:
         beta[:] = 0.0
     scale = rho0 / (dt * dt)
     it = 0
     while not ((err <= tol and it >= min_it) or it >= max_it):
-        _stiffness(res, afac, scale, lanes, beta)
+        _stiffness(res, afac, scale, omega, lanes, beta)
         pressure_kick(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                       wall_start, dt, v)
         density_rate(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                      wall_start, drho)
-        err = _mean(rho, drho, dt, rho0, density_mode, res, chunk_out)
+        err = _mean(rho, drho, beta, dt, rho0, density_mode, signed, res, chunk_out)
         it += 1
     return it, err
 
@@ -477,10 +487,16 @@ def advance(kid, x, v, a, ids, beta_d, beta_v, prm, grid_i, inv_cell, cell_start
             a[:, 0] = prm[P_GX]
             a[:, 1] = prm[P_GY]
         dt, limiter = next_dt(v, a, prm, chunk_max)
+        # land on t_stop in steps of at least half the adaptive dt: a tiny landing step
+        # would correct the density error left within the tolerance at a rate 1 / dt
+        # (a tank at dx 0.02 diverged one step after a 1e-17 s landing step)
         landed = False
-        if t + dt >= t_stop:
-            dt = t_stop - t
+        remaining = t_stop - t
+        if dt >= remaining:
+            dt = remaining
             landed = True
+        elif 2.0 * dt > remaining:
+            dt = 0.5 * remaining
         predict(v, a, dt, lanes)
         it_d, err_d = solve(kid, True, lanes, wlanes, prm, inv_cell, ncx, ncy, reach,
                             cell_start, wall_start, dt, v, rho, afac, drho, beta_d, res,
@@ -498,7 +514,8 @@ def advance(kid, x, v, a, ids, beta_d, beta_v, prm, grid_i, inv_cell, cell_start
                                 chunk_out, True)
         else:
             it_v = 0
-            err_v = _mean(rho, drho, dt, prm[P_RHO0], False, res, chunk_out)
+            err_v = _mean(rho, drho, beta_v, dt, prm[P_RHO0], False, prm[P_SIGNED] > 0.0, res,
+                          chunk_out)
         clock[0] = t
         clock[1] = dt
         clock[2] = limiter

@@ -28,6 +28,9 @@ from sphcli.scenario.schema import Scenario
 CELLS_PER_SUPPORT = 1
 CELLS_PER_PARTICLE = 16
 MAX_CHUNKS = 64
+# solver variant (kernels.solve): warm-start fraction, everywhere (1) or where compressed
+# (0), signed projected residuals (1) or clamped (0), relaxation
+WARM_FRACTION, WARM_EVERYWHERE, SIGNED, OMEGA = 0.5, 0.0, 0.0, 1.0
 LIMITERS = {K.LIMIT_CFL: "cfl", K.LIMIT_FORCE: "force", K.LIMIT_VISCOUS: "viscous",
             K.LIMIT_CAP: "dt_max", K.LIMIT_FIXED: "fixed"}
 BASE_OBSERVABLES = ("kinetic_energy", "density_error_mean", "density_error_max",
@@ -111,7 +114,10 @@ def parameter_vector(sc: Scenario, kid: int, h: float, mass: float) -> np.ndarra
     prm[K.P_TOL_V] = d.divergence_tolerance
     prm[K.P_MAX_IT] = d.max_iterations
     prm[K.P_MIN_IT] = d.min_iterations
-    prm[K.P_WARM] = 1.0 if d.warm_start else 0.0
+    prm[K.P_WARM] = WARM_FRACTION if d.warm_start else 0.0
+    prm[K.P_WARM_ALL] = WARM_EVERYWHERE
+    prm[K.P_SIGNED] = SIGNED
+    prm[K.P_OMEGA] = OMEGA
     prm[K.P_DIV_ON] = 1.0 if d.divergence_solve else 0.0
     prm[K.P_MAX_DISP] = h
     return prm

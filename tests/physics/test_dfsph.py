@@ -1,0 +1,164 @@
+"""The DFSPH solver (issue 18): the solver factor against the response it predicts, reduced
+dam break and tank (the full sizes run in tests/validation/test_validate_dfsph.py), files
+bit-identical with 1 and 2 threads, the keys it shares with wcsph and the ones it refuses."""
+
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from sphcli.models import load_scenario, validate_document
+from sphcli.models.dfsph import kernels as K
+from sphcli.models.dfsph.model import DFSPHModel
+from sphcli.run.driver import run, set_threads
+
+ROOT = Path(__file__).resolve().parents[2]
+DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
+TANK = ROOT / "scenarios" / "validation" / "dfsph_tank.toml"
+DFSPH = [("simulation.model", "dfsph")]
+
+
+def run_model(m: DFSPHModel):
+    frames = []
+
+    class Keep:
+        def on_frame(self, fr):
+            frames.append(fr)
+
+        def on_progress(self, *a):
+            pass
+
+    set_threads(1)
+    try:
+        result = run(m.scenario, [Keep()], model=m)
+    finally:
+        set_threads(None)
+    return result, frames
+
+
+def test_solver_factor_is_the_exact_self_response():
+    """A_i = 1 / (m^2 D_i) is the inverse of how much a unit beta at particle i alone
+    changes its own predicted density over dt (kick, then rate): the diagonal the Jacobi
+    iteration divides by, for an interior particle, one at a side wall and one at the floor;
+    in the interior the responses sum to zero (mass is conserved)."""
+    sc = load_scenario(TANK, [("simulation.spacing", 0.05)]).scenario
+    m = DFSPHModel(sc)
+    ncx, ncy, reach = m.grid_i
+    x = m.x - m.offset
+    dt = 1e-3
+    for target in [(0.5, 0.5), (0.025, 0.5), (0.5, 0.025)]:
+        i = int(np.argmin(np.hypot(x[:, 0] - target[0], x[:, 1] - target[1])))
+        v = np.zeros_like(m.v)
+        m.lanes[K.L_VX] = 0.0
+        m.lanes[K.L_VY] = 0.0
+        m.lanes[K.L_B] = 0.0
+        m.lanes[K.L_B, i] = 1.0
+        K.pressure_kick(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach,
+                        m.cell_start, m.wall_start, dt, v)
+        drho = np.zeros(m.n)
+        K.density_rate(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach,
+                       m.cell_start, m.wall_start, drho)
+        assert drho[i] * dt == pytest.approx(-dt * dt / m.afac[i], rel=1e-9)
+        if target == (0.5, 0.5):  # far from walls, a pressure only moves density around
+            assert abs(drho.sum()) < 1e-9 * abs(drho[i])
+
+
+def test_uniform_pressure_exerts_no_force_on_the_initial_lattice():
+    """With one beta everywhere, the walls mirroring it, the kick is zero to rounding on the
+    initial lattice (interior, side walls and floor alike): walls continue the lattice."""
+    sc = load_scenario(TANK, [("simulation.spacing", 0.05)]).scenario
+    m = DFSPHModel(sc)
+    ncx, ncy, reach = m.grid_i
+    x = m.x - m.offset
+    below = x[:, 1] < 0.8  # away from the free surface (missing neighbours there)
+    m.lanes[K.L_B] = 0.0
+    m.lanes[K.L_B, :m.n] = 0.01
+    v = np.zeros_like(m.v)
+    K.pressure_kick(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach,
+                    m.cell_start, m.wall_start, 1e-3, v)
+    assert np.abs(v[below]).max() < 1e-12
+
+
+def reduced(path, t_end, extra=()):
+    sc = load_scenario(path, DFSPH + [("simulation.spacing", 0.05),
+                                      ("simulation.t_end", t_end),
+                                      ("output.interval", 0.05)] + list(extra)).scenario
+    return run_model(DFSPHModel(sc))
+
+
+def test_reduced_dam_break_incompressible_no_leaks_bounded_front():
+    """dx = 0.05 (800 particles) to t = 1 s: mean compression <= 0.1 % in every frame, no
+    centre into a wall, the front under the shallow-water bound and at the far wall by
+    t = 1 s, and time steps far above wcsph's sound-speed step (1.1e-4 s at dx 0.02)."""
+    result, frames = reduced(DAM, 1.0)
+    assert result.status == "completed"
+    ob = {k: np.array([f.observables[k] for f in frames]) for k in frames[0].observables}
+    assert ob["density_error_mean"].max() <= 1e-3, ob["density_error_mean"].max()
+    assert ob["leaks"].max() == 0
+    assert np.all(ob["front_excess"] <= 0), ob["front_excess"].max()
+    assert ob["surge_front"][-1] > 3.8
+    assert np.median(ob["dt"][1:]) > 1e-3
+    assert ob["density_iterations"][1:].min() >= 2  # min_iterations
+    assert ob["capped_steps"].sum() == 0
+
+
+def test_reduced_tank_holds_density_and_stays_in_the_box():
+    """The tank at dx = 0.05 for 1 s: mean compression <= 0.1 %, no leaks, and kinetic
+    energy below 1e-2 of the column's potential energy rho0 g H^2 W / 2 = 4905 J/m. Not a
+    tank at rest: measured up to 5.9 J/m (rms speed 0.11 m/s; docs/models/dfsph.md); the
+    bound catches the instability of alpha = 0 (1e4 J/m by t = 1 s)."""
+    result, frames = reduced(TANK, 1.0)
+    assert result.status == "completed"
+    ob = {k: np.array([f.observables[k] for f in frames]) for k in frames[0].observables}
+    assert ob["density_error_mean"].max() <= 1e-3
+    assert ob["leaks"].max() == 0
+    assert ob["kinetic_energy"].max() < 1e-2 * 1000 * 9.81 * 1.0 * 1.0 / 2
+
+
+@pytest.mark.parametrize("extra", [[], [("dfsph.warm_start", False)]], ids=["warm", "cold"])
+def test_files_are_bit_identical_with_one_and_two_threads(tmp_path, extra):
+    """The same run in two processes, NUMBA_NUM_THREADS = 1 and 2 (--threads 1 and 2): the
+    stored positions and every observable (the solver's mean density error, which decides
+    when it stops, included) are the same bytes."""
+    sets = ["--set", "simulation.model=dfsph", "--set", "simulation.spacing=0.05",
+            "--set", "simulation.t_end=0.3", "--set", "output.precision=float64"]
+    for k, v in extra:
+        sets += ["--set", f"{k}={str(v).lower()}"]
+    out = {}
+    for threads in (1, 2):
+        path = tmp_path / f"t{threads}.h5"
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_NUM_THREADS": str(threads)}
+        r = subprocess.run([sys.executable, "-m", "sphcli", "run", str(DAM), "-o", str(path),
+                            "--threads", str(threads), "-q", *sets], env=env, cwd=ROOT,
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        with h5py.File(path, "r") as f:
+            pos = f["particles/fluid/position/value"][...]
+            obs = {k: f[f"observables/{k}/value"][...] for k in f["observables"]
+                   if isinstance(f[f"observables/{k}"], h5py.Group)}
+        out[threads] = (pos, obs)
+    (p1, o1), (p2, o2) = out[1], out[2]
+    assert p1.shape[0] > 5 and p1.tobytes() == p2.tobytes()
+    assert o1.keys() == o2.keys() and "density_error_mean" in o1
+    for k in o1:
+        assert o1[k].tobytes() == o2[k].tobytes(), k
+
+
+def test_shares_wcsph_keys_that_mean_the_same_and_refuses_the_rest():
+    doc = tomllib.loads(DAM.read_text())
+    sc = validate_document(doc, "dam", [("simulation.model", "dfsph")]).scenario
+    assert sc.sph.kernel == "wendland" and sc.sph.walls == ["left", "right", "bottom"]
+    doc["sph"]["gamma"] = 7.0
+    with pytest.raises(Exception) as e:
+        validate_document(doc, "dam", [("simulation.model", "dfsph")])
+    assert "sph.gamma" in str(e.value) and "belongs to model \"wcsph\"" in str(e.value)
+    doc["sph"].pop("gamma")
+    doc["dfsph"] = {"tolerance": 1e-3}
+    with pytest.raises(Exception) as e:
+        validate_document(doc, "dam", [])  # model = wcsph
+    assert "[dfsph]" in str(e.value)
