@@ -30,6 +30,7 @@ bench: $(BIN)/.installed  ## benchmarks: figures printed and recorded in benchma
 	$(BIN)/sphcli bench -o benchmarks/results/bench_ddr.json
 	$(BIN)/python -m benchmarks.bench_terms --json benchmarks/results/bench_terms.json
 	$(BIN)/python -m benchmarks.bench_wcsph --json benchmarks/results/bench_wcsph.json
+	$(BIN)/python -m benchmarks.bench_dfsph --json benchmarks/results/bench_dfsph.json
 	$(BIN)/python benchmarks/bench_render.py
 
 FUZZ_MINUTES ?= 10

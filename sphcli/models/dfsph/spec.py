@@ -40,11 +40,15 @@ from sphcli.scenario.schema import MAX_PARTICLES, MAX_STEPS, F, Scenario
 FIELDS = ("velocity", "density", "pressure")
 # the [sph] keys that mean the same here as in wcsph (the rest of [sph] is wcsph's alone)
 SHARED_SPH = ("kernel", "h_factor", "rest_density", "alpha", "gravity", "walls")
-# Rate table (1 thread): seconds per fluid particle and pair pass = T0 + T1 x neighbours;
-# a step makes 4 + 2 x (density + divergence iterations) passes (measured 2026-12-17 on the
-# dam break at dx 0.02, benchmarks/bench_dfsph.py: see docs/models/dfsph.md)
-RATE_T0, RATE_T1 = 2.0e-8, 3.0e-9
-PASSES_PER_STEP = 10.0  # typical: 2 density + 1 divergence iterations, warm start
+# Rate table (1 thread): seconds per fluid particle and pair pass = T0 + T1 x neighbours,
+# times the passes of a step: 4 + 2 (density + divergence iterations) + 2 x 2 warm starts.
+# Measured 2026-12-17 (benchmarks/bench_dfsph.py, dam break dx 0.02 to t = 1 s, 1 thread,
+# in the same run as wcsph): a dfsph step cost 7.1x a wcsph step at 6.2 + 1.0 iterations
+# (21 passes); the machine was shared (wcsph ran 5x slower than its rate table), so the
+# table takes 7.1 x wcsph's 2.69e-7 s per particle-step / 21 passes, split into T0 and T1
+# in wcsph's ratio.
+RATE_T0, RATE_T1 = 2.6e-8, 3.2e-9
+PASSES_PER_STEP = 21.0
 DENSITY_RANGE = 0.02
 
 

@@ -1,0 +1,125 @@
+"""DFSPH against WCSPH on the dam break (scenarios/validation/dam_break.toml, the same file
+with simulation.model = "dfsph"), dx 0.02 to t = 1 s, in the same run, one thread:
+
+- wall seconds per simulated second (stepping only: each model is compiled and warmed up
+  on a 1-step run first; frames every 0.02 s are built but not written);
+- the density error each reaches, one definition for both, on the frames' summation
+  density: compression c_i = max(rho_i / rho0 - 1, 0), its mean over the fluid (averaged
+  over the frames after t = 0, and its largest frame value) and its largest particle value;
+- the time steps (mean dt = simulated time / steps) and their ratio; DFSPH's density and
+  divergence iterations per step.
+
+    python -m benchmarks.bench_dfsph [--json out.json] [--spacing 0.02] [--t-end 1.0]
+
+Timings on a shared machine are noisy; the figure is the median of --repeats runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sphcli.models import load_scenario
+from sphcli.models.registry import build_model
+from sphcli.run import driver
+
+ROOT = Path(__file__).resolve().parents[1]
+DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
+
+
+class Stats:
+    """Per-frame compression of the summation density, and the solver's counters."""
+
+    def __init__(self, rho0: float):
+        self.rho0 = rho0
+        self.mean, self.max, self.iters_d, self.iters_v = [], [], [], []
+
+    def on_frame(self, fr):
+        if fr.time > 0:
+            c = np.maximum(fr.fields["density"] / self.rho0 - 1.0, 0.0)
+            self.mean.append(float(c.mean()))
+            self.max.append(float(c.max()))
+            if "density_iterations" in fr.observables:
+                self.iters_d.append(fr.observables["density_iterations"])
+                self.iters_v.append(fr.observables["divergence_iterations"])
+
+    def on_progress(self, *a):
+        pass
+
+
+def one(model: str, spacing: float, t_end: float) -> dict:
+    sets = [("simulation.model", model), ("simulation.spacing", spacing),
+            ("simulation.t_end", t_end), ("output.fields", ["density"])]
+    sc = load_scenario(DAM, sets).scenario
+    warm = load_scenario(DAM, sets + [("simulation.steps", 1)]).scenario
+    driver.run(warm, [], model=build_model(warm))  # compile
+    m = build_model(sc)
+    st = Stats(sc.sph.rest_density)
+    t0 = time.perf_counter()
+    res = driver.run(sc, [st], model=m)
+    wall = time.perf_counter() - t0
+    out = {"model": model, "status": res.status, "particles": m.n, "steps": m.step,
+           "simulated_s": m.time, "wall_s": wall, "wall_per_simulated_s": wall / m.time,
+           "mean_dt_s": m.time / max(1, m.step),
+           "compression_mean_over_frames": statistics.fmean(st.mean),
+           "compression_mean_worst_frame": max(st.mean),
+           "compression_max_particle": max(st.max)}
+    if st.iters_d:
+        out["density_iterations_per_step"] = statistics.fmean(st.iters_d)
+        out["divergence_iterations_per_step"] = statistics.fmean(st.iters_v)
+    return out
+
+
+def main() -> dict:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--spacing", type=float, default=0.02)
+    ap.add_argument("--t-end", type=float, default=1.0)
+    ap.add_argument("--repeats", type=int, default=1)
+    a = ap.parse_args()
+    driver.set_threads(1)
+    runs = {m: [one(m, a.spacing, a.t_end) for _ in range(a.repeats)]
+            for m in ("wcsph", "dfsph")}
+    best = {m: sorted(r, key=lambda x: x["wall_per_simulated_s"])[len(r) // 2]
+            for m, r in runs.items()}
+    w, d = best["wcsph"], best["dfsph"]
+    summary = {
+        "speedup_wall_per_simulated_s": w["wall_per_simulated_s"] / d["wall_per_simulated_s"],
+        "dt_ratio": d["mean_dt_s"] / w["mean_dt_s"],
+        "incompressibility_ratio_mean": w["compression_mean_over_frames"]
+        / max(1e-300, d["compression_mean_over_frames"]),
+        "incompressibility_ratio_max_particle": w["compression_max_particle"]
+        / max(1e-300, d["compression_max_particle"]),
+    }
+    report = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(),
+              "machine": platform.node(), "threads": 1, "spacing": a.spacing,
+              "t_end": a.t_end, "runs": runs, "summary": summary}
+    for m in ("wcsph", "dfsph"):
+        r = best[m]
+        extra = (f", {r['density_iterations_per_step']:.2f} density + "
+                 f"{r['divergence_iterations_per_step']:.2f} divergence iterations/step"
+                 if "density_iterations_per_step" in r else "")
+        print(f"{m}: {r['particles']} particles, {r['steps']} steps, mean dt "
+              f"{r['mean_dt_s']:.3g} s, {r['wall_per_simulated_s']:.3g} wall s per simulated "
+              f"s, compression mean {r['compression_mean_over_frames']:.3g} (worst frame "
+              f"{r['compression_mean_worst_frame']:.3g}), max particle "
+              f"{r['compression_max_particle']:.3g}{extra}")
+    print(f"dfsph / wcsph: {summary['speedup_wall_per_simulated_s']:.2f}x faster per simulated "
+          f"second, dt ratio {summary['dt_ratio']:.1f}, mean compression "
+          f"{summary['incompressibility_ratio_mean']:.1f}x lower, max particle compression "
+          f"{summary['incompressibility_ratio_max_particle']:.1f}x lower (1 thread, shared "
+          f"machine)")
+    if a.json:
+        Path(a.json).write_text(json.dumps(report, indent=1))
+    return report
+
+
+if __name__ == "__main__":
+    main()
