@@ -162,3 +162,14 @@ def test_shares_wcsph_keys_that_mean_the_same_and_refuses_the_rest():
     with pytest.raises(Exception) as e:
         validate_document(doc, "dam", [])  # model = wcsph
     assert "[dfsph]" in str(e.value)
+
+
+def test_benchmark_scene_validates_and_steps():
+    from sphcli.models.dfsph.spec import SPEC
+
+    doc = SPEC.benchmark_document(400)
+    sc = validate_document(doc, "bench").scenario
+    m = DFSPHModel(sc)
+    assert 300 <= m.n <= 500
+    assert m.advance(20) is None and m.step == 20
+    assert m.frame(["density"]).observables["density_error_mean"] <= 1e-3

@@ -391,14 +391,15 @@ class DFSPHSpec(ModelSpec):
 
     def benchmark_document(self, n: int, substeps: int = 1,
                            precision: str = "float64") -> dict | None:
-        """A tank at rest of about n particles, 1 m wide (dx from n), 20 steps."""
+        """A tank of about n particles, 1 m wide (dx from n), 20 steps; alpha 0.1 as the
+        validation tank (alpha 0 lets the side-wall columns reorganise)."""
         side = max(4, int(round(math.sqrt(n))))
         dx = 1.0 / side
         return {"simulation": {"model": "dfsph", "spacing": dx, "steps": 20,
                                "t_end": 100.0},
                 "domain": {"size": [1.0, 1.2]},
                 "fluid": [{"region": [0.0, 0.0, 1.0, 1.0]}],
-                "sph": {"alpha": 0.0}}
+                "sph": {"alpha": 0.1}}
 
 
 SPEC = DFSPHSpec()
