@@ -173,3 +173,23 @@ def test_benchmark_scene_validates_and_steps():
     assert 300 <= m.n <= 500
     assert m.advance(20) is None and m.step == 20
     assert m.frame(["density"]).observables["density_error_mean"] <= 1e-3
+
+
+def test_checkpoint_restore_continues_bit_for_bit():
+    """20 steps, checkpoint, a fresh model restored from it, 20 more: the same state as 40
+    steps in one go (warm-start pressures and solver counters included)."""
+    sc = load_scenario(DAM, DFSPH + [("simulation.spacing", 0.05),
+                                     ("simulation.t_end", 1.0)]).scenario
+
+    def steps(m, n):  # advance stops at each output time; go on to step n
+        while m.step < n:
+            assert m.advance(n - m.step) is None
+        return m
+
+    a = steps(DFSPHModel(sc), 40)
+    state = steps(DFSPHModel(sc), 20).checkpoint_state()
+    c = DFSPHModel(sc)
+    c.restore_state(state)
+    steps(c, 40)
+    for name in ("x", "v", "ids", "beta_d", "beta_v", "rho", "clock", "stats"):
+        assert getattr(a, name).tobytes() == getattr(c, name).tobytes(), name
