@@ -93,8 +93,8 @@ def test_most_accurate_per_knob():
     (["--vary", "ddr.stiffness=0.05,0.1"],
      "--vary ddr.stiffness: tradeoff cannot tell which value is the most accurate (a "
      "self-convergence reference needs resolution knobs: simulation.spacing, "
-     "simulation.precision, output.precision, simulation.substeps, sph.cfl, sph.dt); vary "
-     "those, or use a case with an analytic reference"),
+     "simulation.precision, output.precision, simulation.substeps, sph.cfl, sph.dt, "
+     "dfsph.tolerance, dfsph.cfl); vary those, or use a case with an analytic reference"),
     (["--vary", "simulation.substeps=2,4", "--observable", "height"],
      "--observable height: expected one of centroid_path, density_profile, final_positions, "
      "kinetic_energy, max_density, mean_density, outside_box, surge_front"),
