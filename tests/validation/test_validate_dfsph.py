@@ -86,7 +86,7 @@ def compression(fr, rho0=1000.0):
 
 
 def test_dam_break_mean_density_error_and_leaks(dam):
-    """Measured 2026-12-17: mean compression 0.044 % (frames' mean), worst frame 0.051 %."""
+    """Measured 2026-12-17: mean compression 0.043 % (frames' mean), worst frame 0.051 %."""
     _, frames = dam
     means = [compression(f).mean() for f in frames[1:]]
     assert max(means) <= 1e-3, max(means)
@@ -94,7 +94,7 @@ def test_dam_break_mean_density_error_and_leaks(dam):
 
 
 @pytest.mark.xfail(strict=True, reason="measured mean |Z - Z_exp| / Z_exp over T in [1, 3]: "
-                   "9.5 % (a = 2.25 in) and 7.3 % (a = 1.125 in) at dx 0.02 (front ahead)")
+                   "9.2 % (a = 2.25 in) and 7.3 % (a = 1.125 in) at dx 0.02 (front ahead)")
 def test_dam_break_leading_edge_within_5_percent_of_martin_moyce(dam):
     sc, frames = dam
     a = sc.fluid[0].region[2]
@@ -115,7 +115,8 @@ def test_tank_mean_density_error_and_leaks(tank):
     assert max(f.observables["leaks"] for f in frames) == 0
 
 
-@pytest.mark.xfail(strict=True, reason="measured: per-row error 29 % at t = 2 s; pressure "
+@pytest.mark.xfail(strict=True, reason="measured: per-row error 65 % mean, 175 % max over "
+                   "t in [1, 2] s; pressure "
                    "builds only where a step compresses, and the Jacobi iteration carries it "
                    "about one support per iteration, so the upper column carries none")
 def test_tank_per_row_pressure_error_below_1_percent(tank):
