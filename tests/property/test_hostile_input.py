@@ -198,7 +198,7 @@ def test_corrupted_bytes_of_shipped_scenarios(tmp_path_factory, case):
     (b"[[fluid]]\nregion = [0.0,", ["line 2, column 15: TOML syntax error: Invalid value (at "
                                    "the end of the file)"]),
     (b'[simulation]\nmodel = "a\\nb"\n[[fluid]]\nregion = [0.0, 0.0, 1.0, 1.0]\ncount = 1\n',
-     ["simulation.model: expected 'ddr' or 'wcsph', got \"a\\nb\""]),
+     ["simulation.model: expected 'ddr', 'wcsph' or 'dfsph', got \"a\\nb\""]),
     (b'[simulation]\n"we\\nird" = 1\n[[fluid]]\nregion = [0.0, 0.0, 1.0, 1.0]\ncount = 1\n',
      ['simulation."we\\nird": unknown key']),
     (b"[domain]\nsize = [1.7e308, 1.7e308]\n[[fluid]]\nregion = [0.0, 0.0, 1.7e308, 1.7e308]"
