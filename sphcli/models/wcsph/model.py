@@ -23,7 +23,7 @@ from sphcli.models.wcsph.reference import (
     hydrostatic_error,
     hydrostatic_error_max,
 )
-from sphcli.models.wcsph.walls import wall_layers, wall_particles
+from sphcli.models.walls import wall_layers, wall_particles
 from sphcli.numerics.fronts import leading_edge
 from sphcli.numerics.grid import counting_sort, grid_shape
 from sphcli.numerics.lanes import padded_rows
