@@ -272,7 +272,7 @@ def cell_metrics(path: Path, sc) -> dict:
     """The measured criteria of one cell's file (see the module docstring)."""
     from sphcli.io.reader import Trajectory
     from sphcli.numerics.measures import height_percentile
-    from sphcli.sweep.summary import occupied_area
+    from sphcli.sweep.summary import energy_growth, occupied_area
 
     spec = spec_of(sc)
     facts = spec.stability_facts(sc)
@@ -292,12 +292,8 @@ def cell_metrics(path: Path, sc) -> dict:
         if n == 0:
             return out
         half = list(range(n // 2, n))
-        if conserved is not None and conserved.observable in tr.observables():
-            track = conserved.track()
-            for step, value in zip(tr.steps(), tr.observable(conserved.observable)[1]):
-                track.add(int(step), float(value))
-            if track.reference is not None:
-                out["energy_growth"] = track.max_growth
+        if conserved is not None:
+            out["energy_growth"] = energy_growth(tr)[1]
         ke = np.asarray(tr.observable("kinetic_energy")[1][n // 2:], np.float64)
         if len(ke) >= 2 and ke.mean() > 0:
             out["ke_cv"] = float(ke.std() / ke.mean())

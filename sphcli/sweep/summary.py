@@ -14,7 +14,11 @@ frame before the stop):
   liquid is near 0, a sloshing or gas-like one large);
 - height_p98_mean, height_p98_std: mean and std of height_p98 over the second half of the
   frames (the height of a bouncing liquid, which one frame samples at a random phase, and
-  its oscillation).
+  its oscillation);
+- energy_growth, energy_growth_max: for a model with a conserved observable
+  (ModelSpec.conserved: the ddr energy), its relative growth (E - E_ref) / |E_ref| at the
+  last frame and the largest over the run, E_ref as `run` prints it (blank otherwise); the
+  member heated when energy_growth_max exceeds the model's heating limit.
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ from sphcli.scenario.reading import parse_toml_text
 
 METRICS = ("kinetic_energy", "mean_density", "max_density", "mean_nn_distance",
            "occupied_area", "height_p98", "outside_box", "ke_cv", "height_p98_mean",
-           "height_p98_std")
+           "height_p98_std", "energy_growth", "energy_growth_max")
 SUMMARY_CSV = "summary.csv"
 SUMMARY_PARQUET = "summary.parquet"
 
@@ -46,12 +50,31 @@ def occupied_area(x: np.ndarray, cell: float) -> float:
     return float(np.unique(ij, axis=0).shape[0] * cell * cell)
 
 
+def _stored_scenario(scenario_toml: str):
+    source = "parameters/scenario"
+    return validate_document(parse_toml_text(scenario_toml, source), source).scenario
+
+
 def search_radius(scenario_toml: str) -> float:
     """The model's interaction radius (ModelSpec.reach: ddr.radius, the wcsph kernel
     support), from a stored resolved scenario."""
-    source = "parameters/scenario"
-    sc = validate_document(parse_toml_text(scenario_toml, source), source).scenario
+    sc = _stored_scenario(scenario_toml)
     return spec_of(sc).reach(sc)
+
+
+def energy_growth(tr) -> tuple[float, float]:
+    """(growth at the last frame, largest growth) of the stored scenario's conserved
+    observable over an open Trajectory's frames; NaN when the model declares none."""
+    sc = _stored_scenario(tr.scenario_toml)
+    conserved = spec_of(sc).conserved(sc)
+    if conserved is None or conserved.observable not in tr.observables():
+        return math.nan, math.nan
+    track = conserved.track()
+    for step, value in zip(tr.steps(), tr.observable(conserved.observable)[1]):
+        track.add(int(step), float(value))
+    if track.reference is None:
+        return math.nan, math.nan
+    return float(track.last), float(track.max_growth)
 
 
 def member_metrics(path: str | Path, radius: float | None = None) -> dict:
@@ -82,6 +105,7 @@ def member_metrics(path: str | Path, radius: float | None = None) -> dict:
             heights = np.array([height_percentile(tr.positions(k), 98.0) for k in half])
             out["height_p98_mean"] = float(heights.mean())
             out["height_p98_std"] = float(heights.std())
+        out["energy_growth"], out["energy_growth_max"] = energy_growth(tr)
     return out
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from sphcli.io.reader import Trajectory
+from sphcli.sweep.summary import member_metrics
 from tests.helpers import THESIS, invoke
 
 # The thesis scene at its old 4 sub-steps heats: +2.1 % energy by step 1000 (measured); a
@@ -49,6 +50,10 @@ def test_warn_prints_one_line_and_exits_0(tmp_path):
         summary = json.loads(tr.attrs["summary"]) if "summary" in tr.attrs else None
     if summary is not None:
         assert summary["conserved"]["heating_step"] == steps[first]
+    # a sweep's summary.csv carries the same drift (sweep/summary.py)
+    metrics = member_metrics(out)
+    assert metrics["energy_growth"] == pytest.approx(g[-1], rel=1e-9)
+    assert metrics["energy_growth_max"] == pytest.approx(g.max(), rel=1e-9)
 
 
 def test_warn_is_printed_even_when_quiet(tmp_path):

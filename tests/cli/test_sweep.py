@@ -284,7 +284,7 @@ def test_failure_isolation_pool_summary_and_contact_sheet(tmp_path, tiny):
     metrics = member_metrics(out / good["path"])
     for k in ("kinetic_energy", "mean_density", "max_density", "mean_nn_distance",
               "occupied_area", "height_p98", "outside_box", "ke_cv", "height_p98_mean",
-              "height_p98_std"):
+              "height_p98_std", "energy_growth", "energy_growth_max"):
         assert row[k] == pytest.approx(metrics[k], rel=1e-8), k
     assert row["particle_steps_per_s"] > 0 and row["wall_time_s"] > 0
     assert summary[bad[0]["run_id"]]["status"] == "diverged"
