@@ -7,11 +7,17 @@ with simulation.model = "dfsph"), dx 0.02 to t = 1 s, in the same run, one threa
   density: compression c_i = max(rho_i / rho0 - 1, 0), its mean over the fluid (averaged
   over the frames after t = 0, and its largest frame value) and its largest particle value;
 - the time steps (mean dt = simulated time / steps) and their ratio; DFSPH's density and
-  divergence iterations per step.
+  divergence iterations per step;
+- where a DFSPH step's time goes, timed on the final state of its run (median of 50 calls
+  each): the neighbourhood (sort, pair list with rho, A_i and the rate), the non-pressure
+  accelerations, one solver iteration (kick + rate/update), and the step they add up to
+  at the run's iteration counts (2 warm-start kicks and rates included).
 
     python -m benchmarks.bench_dfsph [--json out.json] [--spacing 0.02] [--t-end 1.0]
+                                     [--repeats 3]
 
-Timings on a shared machine are noisy; the figure is the median of --repeats runs.
+Timings on a shared machine are noisy: each model runs --repeats times (alternating), and
+the figure is the median run by wall time (the runs are listed in the JSON).
 """
 
 from __future__ import annotations
@@ -54,6 +60,42 @@ class Stats:
         pass
 
 
+def _median_time(fn, calls: int = 50) -> float:
+    times = []
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def breakdown(m) -> dict:
+    """Seconds per call of a DFSPH step's parts on the model's current state (copies of
+    the state, so the model is not advanced)."""
+    from sphcli.models.dfsph import kernels as K
+
+    v = m.v.copy()
+    beta = np.zeros(m.n)
+    db = np.full(m.n, 1e-6)
+    drho = np.zeros(m.n)
+    dt = float(m.clock[1]) or 1e-3
+
+    def iteration():
+        K.pressure_kick(dt, m.prm, m.nbr, m.gxs, m.gys, m.n_fluid, m.gw, db, beta, v)
+        K._error(v, m.prm, m.nbr, m.gxs, m.gys, m.n_fluid, m.gw, True, m.rho, drho, m.afac,
+                 beta, dt, True, False, 0.5, 0.0, db.copy(), m.block_err)
+
+    def accelerations():
+        K.accelerations(m.x, m.xw, v, m.rho, m.beta_d, m.beta_v, m.prm, m.nbr, m.gxs, m.gys,
+                        m.count, m.n_fluid, m.a.copy(), m.viscous)
+
+    out = {"neighbourhood_s": _median_time(m._neighbourhood),
+           "accelerations_s": _median_time(accelerations),
+           "iteration_s": _median_time(iteration),
+           "pairs_per_particle": float(m.count.mean())}
+    return out
+
+
 def one(model: str, spacing: float, t_end: float) -> dict:
     sets = [("simulation.model", model), ("simulation.spacing", spacing),
             ("simulation.t_end", t_end), ("output.fields", ["density"])]
@@ -74,6 +116,12 @@ def one(model: str, spacing: float, t_end: float) -> dict:
     if st.iters_d:
         out["density_iterations_per_step"] = statistics.fmean(st.iters_d)
         out["divergence_iterations_per_step"] = statistics.fmean(st.iters_v)
+        b = breakdown(m)
+        iters = out["density_iterations_per_step"] + out["divergence_iterations_per_step"] + 2
+        b["step_from_parts_s"] = (b["neighbourhood_s"] + b["accelerations_s"]
+                                  + iters * b["iteration_s"])
+        b["step_measured_s"] = wall / max(1, m.step)
+        out["breakdown"] = b
     return out
 
 
@@ -82,11 +130,13 @@ def main() -> dict:
     ap.add_argument("--json", default=None)
     ap.add_argument("--spacing", type=float, default=0.02)
     ap.add_argument("--t-end", type=float, default=1.0)
-    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args()
     driver.set_threads(1)
-    runs = {m: [one(m, a.spacing, a.t_end) for _ in range(a.repeats)]
-            for m in ("wcsph", "dfsph")}
+    runs = {"wcsph": [], "dfsph": []}
+    for _ in range(a.repeats):  # alternating, so a change in the machine's load hits both
+        for m in ("wcsph", "dfsph"):
+            runs[m].append(one(m, a.spacing, a.t_end))
     best = {m: sorted(r, key=lambda x: x["wall_per_simulated_s"])[len(r) // 2]
             for m, r in runs.items()}
     w, d = best["wcsph"], best["dfsph"]
@@ -100,7 +150,8 @@ def main() -> dict:
     }
     report = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(),
               "machine": platform.node(), "threads": 1, "spacing": a.spacing,
-              "t_end": a.t_end, "runs": runs, "summary": summary}
+              "t_end": a.t_end, "statistic": f"median of {a.repeats} runs by wall time",
+              "runs": runs, "summary": summary}
     for m in ("wcsph", "dfsph"):
         r = best[m]
         extra = (f", {r['density_iterations_per_step']:.2f} density + "
@@ -111,11 +162,16 @@ def main() -> dict:
               f"s, compression mean {r['compression_mean_over_frames']:.3g} (worst frame "
               f"{r['compression_mean_worst_frame']:.3g}), max particle "
               f"{r['compression_max_particle']:.3g}{extra}")
+    b = best["dfsph"]["breakdown"]
+    print(f"dfsph step {1e3 * b['step_measured_s']:.2f} ms: neighbourhood "
+          f"{1e3 * b['neighbourhood_s']:.2f} ms, accelerations {1e3 * b['accelerations_s']:.2f} "
+          f"ms, one iteration {1e3 * b['iteration_s']:.3f} ms ({b['pairs_per_particle']:.1f} "
+          f"pairs per particle); the parts add up to {1e3 * b['step_from_parts_s']:.2f} ms")
     print(f"dfsph / wcsph: {summary['speedup_wall_per_simulated_s']:.2f}x faster per simulated "
           f"second, dt ratio {summary['dt_ratio']:.1f}, mean compression "
           f"{summary['incompressibility_ratio_mean']:.1f}x lower, max particle compression "
-          f"{summary['incompressibility_ratio_max_particle']:.1f}x lower (1 thread, shared "
-          f"machine)")
+          f"{summary['incompressibility_ratio_max_particle']:.1f}x lower (1 thread, median of "
+          f"{a.repeats} runs)")
     if a.json:
         Path(a.json).write_text(json.dumps(report, indent=1))
     return report

@@ -41,6 +41,17 @@ def run_model(m: DFSPHModel):
     return result, frames
 
 
+def _kick_and_rate(m, db, dt):
+    """The velocity a pressure increment db gives from rest, and the density rate of it."""
+    v = np.zeros_like(m.v)
+    beta = np.zeros(m.n)
+    K.pressure_kick(dt, m.prm, m.nbr, m.gxs, m.gys, m.n_fluid, m.gw, db, beta, v)
+    drho = np.zeros(m.n)
+    K._update(v, m.prm, m.nbr, m.gxs, m.gys, m.n_fluid, m.gw, True, m.rho, drho, m.afac,
+              beta, dt, True, False, 1.0, 0.0, np.zeros(m.n), m.block_err)
+    return v, drho
+
+
 def test_solver_factor_is_the_exact_self_response():
     """A_i = 1 / (m^2 D_i) is the inverse of how much a unit beta at particle i alone
     changes its own predicted density over dt (kick, then rate): the diagonal the Jacobi
@@ -48,24 +59,33 @@ def test_solver_factor_is_the_exact_self_response():
     in the interior the responses sum to zero (mass is conserved)."""
     sc = load_scenario(TANK, [("simulation.spacing", 0.05)]).scenario
     m = DFSPHModel(sc)
-    ncx, ncy, reach = m.grid_i
     x = m.x - m.offset
     dt = 1e-3
     for target in [(0.5, 0.5), (0.025, 0.5), (0.5, 0.025)]:
         i = int(np.argmin(np.hypot(x[:, 0] - target[0], x[:, 1] - target[1])))
-        v = np.zeros_like(m.v)
-        m.lanes[K.L_VX] = 0.0
-        m.lanes[K.L_VY] = 0.0
-        m.lanes[K.L_B] = 0.0
-        m.lanes[K.L_B, i] = 1.0
-        K.pressure_kick(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach,
-                        m.cell_start, m.wall_start, dt, v)
-        drho = np.zeros(m.n)
-        K.density_rate(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach,
-                       m.cell_start, m.wall_start, drho)
+        db = np.zeros(m.n)
+        db[i] = 1.0
+        _, drho = _kick_and_rate(m, db, dt)
         assert drho[i] * dt == pytest.approx(-dt * dt / m.afac[i], rel=1e-9)
         if target == (0.5, 0.5):  # far from walls, a pressure only moves density around
             assert abs(drho.sum()) < 1e-9 * abs(drho[i])
+
+
+def test_pair_list_matches_brute_force_density():
+    """rho_i = m sum_j W_ij from the pair list equals the O(N^2) sum over every fluid and
+    wall particle (tests/naive.py style), after the fluid has moved off the lattice."""
+    from sphcli.numerics.sph_kernels import W
+
+    sc = load_scenario(DAM, DFSPH + [("simulation.spacing", 0.1),
+                                     ("simulation.t_end", 0.2)]).scenario
+    m = DFSPHModel(sc)
+    while m.time < 0.2 - 1e-12:
+        assert m.advance(1000) is None
+    pts = np.concatenate([m.x, m.xw])
+    r = np.hypot(*(m.x[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    rho = m.mass * W(m.kid, r.ravel(), m.h).reshape(r.shape).sum(axis=1)
+    assert np.allclose(m.rho, rho, rtol=1e-12, atol=0)
+    assert m.count.max() <= m.nbr.shape[1]
 
 
 def test_uniform_pressure_exerts_no_force_on_the_initial_lattice():
@@ -73,15 +93,36 @@ def test_uniform_pressure_exerts_no_force_on_the_initial_lattice():
     initial lattice (interior, side walls and floor alike): walls continue the lattice."""
     sc = load_scenario(TANK, [("simulation.spacing", 0.05)]).scenario
     m = DFSPHModel(sc)
-    ncx, ncy, reach = m.grid_i
     x = m.x - m.offset
     below = x[:, 1] < 0.8  # away from the free surface (missing neighbours there)
-    m.lanes[K.L_B] = 0.0
-    m.lanes[K.L_B, :m.n] = 0.01
-    v = np.zeros_like(m.v)
-    K.pressure_kick(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach,
-                    m.cell_start, m.wall_start, 1e-3, v)
+    v, _ = _kick_and_rate(m, np.full(m.n, 0.01), 1e-3)
     assert np.abs(v[below]).max() < 1e-12
+
+
+def test_hydrostatic_pressure_holds_the_lattice_at_the_walls():
+    """The hydrostatic field beta_i = rho0 |g| (H - y_i) / rho0^2 on the initial lattice,
+    with the walls' hydrostatic term (Adami et al. 2012), balances gravity at the side walls
+    and the floor as in the interior: without the term the wall columns lacked the wall
+    half of the vertical gradient (they slid down at about dt g / 7 per step)."""
+    sc = load_scenario(TANK, [("simulation.spacing", 0.05)]).scenario
+    m = DFSPHModel(sc)
+    x = m.x - m.offset
+    g = 9.81
+    beta = g * (1.0 - x[:, 1]) / 1000.0  # p / rho0^2, p = rho0 g (H - y)
+    m.beta_d[:] = beta
+    K.accelerations(m.x, m.xw, m.v, m.rho, m.beta_d, m.beta_v, m.prm, m.nbr, m.gxs, m.gys,
+                    m.count, m.n_fluid, m.a, m.viscous)
+    dt = 1e-3
+    v, _ = _kick_and_rate(m, beta, dt)
+    net = m.a + v / dt  # gravity + walls' term + the pressure's acceleration
+    deep = x[:, 1] < 0.7
+    wall = deep & ((x[:, 0] < 0.15) | (x[:, 0] > 0.85) | (x[:, 1] < 0.15))
+    inner = deep & ~wall
+    # the interior sets the scale: Wendland at h = 1.3 dx has a gradient moment of 0.964
+    # (docs/validation.md), so the lattice's own residual is a few % of g
+    assert np.abs(net[inner, 1]).max() < 0.06 * g
+    assert np.abs(net[wall, 1]).max() < 0.06 * g, np.abs(net[wall, 1]).max() / g
+    assert np.abs(net[wall, 0]).max() < 0.06 * g
 
 
 def reduced(path, t_end, extra=()):
@@ -120,13 +161,18 @@ def test_reduced_tank_holds_density_and_stays_in_the_box():
     assert ob["kinetic_energy"].max() < 1e-2 * 1000 * 9.81 * 1.0 * 1.0 / 2
 
 
-@pytest.mark.parametrize("extra", [[], [("dfsph.warm_start", False)]], ids=["warm", "cold"])
+@pytest.mark.parametrize("extra", [
+    [], pytest.param([("dfsph.warm_start", False)], marks=pytest.mark.validate)],
+    ids=["warm", "cold"])
 def test_files_are_bit_identical_with_one_and_two_threads(tmp_path, extra):
     """The same run in two processes, NUMBA_NUM_THREADS = 1 and 2 (--threads 1 and 2): the
     stored positions and every observable (the solver's mean density error, which decides
-    when it stops, included) are the same bytes."""
+    when it stops, included) are the same bytes. 0.12 s of the dam break: 5 frames, about
+    45 steps (the solver variant without warm start runs in make validate: the same
+    kernels, so a second process pair only costs time)."""
     sets = ["--set", "simulation.model=dfsph", "--set", "simulation.spacing=0.05",
-            "--set", "simulation.t_end=0.3", "--set", "output.precision=float64"]
+            "--set", "simulation.t_end=0.12", "--set", "output.interval=0.03",
+            "--set", "output.precision=float64"]
     for k, v in extra:
         sets += ["--set", f"{k}={str(v).lower()}"]
     out = {}
@@ -143,7 +189,7 @@ def test_files_are_bit_identical_with_one_and_two_threads(tmp_path, extra):
                    if isinstance(f[f"observables/{k}"], h5py.Group)}
         out[threads] = (pos, obs)
     (p1, o1), (p2, o2) = out[1], out[2]
-    assert p1.shape[0] > 5 and p1.tobytes() == p2.tobytes()
+    assert p1.shape[0] == 5 and p1.tobytes() == p2.tobytes()
     assert o1.keys() == o2.keys() and "density_error_mean" in o1
     for k in o1:
         assert o1[k].tobytes() == o2[k].tobytes(), k
@@ -191,5 +237,5 @@ def test_checkpoint_restore_continues_bit_for_bit():
     c = DFSPHModel(sc)
     c.restore_state(state)
     steps(c, 40)
-    for name in ("x", "v", "ids", "beta_d", "beta_v", "rho", "clock", "stats"):
+    for name in ("x", "v", "ids", "beta_d", "beta_v", "rho", "afac", "clock", "stats"):
         assert getattr(a, name).tobytes() == getattr(c, name).tobytes(), name

@@ -1,17 +1,16 @@
 """DFSPH validation at full size (`make validate`), the targets of issue 18 point 3:
 mean density error <= 0.1 % in the dam break and the tank at dx 0.02, zero leaks, the
 dam-break leading edge within 5 % of Martin & Moyce (1952), and the tank's per-row
-hydrostatic pressure error. Targets the solver does not meet yet are strict xfails that
-state the measured figure (they fail loudly once met, so the mark must then go).
+hydrostatic pressure error and drift (issue 16's targets for wcsph: <= 1 % per row, < 0.2 dx
+drift). Targets the solver does not meet yet are strict xfails that state the measured
+figure (they fail loudly once met, so the mark must then go).
 
-The leading edge here is a stand-in until sphcli/numerics/fronts.py lands (issue 16): the
-largest x of the connected bulk (particles linked at distances < 1.5 dx) that holds the
-particle nearest the back-wall corner."""
+The leading edge is the surge_front observable, the largest x of the connected bulk
+(sphcli/numerics/fronts.py, as wcsph's), compared by sphcli/studies/experiments.py."""
 
 from __future__ import annotations
 
 import math
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -20,35 +19,13 @@ import pytest
 from sphcli.models import load_scenario
 from sphcli.models.registry import build_model
 from sphcli.run.driver import run, set_threads
-from sphcli.studies.experiments import MARTIN_MOYCE_1952
+from sphcli.studies.experiments import MARTIN_MOYCE_1952, front_deviation
 
 pytestmark = pytest.mark.validate
 
 ROOT = Path(__file__).resolve().parents[2]
 DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
 TANK = ROOT / "scenarios" / "validation" / "dfsph_tank.toml"
-
-
-def leading_edge(x: np.ndarray, dx: float) -> float:
-    link = 1.5 * dx
-    cells = defaultdict(list)
-    keys = np.floor(x / link).astype(np.int64)
-    for i, (a, b) in enumerate(keys):
-        cells[(a, b)].append(i)
-    start = int(np.argmin(x[:, 0] + x[:, 1]))
-    seen = np.zeros(len(x), bool)
-    seen[start] = True
-    stack = [start]
-    while stack:
-        i = stack.pop()
-        a, b = keys[i]
-        for da in (-1, 0, 1):
-            for db in (-1, 0, 1):
-                for j in cells.get((a + da, b + db), ()):
-                    if not seen[j] and np.hypot(*(x[j] - x[i])) < link:
-                        seen[j] = True
-                        stack.append(j)
-    return float(x[seen, 0].max())
 
 
 def frames_of(path, sets):
@@ -94,18 +71,17 @@ def test_dam_break_mean_density_error_and_leaks(dam):
 
 
 @pytest.mark.xfail(strict=True, reason="measured mean |Z - Z_exp| / Z_exp over T in [1, 3]: "
-                   "9.2 % (a = 2.25 in) and 7.3 % (a = 1.125 in) at dx 0.02 (front ahead)")
+                   "9.8 % (a = 2.25 in) and 7.8 % (a = 1.125 in) at dx 0.02, the run ahead "
+                   "(wcsph: 8.3 / 6.5 %; the experiment's gate delay, docs/validation.md)")
 def test_dam_break_leading_edge_within_5_percent_of_martin_moyce(dam):
     sc, frames = dam
     a = sc.fluid[0].region[2]
     g = math.hypot(*sc.sph.gravity)
     t = np.array([f.time for f in frames])
-    z = np.array([leading_edge(f.position, sc.simulation.spacing) for f in frames]) / a
-    big_t = t * math.sqrt(2 * g / a)
-    for name, pts in MARTIN_MOYCE_1952.items():
-        sel = (pts[:, 0] >= 1.0) & (pts[:, 0] <= 3.0)
-        dev = np.abs(np.interp(pts[sel, 0], big_t, z) - pts[sel, 1]) / pts[sel, 1]
-        assert dev.mean() <= 0.05, (name, dev)
+    front = np.array([f.observables["surge_front"] for f in frames])
+    dev = front_deviation(t, front, a, g)
+    for name in MARTIN_MOYCE_1952:
+        assert dev[name]["mean"] <= 0.05, (name, dev[name]["mean"])
 
 
 def test_tank_mean_density_error_and_leaks(tank):
@@ -115,17 +91,19 @@ def test_tank_mean_density_error_and_leaks(tank):
     assert max(f.observables["leaks"] for f in frames) == 0
 
 
-@pytest.mark.xfail(strict=True, reason="measured: per-row error 65 % mean, 175 % max over "
-                   "t in [1, 2] s; pressure "
-                   "builds only where a step compresses, and the Jacobi iteration carries it "
-                   "about one support per iteration, so the upper column carries none")
+@pytest.mark.xfail(strict=True, reason="measured 2026-12-17: per-row error 8.2 % mean, 15 % max "
+                   "over t in [1, 2] s (65 % / 175 % before the walls' hydrostatic term and "
+                   "the momentum): the Jacobi solve leaves the deep column's pressure short "
+                   "within its tolerance, and a converged solve keeps a row checkerboard of "
+                   "about 3 % (docs/models/dfsph.md)")
 def test_tank_per_row_pressure_error_below_1_percent(tank):
     _, frames = tank
     late = [f.observables["hydrostatic_error"] for f in frames if f.time >= 1.0]
     assert max(late) <= 0.01, max(late)
 
 
-@pytest.mark.xfail(strict=True, reason="measured: drift up to 4.9 dx between t = 1 and 2 s")
+@pytest.mark.xfail(strict=True, reason="measured 2026-12-17: drift up to 1.35 dx (mean 0.35 dx) "
+                   "between t = 1 and 2 s (4.9 dx before the walls' hydrostatic term)")
 def test_tank_particles_drift_less_than_a_fifth_of_dx(tank):
     sc, frames = tank
     t = np.array([f.time for f in frames])

@@ -17,20 +17,24 @@ from sphcli.models.base import Model
 from sphcli.models.dfsph import kernels as K
 from sphcli.models.state import check_state
 from sphcli.models.walls import wall_layers, wall_particles
+from sphcli.numerics.fronts import leading_edge
 from sphcli.numerics.grid import counting_sort, grid_shape
-from sphcli.numerics.lanes import padded_rows
 from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR, lattice_sum, normalisation
 from sphcli.scenario.geometry import inside_obstacles, obstacle_depth
 from sphcli.scenario.limits import frame_value_problem
 from sphcli.scenario.schema import Scenario
 
-# wide cells (one support): long row spans fill the 16-lane chunks (as wcsph measured)
+# cells one support wide (3 x 3 cells searched when the pairs are listed)
 CELLS_PER_SUPPORT = 1
 CELLS_PER_PARTICLE = 16
-MAX_CHUNKS = 64
-# solver variant (kernels.solve): warm-start fraction, everywhere (1) or where compressed
-# (0), signed projected residuals (1) or clamped (0), relaxation
-WARM_FRACTION, WARM_EVERYWHERE, SIGNED, OMEGA = 0.5, 0.0, 0.0, 1.0
+# the solves' variant (kernels.solve; the ones measured: docs/models/dfsph.md): the
+# warm-start fraction of the previous pressure (SPlisHSPlasH's 0.5; the full pressure made
+# the tank oscillate), residuals clamped at 0 (1: signed, projected Jacobi; 2: signed where
+# rho >= 0.99 rho0), the divergence solve's relaxation (its momentum is 0)
+WARM_D, SIGNED_D, WARM_V, SIGNED_V, OMEGA_V = 0.5, 0, 0.5, 0, 1.0
+# pair-list slots per particle to start with: the lattice's pairs within the support
+# (fluid and walls) times this; a longer list is made when a particle has more
+PAIR_SLACK = 1.5
 LIMITERS = {K.LIMIT_CFL: "cfl", K.LIMIT_FORCE: "force", K.LIMIT_VISCOUS: "viscous",
             K.LIMIT_CAP: "dt_max", K.LIMIT_FIXED: "fixed"}
 BASE_OBSERVABLES = ("kinetic_energy", "density_error_mean", "density_error_max",
@@ -90,6 +94,15 @@ def fluid_particles(sc: Scenario, rng: np.random.Generator) -> tuple[np.ndarray,
     return x[keep], v[keep]
 
 
+def lattice_pairs(support: float, dx: float) -> int:
+    """Sites of a square lattice of spacing dx within `support` of a site (itself
+    excluded): a particle's pairs in the interior at rest."""
+    k = int(math.ceil(support / dx))
+    i = np.arange(-k, k + 1)
+    r2 = (i[:, None] ** 2 + i[None, :] ** 2) * dx * dx
+    return int(np.count_nonzero(r2 < support * support)) - 1
+
+
 def parameter_vector(sc: Scenario, kid: int, h: float, mass: float) -> np.ndarray:
     """Every number the kernels take (kernels.P_*)."""
     p, d = sc.sph, sc.dfsph
@@ -114,10 +127,14 @@ def parameter_vector(sc: Scenario, kid: int, h: float, mass: float) -> np.ndarra
     prm[K.P_TOL_V] = d.divergence_tolerance
     prm[K.P_MAX_IT] = d.max_iterations
     prm[K.P_MIN_IT] = d.min_iterations
-    prm[K.P_WARM] = WARM_FRACTION if d.warm_start else 0.0
-    prm[K.P_WARM_ALL] = WARM_EVERYWHERE
-    prm[K.P_SIGNED] = SIGNED
-    prm[K.P_OMEGA] = OMEGA
+    prm[K.P_WARM] = WARM_D if d.warm_start else 0.0
+    prm[K.P_WARM_V] = WARM_V if d.warm_start else 0.0
+    prm[K.P_SIGNED] = SIGNED_D
+    prm[K.P_SIGNED_V] = SIGNED_V
+    prm[K.P_OMEGA] = d.relaxation
+    prm[K.P_OMEGA_V] = OMEGA_V
+    prm[K.P_MU] = d.momentum
+    prm[K.P_SUPPORT] = SUPPORT_FACTOR[kid] * h
     prm[K.P_DIV_ON] = 1.0 if d.divergence_solve else 0.0
     prm[K.P_MAX_DISP] = h
     return prm
@@ -181,28 +198,29 @@ class DFSPHModel(Model):
         self.ids = np.arange(self.n, dtype=np.int64)
         self.cell_start = np.zeros(ncx * ncy + 1, np.int64)
         self.xw, self.wall_start = self._sorted_walls(xw + self.offset, ncx, ncy)
-        self.lanes = padded_rows(K.N_LANE_ROWS, self.n, np.float64)
-        self.wlanes = padded_rows(K.N_WALL_ROWS, self.n_walls, np.float64)
-        self.wlanes[K.W_X, :self.n_walls] = self.xw[:, 0]
-        self.wlanes[K.W_Y, :self.n_walls] = self.xw[:, 1]
-        self.wlanes[K.W_RHO, :] = p.rest_density
+        cap = int(PAIR_SLACK * lattice_pairs(self.support, dx)) + K.PAIR_MARGIN
+        self.nbr = np.zeros((self.n, cap), np.int32)  # the pair list (kernels.pair_list)
+        self.gxs = np.zeros((self.n, cap))
+        self.gys = np.zeros((self.n, cap))
+        self.count = np.zeros(self.n, np.int64)
+        self.n_fluid = np.zeros(self.n, np.int64)
+        self.gw = np.zeros((self.n, 2))
         self.x_tmp = np.empty_like(self.x)
         self.v_tmp = np.empty_like(self.v)
         self.ids_tmp = np.empty_like(self.ids)
-        self.s_tmp = np.empty(self.n)
-        self.s_tmp2 = np.empty(self.n)
+        self.s_tmp = np.empty((self.n, 2))
         self.keys = np.empty(self.n, np.int64)
         self.order = np.empty(self.n, np.int64)
         self.rho = np.zeros(self.n)
         self.afac = np.zeros(self.n)
         self.drho = np.zeros(self.n)
-        self.res = np.zeros(self.n)
+        self.db = np.zeros(self.n)
         self.beta_d = np.zeros(self.n)  # the last solves' total beta = p / rho^2
         self.beta_v = np.zeros(self.n)
         self.flag = np.zeros(self.n, np.int8)
-        n_chunks = max(1, min(MAX_CHUNKS, self.n // 256))
-        self.chunk_out = np.zeros(n_chunks)
-        self.chunk_max = np.zeros((n_chunks, 2))
+        n_blocks = (self.n + K.BLOCK - 1) // K.BLOCK
+        self.block_err = np.zeros(n_blocks)
+        self.block_max = np.zeros((n_blocks, 2))
         # a term the scene does not declare is passed as None: compiled out
         self.viscous = np.zeros(1) if p.alpha > 0 else None
         self.prm = parameter_vector(sc, self.kid, self.h, self.mass)
@@ -228,11 +246,11 @@ class DFSPHModel(Model):
         return np.ascontiguousarray(xw[order] if n else xw.reshape(0, 2)), start
 
     def _neighbourhood(self) -> None:
-        K.neighbourhood(self.kid, self.x, self.v, self.ids, self.beta_d, self.beta_v, self.prm,
-                        self.grid_i, self.inv_cell, self.cell_start, self.wall_start,
-                        self.x_tmp, self.v_tmp, self.ids_tmp, self.s_tmp, self.s_tmp2,
-                        self.keys, self.order, self.lanes, self.wlanes, self.rho, self.afac,
-                        self.drho)
+        self.nbr, self.gxs, self.gys = K.neighbourhood(
+            self.kid, self.x, self.v, self.ids, self.beta_d, self.beta_v, self.prm,
+            self.grid_i, self.inv_cell, self.cell_start, self.wall_start, self.xw, self.x_tmp,
+            self.v_tmp, self.ids_tmp, self.s_tmp, self.keys, self.order, self.nbr, self.gxs,
+            self.gys, self.count, self.n_fluid, self.gw, self.rho, self.afac, self.drho)
 
     def _initial_errors(self) -> None:
         """The divergence error of the initial state over the step the run would take."""
@@ -291,13 +309,13 @@ class DFSPHModel(Model):
         return int(remaining) // self.every + 2
 
     def advance(self, n_steps: int) -> Divergence | None:
-        done, landed, n_bad = K.advance(
-            self.kid, self.x, self.v, self.a, self.ids, self.beta_d, self.beta_v, self.prm,
-            self.grid_i, self.inv_cell, self.cell_start, self.wall_start, self.x_tmp,
-            self.v_tmp, self.ids_tmp, self.s_tmp, self.s_tmp2, self.keys, self.order,
-            self.lanes, self.wlanes, self.rho, self.afac, self.drho, self.res, self.viscous,
-            self.clock, self.stats, n_steps, self._next_output_time(), self.flag,
-            self.chunk_out, self.chunk_max)
+        done, landed, n_bad, self.nbr, self.gxs, self.gys = K.advance(
+            self.kid, self.x, self.v, self.a, self.ids, self.beta_d, self.beta_v,
+            self.prm, self.grid_i, self.inv_cell, self.cell_start, self.wall_start, self.xw,
+            self.x_tmp, self.v_tmp, self.ids_tmp, self.s_tmp, self.keys, self.order,
+            self.nbr, self.gxs, self.gys, self.count, self.n_fluid, self.gw, self.rho,
+            self.afac, self.drho, self.db, self.viscous, self.clock, self.stats, n_steps,
+            self._next_output_time(), self.flag, self.block_err, self.block_max)
         self.step += int(done)
         self._frame_due = bool(landed)
         if n_bad == 0:
@@ -322,7 +340,7 @@ class DFSPHModel(Model):
         return Divergence(step, criterion, value, self.h, ids[:1000], msg)
 
     # --- checkpoints ---------------------------------------------------------------------------
-    _STATE = ("x", "v", "ids", "beta_d", "beta_v", "rho", "afac", "drho", "clock", "stats")
+    _STATE = ("x", "v", "ids", "beta_d", "beta_v", "clock", "stats")
 
     def checkpoint_state(self) -> dict[str, np.ndarray]:
         """Everything that evolves, as copies: x, v, ids in internal cell order, the
@@ -412,7 +430,8 @@ class DFSPHModel(Model):
                "density_iterations": float(st[K.S_ITER_D] / steps),
                "divergence_iterations": float(st[K.S_ITER_V] / steps),
                "capped_steps": float(st[K.S_CAPPED]),
-               "surge_front": float(np.percentile(x[:, 0], 99)),
+               # the leading edge of the connected bulk (sphcli/numerics/fronts.py, as wcsph)
+               "surge_front": leading_edge(x, self.dx),
                "dt": float(self.clock[1]),
                "dt_limit": float(self.clock[2]),
                "leaks": float(np.count_nonzero(depth > 0.5 * self.dx)),

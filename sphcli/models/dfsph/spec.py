@@ -7,12 +7,19 @@ import math
 
 import numpy as np
 
-from sphcli.models.base import CostFacts, ExportFacts, Knob, Lattice, ModelSpec, StabilityFacts
+from sphcli.models.base import (
+    CostFacts,
+    ExportFacts,
+    ExternalReference,
+    Knob,
+    Lattice,
+    ModelSpec,
+    StabilityFacts,
+)
 from sphcli.models.dfsph import kernels as K
 from sphcli.models.dfsph.model import (
     CELLS_PER_PARTICLE,
     CELLS_PER_SUPPORT,
-    MAX_CHUNKS,
     UNITS,
     DFSPHModel,
     geometry,
@@ -350,7 +357,7 @@ class DFSPHSpec(ModelSpec):
                          substeps=1, frames=frames, dt=dt, open_lattice=True,
                          reach_name="kernel support", calibration=doc, calibration_key=key,
                          grid_bytes=2.0 * 8 * (ncx * ncy + 1),
-                         extra_bytes=3.0 * 8 * max(1, min(MAX_CHUNKS, n // 256)),
+                         extra_bytes=3.0 * 8 * (n // K.BLOCK + 1),
                          step_seconds=1.7e-9 * ncx * ncy)
 
     def field_range(self, sc: Scenario, field: str) -> tuple[float, float]:
@@ -388,6 +395,21 @@ class DFSPHSpec(ModelSpec):
         if sc.reference is not None and sc.reference.case == "hydrostatic":
             return "hydrostatic_error"
         return "surge_front"
+
+    def external_reference(self, sc: Scenario) -> ExternalReference | None:
+        """The [reference] cases, as wcsph's (the same observables, so a ladder that varies
+        simulation.model measures every rung against one reference)."""
+        case = sc.reference.case if sc.reference is not None else None
+        if case == "hydrostatic":
+            return ExternalReference("hydrostatic_error", "value",
+                                     "the analytic hydrostatic profile rho0 |g| (H - y)",
+                                     "analytic_profile", exact=True)
+        if case == "dam_break":
+            x0, _, x1, _ = sc.fluid[0].region
+            return ExternalReference("surge_front", "dam_break_front",
+                                     "Martin & Moyce 1952 (both columns)", "martin_moyce_1952",
+                                     (x1 - x0, math.hypot(*sc.sph.gravity)))
+        return None
 
     def benchmark_document(self, n: int, substeps: int = 1,
                            precision: str = "float64") -> dict | None:
