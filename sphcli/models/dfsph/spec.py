@@ -206,7 +206,10 @@ class DFSPHSpec(ModelSpec):
             out.append(("output.fields", f"expected fields of model \"dfsph\" "
                         f"({', '.join(FIELDS)}), got {', '.join(bad)}"))
         d = sc.dfsph
-        if d.dt is not None and "cfl" in d.model_fields_set:
+        # a sweep member is the resolved scenario, which writes every default: only a cfl
+        # other than the default conflicts with a fixed dt
+        if d.dt is not None and "cfl" in d.model_fields_set \
+                and d.cfl != DFSPH.model_fields["cfl"].default:
             out.append(("dfsph.dt", "expected either dfsph.dt (fixed) or dfsph.cfl "
                         "(adaptive), not both"))
         if d.min_iterations > d.max_iterations:
