@@ -4,11 +4,20 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from sphcli.scenario.schema import F, Finite, Strict, Vec2
 
 _Strict = Strict
+
+
+# The default smoothing length h / dx of each kernel (docs/validation.md, "WCSPH terms and
+# the tank at rest"; tank at rest, continuity density, delta-SPH 0.1, gravity ramp 0.5 s,
+# dx 0.02, drift from 2 to 10 s). Wendland: 2 dx holds it (drift 0.144 dx, per-row pressure
+# error 0.35 %); at 1.5 and 1.7 dx the lattice reorganised (0.56 / 1.41 dx). No h measured
+# held it for the others, so they keep 1.3: cubic 1.3 drifted 1.48 dx (2 dx: 2.44),
+# poly6/spiky 2.4 drifted 0.90 dx, Gaussian 1.3 drifted 0.87 dx (at dx 0.04).
+H_FACTOR = {"wendland": 2.0, "cubic": 1.3, "gaussian": 1.3, "poly6_spiky": 1.3}
 
 
 class SPH(_Strict):
@@ -16,8 +25,17 @@ class SPH(_Strict):
     (with delta-SPH diffusion), Monaghan artificial and Morris laminar viscosity, Adami 2012
     wall particles, kick-drift-kick leapfrog."""
 
+    @model_validator(mode="after")
+    def _kernel_h_factor(self):
+        """h_factor not given: the kernel's default (H_FACTOR), so --set sph.kernel=X alone
+        gives X at its own default h. Set in place (the table is
+        frozen) and not marked as given, so the foreign-key checks see it as a default."""
+        if "h_factor" not in self.model_fields_set:
+            object.__setattr__(self, "h_factor", H_FACTOR[self.kernel])
+        return self
+
     kernel: Literal["wendland", "cubic", "gaussian", "poly6_spiky"] = F("wendland", "Smoothing kernel: Wendland C2, cubic spline (Monaghan 1992), Gaussian truncated at 3h and renormalised, or poly6 density with spiky gradient (Mueller 2003). Support 2h (Gaussian 3h).")
-    h_factor: Finite = F(1.3, "Smoothing length h = h_factor * simulation.spacing.", "-", gt=0.5, le=4)
+    h_factor: Finite = F(2.0, "Smoothing length h = h_factor * simulation.spacing. Not given: the kernel's, wendland 2.0 (holds a tank at rest), cubic, gaussian and poly6_spiky 1.3 (no h measured held it; docs/validation.md).", "-", gt=0.5, le=4)
     rest_density: Finite = F(1000.0, "Rest density rho0 (masses per metre of depth: m = rho0 / sum_j W on the initial lattice).", "kg/m^3", gt=0)
     gamma: Finite = F(7.0, "Tait exponent: p = rho0 c0^2 / gamma ((rho/rho0)^gamma - 1).", "-", ge=1)
     max_velocity: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Expected maximum flow speed; none = sqrt(2 |g| H), H = the highest fluid top above the floor.", "m/s")
@@ -27,8 +45,8 @@ class SPH(_Strict):
     gravity_ramp: Finite = F(0.0, "Gravity rises smoothly from 0 over this time (damps the start-up transient of a tank at rest).", "s", ge=0)
     cfl: Finite = F(0.3, "Time-step factor: dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0)). 0.3 as Monaghan 1992 and PySPH: measured flat: the dam break's surge front from 0.1 to 0.4, the hydrostatic error from 0.25 to 0.4, the wall penetration from 0.25 to 0.3 (docs/benchmarks.md).", "-", gt=0)
     dt: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Fixed time step instead of the adaptive one.", "s")
-    density: Literal["summation", "continuity"] = F("summation", "summation: rho_i = m sum_j W_ij (Monaghan 1992 eq. 2.6); continuity: drho_i/dt = rho_i sum_j m/rho_j v_ij . grad W_ij (Monaghan 1992 eq. 2.9), started from the hydrostatic density of each block under g(0).")
-    delta: Finite = F(0.0, "delta-SPH density diffusion coefficient (Molteni & Colagrossi 2009; 0 = the term is compiled out; needs density = \"continuity\"). 0.1 is the usual value.", "-", ge=0, le=1)
+    density: Literal["summation", "continuity"] = F("continuity", "summation: rho_i = m sum_j W_ij (Monaghan 1992 eq. 2.6); continuity: drho_i/dt = rho_i sum_j m/rho_j v_ij . grad W_ij (Monaghan 1992 eq. 2.9), started from the hydrostatic density of each block under g(0).")
+    delta: Finite = F(0.1, "delta-SPH density diffusion coefficient (Molteni & Colagrossi 2009; 0 = the term is compiled out; used with density = \"continuity\" only, and set explicitly it needs it). 0.1, the usual value, holds the tank at rest (docs/validation.md).", "-", ge=0, le=1)
     delta_form: Literal["antuono", "molteni"] = F("antuono", "Density diffusion psi_ij: antuono (Antuono et al. 2010: 2 (rho_j - rho_i) x_ji / r^2 minus the sum of the two renormalised density gradients, zero for a hydrostatic profile) or molteni (the first part only; diffuses the hydrostatic profile at a free surface).")
     viscosity: Finite = F(0.0, "Kinematic viscosity nu of the laminar term (Morris, Fox & Zhu 1997), fluid-fluid pairs; walls are free-slip for it (0 = the term is compiled out). Water: 1e-6.", "m^2/s", ge=0)
     negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps); allow: the EOS as is.")
