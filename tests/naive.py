@@ -241,11 +241,14 @@ def tait_pressure(rho, rho0: float, c0: float, gamma: float, clamp: bool) -> np.
 
 
 def wcsph_state(x, v, xw, *, kernel, h, mass, rho0, c0, gamma, alpha, g, t=0.0, ramp=0.0,
-                clamp=True):
+                clamp=True, nu=0.0, vw=None, aw=(0.0, 0.0), no_slip=False):
     """One evaluation of docs/models/wcsph.md "One time step", steps 3-6, all pairs:
-    fluid x, v (id order), wall particles xw (at rest). Returns a dict with rho, p (fluid),
-    rho_w, p_w (walls), a (accelerations) and a_scale (per particle: |g| + the sum of the
-    magnitudes of the pair terms, the size against which rounding is judged)."""
+    fluid x, v (id order), wall particles xw with velocities vw (None: at rest) and the
+    tank's acceleration aw; nu the laminar viscosity (Morris 1997), fluid pairs and, with
+    no_slip, wall pairs at 2 vw - the Shepard fluid velocity (Adami 2012). Returns a dict
+    with rho, p (fluid), rho_w, p_w, u_w (walls), a (accelerations) and a_scale (per
+    particle: |g| + the sum of the magnitudes of the pair terms, the size against which
+    rounding is judged)."""
     x = np.asarray(x, np.float64)
     v = np.asarray(v, np.float64)
     xw = np.asarray(xw, np.float64).reshape(-1, 2)
@@ -265,16 +268,21 @@ def wcsph_state(x, v, xw, *, kernel, h, mass, rho0, c0, gamma, alpha, g, t=0.0, 
     w_wf = np.where(d_wf < support, w(d_wf), 0.0)
     r_wf = xw[:, None, :] - x[None, :, :]  # x_w - x_f
     sum_w = w_wf.sum(1)
-    hydro = (rho[None, :, None] * r_wf * w_wf[:, :, None]).sum(1) @ g_t
+    hydro = (rho[None, :, None] * r_wf * w_wf[:, :, None]).sum(1) @ (g_t - np.asarray(aw))
     with np.errstate(invalid="ignore", divide="ignore"):
         p_w = np.where(sum_w > 0, ((w_wf * p[None, :]).sum(1) + hydro) / sum_w, 0.0)
     if clamp:
         p_w = np.maximum(p_w, 0.0)
     rho_w = np.where(sum_w > 0, rho0 * (p_w / b + 1.0) ** (1.0 / gamma), rho0)
 
-    # 6. momentum equation over fluid and wall neighbours (walls: mass m, v = 0)
+    vw = np.zeros_like(xw) if vw is None else np.asarray(vw, np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shepard = (w_wf[:, :, None] * v[None, :, :]).sum(1) / sum_w[:, None]
+    u_w = np.where(sum_w[:, None] > 0, 2.0 * vw - shepard, vw)
+
+    # 6. momentum equation over fluid and wall neighbours (walls: mass m, v = vw)
     xj = np.concatenate([x, xw])
-    vj = np.concatenate([v, np.zeros_like(xw)])
+    vj = np.concatenate([v, vw])
     rho_j = np.concatenate([rho, rho_w])
     p_j = np.concatenate([p, p_w])
     x_ij = x[:, None, :] - xj[None, :, :]
@@ -289,12 +297,24 @@ def wcsph_state(x, v, xw, *, kernel, h, mass, rho0, c0, gamma, alpha, g, t=0.0, 
     rho_mean = 0.5 * (rho[:, None] + rho_j[None, :])
     visc = np.where(vx < 0, -alpha * c0 * mu / rho_mean, 0.0)
     a = g_t[None, :] - mass * ((pressure_term + visc)[:, :, None] * grad).sum(1)
+    if nu > 0:
+        # Morris 1997: m nu (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + 0.01 h^2) (v_i - u_j)
+        uj = np.concatenate([v, u_w]) if no_slip else vj
+        lam = nu * (rho[:, None] + rho_j[None, :]) / (rho[:, None] * rho_j[None, :])
+        f = np.where(not_self, dw(r_ij) / safe_r, 0.0)
+        lam = lam * f * r_ij**2 / (r_ij**2 + 0.01 * h * h)
+        if not no_slip:
+            lam[:, len(x):] = 0.0
+        lam_term = lam[:, :, None] * (v[:, None, :] - uj[None, :, :])
+        a = a + mass * lam_term.sum(1)
     # rounding in p = B((rho/rho0)^gamma - 1) is of the size of B gamma eps, whatever p is
     size = (np.abs(pressure_term) + b * gamma * (1 / rho ** 2)[:, None]
             + b * gamma * (1 / rho_j ** 2)[None, :] + np.abs(visc))
     a_scale = np.hypot(*g_t) + mass * (size * np.abs(grad).sum(-1)).sum(1)
-    return {"rho": rho, "p": p, "rho_w": rho_w, "p_w": p_w, "a": a, "a_scale": a_scale,
-            "g": g_t}
+    if nu > 0:
+        a_scale = a_scale + mass * np.abs(lam_term).sum((1, 2))
+    return {"rho": rho, "p": p, "rho_w": rho_w, "p_w": p_w, "u_w": u_w, "a": a,
+            "a_scale": a_scale, "g": g_t}
 
 
 # time-step limiter codes of docs/models/wcsph.md "The time step" (observable dt_limit)

@@ -27,26 +27,41 @@ def _along(a: float, b: float, dx: float) -> np.ndarray:
     return a + (np.arange(n) + 0.5) * ds
 
 
+# what each wall particle belongs to (wall_particles_labelled): a box side or an obstacle
+SIDES = ("left", "right", "bottom", "top")
+OBSTACLE = len(SIDES)
+
+
 def wall_particles(sc: Scenario) -> np.ndarray:
     """Layers of static boundary particles behind the box sides in `sph.walls` (corners
     filled) and inside obstacles (a band `layers` deep under their surface)."""
+    return wall_particles_labelled(sc)[0]
+
+
+def wall_particles_labelled(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """(positions, label): wall_particles and, per particle, the index in SIDES of the box
+    side it lines (the corner squares belong to the bottom and top rows) or OBSTACLE."""
     dx = sc.simulation.spacing
     w, h = sc.domain.size
     n_layers = wall_layers(sc)
     sides = set(sc.sph.walls)
     depth = (np.arange(n_layers) + 0.5) * dx
-    pts = []
+    pts, labels = [], []
     xs = np.concatenate([-depth[::-1] if "left" in sides else [], _along(0.0, w, dx),
                          w + depth if "right" in sides else []])
     ys = _along(0.0, h, dx)
     if "bottom" in sides:
         pts.append(np.array([(x, -d) for d in depth for x in xs]))
+        labels.append(SIDES.index("bottom"))
     if "top" in sides:
         pts.append(np.array([(x, h + d) for d in depth for x in xs]))
+        labels.append(SIDES.index("top"))
     if "left" in sides:
         pts.append(np.array([(-d, y) for d in depth for y in ys]))
+        labels.append(SIDES.index("left"))
     if "right" in sides:
         pts.append(np.array([(w + d, y) for d in depth for y in ys]))
+        labels.append(SIDES.index("right"))
     band = n_layers * dx
     for o in sc.obstacles:
         if o.shape == "rectangle":
@@ -55,6 +70,7 @@ def wall_particles(sc: Scenario) -> np.ndarray:
             inside = np.minimum.reduce([gx - x0, x1 - gx, gy - y0, y1 - gy])
             keep = inside <= band
             pts.append(np.stack([gx[keep], gy[keep]], 1))
+            labels.append(OBSTACLE)
         else:
             cx, cy = o.center
             ring = []
@@ -70,5 +86,9 @@ def wall_particles(sc: Scenario) -> np.ndarray:
             if not ring:
                 ring.append(np.array([[cx, cy]]))
             pts.append(np.concatenate(ring))
-    pts = [p.reshape(-1, 2) for p in pts if len(p)]
-    return np.concatenate(pts) if pts else np.zeros((0, 2))
+            labels.append(OBSTACLE)
+    pts = [p.reshape(-1, 2) for p in pts]
+    label = [np.full(len(p), k, np.int64) for p, k in zip(pts, labels)]
+    if not pts:
+        return np.zeros((0, 2)), np.zeros(0, np.int64)
+    return np.concatenate(pts), np.concatenate(label)

@@ -265,6 +265,61 @@ def test_wcsph_wall_pressure(kernel, clamp):
     assert shift.max() > 1e6 * tol
 
 
+def test_wcsph_moving_no_slip_walls():
+    """Walls that carry velocity, as documented: a tank oscillating as d(t) = A sin(2 pi f t)
+    whose lid also carries sph.wall_velocity.top, no-slip walls in the laminar term.
+    Against the naive all-pairs state: the walls' positions x0 + d(t) and velocities
+    v_side + d'(t), the wall pressure with g - d''(t) (Adami 2012 eq. 27), the no-slip wall
+    velocity 2 v_w - (Shepard fluid velocity) (Adami 2012 eq. 23) and the accelerations
+    (artificial viscosity with v_w, the laminar term with the no-slip velocity), per
+    particle. One solver variant (summation density, all wall terms on)."""
+    from sphcli.models.walls import wall_particles_labelled
+
+    doc = tomllib.loads(TANK)
+    doc["sph"].update(kernel="wendland", alpha=0.2, viscosity=2e-3, wall_slip="no_slip",
+                      wall_velocity={"top": [0.7, 0.0]},
+                      wall_motion={"amplitude": [0.01, 0.004], "frequency": 3.0})
+    sc = validate_document(doc, "oracle").scenario
+    m = WCSPHModel(sc)
+    rng = np.random.default_rng(5)
+    lattice = m.frame([]).position
+    t = 0.37
+    m.start_from_frame(lattice + rng.normal(0.0, 0.1 * m.dx, lattice.shape),
+                       rng.normal(0.0, 0.5, lattice.shape), 3, t)
+    om = 2 * np.pi * 3.0
+    amp = np.array([0.01, 0.004])
+    d, vel, acc = amp * np.sin(om * t), amp * om * np.cos(om * t), -amp * om**2 * np.sin(om * t)
+    x0, side = wall_particles_labelled(sc)
+    slot = m.motion[5]  # set-up index of each sorted wall slot
+    np.testing.assert_allclose(m.xw - m.offset, x0[slot] + d, rtol=0, atol=1e-14)
+    vw = np.where((side[slot] == 3)[:, None], [0.7, 0.0], [0.0, 0.0]) + vel
+    n_w = m.n_walls
+    np.testing.assert_allclose(m.wlanes[WK.W_VX, :n_w], vw[:, 0], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(m.wlanes[WK.W_VY, :n_w], vw[:, 1], rtol=0, atol=1e-14)
+    p = sc.sph
+    kw = dict(kernel="wendland", h=m.h, mass=m.mass, rho0=p.rest_density, c0=m.c0,
+              gamma=p.gamma, alpha=p.alpha, g=p.gravity, t=t, ramp=p.gravity_ramp)
+    xf, vf = id_order(m, m.x), id_order(m, m.v)
+    ref = naive.wcsph_state(xf, vf, m.xw, nu=p.viscosity, vw=vw, aw=acc, no_slip=True, **kw)
+    tol = TOL["float64"]
+    assert_within(id_order(m, m.rho), ref["rho"], ref["rho"], tol, "rho")
+    assert_within(m.wall_rho, ref["rho_w"], ref["rho_w"], tol, "rho_w")
+    p_w = m.wall_p_over_rho2 * m.wall_rho**2
+    assert_within(p_w, ref["p_w"], pressure_scale(m, ref["p_w"]), tol, "p_w")
+    u_w = np.stack([m.wlanes[WK.W_UX, :n_w], m.wlanes[WK.W_UY, :n_w]], 1)
+    assert_within(u_w, ref["u_w"], np.abs(ref["u_w"]).max(1) + 1.0, tol, "u_w")
+    assert_within(id_order(m, m.a), ref["a"], ref["a_scale"], tol, "a")
+    # every wall term is resolved: dropping one moves a or p_w by more than 1e6 x tol
+    for what, other in (("no-slip", dict(nu=p.viscosity, vw=vw, aw=acc, no_slip=False)),
+                        ("wall velocity", dict(nu=p.viscosity, vw=None, aw=acc, no_slip=True)),
+                        ("tank acceleration", dict(nu=p.viscosity, vw=vw, aw=(0.0, 0.0),
+                                                   no_slip=True))):
+        alt = naive.wcsph_state(xf, vf, m.xw, **other, **kw)
+        shift = max(np.max(np.abs(alt["a"] - ref["a"]) / ref["a_scale"][:, None]),
+                    np.max(np.abs(alt["p_w"] - ref["p_w"]) / pressure_scale(m, ref["p_w"])))
+        assert shift > 1e6 * tol, what
+
+
 # --- WCSPH: the time step ---------------------------------------------------------------
 
 def dt_params(h=0.013, c0=15.0, cfl=0.3, alpha=0.0, dt_fixed=0.0):

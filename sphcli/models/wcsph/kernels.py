@@ -11,20 +11,23 @@ One time step (kick-drift-kick leapfrog, symplectic; Monaghan 2005 sec. 9):
              - (<grad rho>_i + <grad rho>_j)  (Antuono et al. 2010, renormalised gradient)
     p_i = B ((rho_i / rho0)^gamma - 1), B = rho0 c0^2 / gamma      (Tait; Monaghan 1994)
     wall pressure p_w = (sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf) / sum_f W_wf
-                                                     (Adami, Hu, Adams 2012 eq. 27; a_w = 0)
+                                                     (Adami, Hu, Adams 2012 eq. 27; a_w the
+                                                     tank's acceleration, 0 unless it moves)
     a_i = g - sum_j m (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij   (forces)
     Pi_ij = -alpha c0 mu_ij / rho_ij,  mu_ij = h v_ij.r_ij / (r_ij^2 + 0.01 h^2) if v_ij.r_ij < 0
                                                      (Monaghan 1992 eq. 4.1, beta = 0)
     + sum_j m nu (rho_i + rho_j) / (rho_i rho_j) x_ij . grad_i W_ij / (r^2 + 0.01 h^2) v_ij
-                                     (laminar viscosity, Morris, Fox & Zhu 1997; fluid j only)
+                                     (laminar viscosity, Morris, Fox & Zhu 1997; fluid j, and
+                                     with no-slip walls wall j at v_j = 2 v_w - v~ (Adami 2012))
     v += dt/2 a                                      (kick)
     dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0), h^2 / (8 nu))
                                                      (next_dt)
-Terms that are keys arrive as None when off (`viscous`, `continuity`, `renorm`, `laminar`),
-so numba compiles them out of the loops.
+Terms that are keys arrive as None when off (`viscous`, `continuity`, `renorm`, `laminar`,
+and for walls `wallv` (walls carry a velocity), `noslip` (no-slip laminar walls), `motion`
+(a moving tank: walls placed and sorted each step)), so numba compiles them out of the loops.
 
 Every pass gathers per particle over the neighbours in a fixed scan order, so the result
-does not depend on the thread count. Wall particles are static and sorted once.
+does not depend on the thread count. Wall particles are sorted once (a moving tank: every step, place_walls).
 Scalar parameters arrive in `prm` (index names below). The kernel id `kid` is an int64
 constant of a run, tested outside the chunk loops (_kernel_sum, _force_span): each branch
 calls the loop with the id as a compile-time constant, so each loop holds one kernel.
@@ -42,7 +45,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.numerics.grid import cell_of, row_span, sort_state
+from sphcli.numerics.grid import cell_of, counting_sort, row_span, sort_state
 from sphcli.numerics.lanes import (
     BLOCK,
     LANES,
@@ -78,11 +81,15 @@ RHO_MIN_WALL = 0.5
 # divergence codes
 OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
 # rows of the padded structure-of-arrays scratch of the fluid (`lanes`) and of the walls
-# (`wlanes`; positions set once, density and p / rho^2 by wall_pressure)
+# (`wlanes`; positions set once (or each step, a moving tank: place_walls), density and
+# p / rho^2 by wall_pressure, the prescribed wall velocity v_w (W_VX, W_VY) by the model,
+# the no-slip velocity 2 v_w - v~ (W_UX, W_UY) by wall_pressure)
 L_X, L_Y, L_VX, L_VY, L_RHO, L_POR2, L_GX, L_GY = ROW_X, ROW_Y, ROW_VX, ROW_VY, 4, 5, 6, 7
 N_LANE_ROWS = 8
-W_X, W_Y, W_RHO, W_POR2 = 0, 1, 2, 3
-N_WALL_ROWS = 4
+W_X, W_Y, W_RHO, W_POR2, W_VX, W_VY, W_UX, W_UY = 0, 1, 2, 3, 4, 5, 6, 7
+N_WALL_ROWS = 8
+# a moving tank's kinematics (motion[0], the array [A_x, A_y, omega]): d(t) = A sin(omega t)
+M_AX, M_AY, M_OMEGA = 0, 1, 2
 
 
 @njit(cache=True, parallel=True)
@@ -223,12 +230,15 @@ def density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall
 
 
 @njit(cache=True, parallel=True)
-def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, reach,
-                  cell_start, wall_rho, wall_p_over_rho2, wlanes):
-    """Adami 2012 eq. 27 for static walls: p_w extrapolated from the fluid around it with
-    the hydrostatic correction; rho_w from the inverse Tait equation, which needs p > -B:
-    p_w is kept at or above the pressure of rho = RHO_MIN_WALL rho0. Walls with no fluid
-    in reach get p = 0, rho = rho0."""
+def wall_pressure(kid, xw, x, v, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, reach,
+                  cell_start, wall_rho, wall_p_over_rho2, wlanes, noslip):
+    """Adami 2012 eq. 27: p_w extrapolated from the fluid around it with the hydrostatic
+    correction, (gx, gy_acc) = g - a_w (the wall's acceleration: a moving tank);
+    rho_w from the inverse Tait equation, which needs p > -B: p_w is kept at or above the
+    pressure of rho = RHO_MIN_WALL rho0. Walls with no fluid in reach get p = 0,
+    rho = rho0. With `noslip` (not None), in the same pass, the no-slip wall velocity
+    u_w = 2 v_w - sum_f v_f W_wf / sum_f W_wf (Adami 2012 eq. 22-23; v_w prescribed, rows
+    W_VX/W_VY) into rows W_UX/W_UY (u_w = v_w with no fluid in reach)."""
     inv_h = prm[P_INV_H]
     sigma = prm[P_SIGMA]
     support2 = prm[P_SUPPORT2]
@@ -245,6 +255,8 @@ def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, r
         sp = 0.0
         srx = 0.0
         sry = 0.0
+        svx = 0.0
+        svy = 0.0
         for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
             j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
             for j in range(j0, j1):
@@ -257,6 +269,17 @@ def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, r
                     sp += press[j] * wv
                     srx += rho[j] * dx * wv
                     sry += rho[j] * dy * wv
+                    if noslip is not None:
+                        svx += v[j, 0] * wv
+                        svy += v[j, 1] * wv
+        if noslip is not None:
+            ux = wlanes[W_VX, w]
+            uy = wlanes[W_VY, w]
+            if sw > 0.0:
+                ux = 2.0 * ux - svx / sw
+                uy = 2.0 * uy - svy / sw
+            wlanes[W_UX, w] = ux
+            wlanes[W_UY, w] = uy
         if sw > 0.0:
             p = (sp + gx * srx + gy_acc * sry) / sw
             if clamp and p < 0.0:
@@ -274,37 +297,38 @@ def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, r
 
 
 @njit(cache=True, inline="always")
-def _force_span(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef, viscous,
-                laminar, moving, acc_x, acc_y):
+def _force_span(kid, pj, j_first, j_last, pi, coef, viscous, laminar, moving, wallv, noslip,
+                acc_x, acc_y):
     """_force_span_of with the kernel id as a compile-time constant (see _kernel_sum).
-    pi = (x, y, vx, vy, rho, p / rho^2) of particle i, coef = (1/h, sigma_d, eta^2,
-    visc_coef, nu) (tuples: CPython passes a call of more than 30 arguments as *args, which
-    numba cannot inline)."""
+    pj = the candidates' rows (x, y, vx, vy, ux, uy, rho, p / rho^2), u the velocity in the
+    laminar term (fluid: u = v; walls: the no-slip velocity), pi = (x, y, vx, vy, rho,
+    p / rho^2) of particle i, coef = (1/h, sigma_d, eta^2, visc_coef, nu) (tuples: CPython
+    passes a call of more than 30 arguments as *args, which numba cannot inline)."""
     if kid == WENDLAND:
-        _force_span_of(WENDLAND, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
-                       viscous, laminar, moving, acc_x, acc_y)
+        _force_span_of(WENDLAND, pj, j_first, j_last, pi, coef, viscous, laminar, moving,
+                       wallv, noslip, acc_x, acc_y)
     elif kid == CUBIC:
-        _force_span_of(CUBIC, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
-                       viscous, laminar, moving, acc_x, acc_y)
+        _force_span_of(CUBIC, pj, j_first, j_last, pi, coef, viscous, laminar, moving,
+                       wallv, noslip, acc_x, acc_y)
     elif kid == GAUSSIAN:
-        _force_span_of(GAUSSIAN, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
-                       viscous, laminar, moving, acc_x, acc_y)
+        _force_span_of(GAUSSIAN, pj, j_first, j_last, pi, coef, viscous, laminar, moving,
+                       wallv, noslip, acc_x, acc_y)
     else:
-        _force_span_of(POLY6_SPIKY, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
-                       viscous, laminar, moving, acc_x, acc_y)
+        _force_span_of(POLY6_SPIKY, pj, j_first, j_last, pi, coef, viscous, laminar, moving,
+                       wallv, noslip, acc_x, acc_y)
 
 
 @njit(cache=True, inline="always")
-def _force_span_of(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef, viscous,
-                   laminar, moving, acc_x, acc_y):
+def _force_span_of(kid, pj, j_first, j_last, pi, coef, viscous, laminar, moving, wallv,
+                   noslip, acc_x, acc_y):
     """acc[k] += f_ij (_pair_force) for the lane-k candidates of one span (lanes.py),
     branch-free: the kernel factor is 0 beyond the support and the pair vector is 0 for the
-    particle itself. `moving` is False for walls (v_j = 0, pvx/pvy unused). The Gaussian
+    particle itself. `moving` is False for walls (v_j = 0 unless `wallv`). The Gaussian
     sums one by one into lane 0 (see _kernel_sum_of)."""
     if kid == GAUSSIAN:
         for j in range(j_first, j_last):
-            fx, fy = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, pi, coef, viscous,
-                                 laminar, moving)
+            fx, fy = _pair_force(kid, pj, j, pi, coef, viscous, laminar, moving, wallv,
+                                 noslip)
             acc_x[0] += fx
             acc_y[0] += fy
         return
@@ -312,21 +336,24 @@ def _force_span_of(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef
         m = j_last - j0
         ju = np.uint64(j0)
         for k in range(LANES):
-            fx, fy = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, ju + np.uint64(k), pi,
-                                 coef, viscous, laminar, moving)
+            fx, fy = _pair_force(kid, pj, ju + np.uint64(k), pi, coef, viscous, laminar,
+                                 moving, wallv, noslip)
             acc_x[k] += fx if k < m else 0.0
             acc_y[k] += fy if k < m else 0.0
 
 
 @njit(cache=True, inline="always")
-def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, pi, coef, viscous, laminar, moving):
+def _pair_force(kid, pj, j, pi, coef, viscous, laminar, moving, wallv, noslip):
     """f_ij of one pair (a_i = g - m sum_j f_ij), F = (dW/dr) / r, x_ij = x_i - x_j,
     v_ij = v_i - v_j:
         f_ij = (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) F x_ij
-               - nu (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + eta^2) v_ij
+               - nu (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + eta^2) (v_i - u_j)
     Pi_ij = -alpha c0 h min(v_ij.x_ij, 0) / ((r^2 + eta^2) rho_ij), rho_ij the mean density
     (visc_coef = 2 alpha c0 h; Monaghan 1992 eq. 4.1); the laminar term (Morris, Fox & Zhu
-    1997 eq. 8, mu = rho nu) for fluid pairs only: free-slip walls."""
+    1997 eq. 8, mu = rho nu) for fluid pairs (u_j = v_j) and, with `noslip`, wall pairs
+    with u_j = 2 v_w - v~ (Adami, Hu & Adams 2012 eq. 23); without it walls are free-slip.
+    Walls have v_j = 0, or the prescribed v_w with `wallv` (moving walls)."""
+    px, py, pvx, pvy, pux, puy, prho, ppor2 = pj
     xi, yi, vxi, vyi, rho_i, por2_i = pi
     inv_h, sigma_d, eta2, visc_coef, nu = coef
     dx = xi - px[j]
@@ -335,7 +362,7 @@ def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, pi, coef, viscous, lamina
     f = kernel_slope_over_r(kid, np.sqrt(r2), inv_h, sigma_d)
     term = por2_i + ppor2[j]
     if viscous is not None:
-        if moving:
+        if moving or wallv is not None:
             vdotr = (vxi - pvx[j]) * dx + (vyi - pvy[j]) * dy
         else:
             vdotr = vxi * dx + vyi * dy
@@ -343,18 +370,19 @@ def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, pi, coef, viscous, lamina
     c = term * f
     fx = c * dx
     fy = c * dy
-    if laminar is not None and moving:
+    if laminar is not None and (moving or noslip is not None):
         rho_j = prho[j]
         lv = nu * (rho_i + rho_j) / (rho_i * rho_j) * f * r2 / (r2 + eta2)
-        fx -= lv * (vxi - pvx[j])
-        fy -= lv * (vyi - pvy[j])
+        fx -= lv * (vxi - pux[j])
+        fy -= lv * (vyi - puy[j])
     return fx, fy
 
 
 @njit(cache=True, parallel=True)
 def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_start,
-           wall_start, viscous, laminar, a):
-    """a_i = g - m sum_j f_ij (_pair_force) over fluid and wall neighbours."""
+           wall_start, viscous, laminar, wallv, noslip, a):
+    """a_i = g - m sum_j f_ij (_pair_force) over fluid and wall neighbours (walls with the
+    prescribed velocity with `wallv`, in the laminar term with `noslip`)."""
     coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_ETA2], 2.0 * prm[P_ALPHA] * prm[P_C0] * prm[P_H],
             prm[P_NU])
     mass = prm[P_MASS]
@@ -369,6 +397,8 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
     wy = wlanes[W_Y]
     wrho = wlanes[W_RHO]
     wpor2 = wlanes[W_POR2]
+    fluid = (px, py, pvx, pvy, pvx, pvy, prho, ppor2)
+    walls = (wx, wy, wlanes[W_VX], wlanes[W_VY], wlanes[W_UX], wlanes[W_UY], wrho, wpor2)
     for blk in prange((n + BLOCK - 1) // BLOCK):
         acc_x = np.empty(LANES)
         acc_y = np.empty(LANES)
@@ -380,23 +410,23 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
                 acc_y[k] = 0.0
             for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
                 j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
-                _force_span(kid, px, py, pvx, pvy, prho, ppor2, j0, j1, pi, coef, viscous,
-                            laminar, True, acc_x, acc_y)
+                _force_span(kid, fluid, j0, j1, pi, coef, viscous, laminar, True, None, None,
+                            acc_x, acc_y)
                 j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
-                _force_span(kid, wx, wy, wx, wy, wrho, wpor2, j0, j1, pi, coef, viscous,
-                            laminar, False, acc_x, acc_y)
+                _force_span(kid, walls, j0, j1, pi, coef, viscous, laminar, False, wallv,
+                            noslip, acc_x, acc_y)
             a[i, 0] = gx - mass * lane_total(acc_x)
             a[i, 1] = gy_acc - mass * lane_total(acc_y)
 
 
 @njit(cache=True, inline="always")
 def _drho_span(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, diffusion,
-               renorm, moving, acc):
+               renorm, moving, wallv, acc):
     """acc[k] += F / rho_j (rho_i v_ij.x_ij - dcoef (2 (rho_j - rho_i)
     + (<grad rho>_i + <grad rho>_j).x_ij)) for the lane-k candidates of one span; the
     diffusion for fluid pairs only, the gradients only with `renorm` (without: Molteni &
-    Colagrossi's form); walls (moving False) have v_j = 0. The Gaussian sums one by one
-    into lane 0."""
+    Colagrossi's form); walls (moving False) have v_j = 0, or the prescribed wall velocity
+    with `wallv`. The Gaussian sums one by one into lane 0."""
     xi, yi, vxi, vyi, rho_i, gxi, gyi = pi
     inv_h, sigma_d, dcoef = coef
     one_by_one = kid == GAUSSIAN
@@ -409,7 +439,7 @@ def _drho_span(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
             dx = xi - px[jk]
             dy = yi - py[jk]
             f = kernel_slope_over_r(kid, np.sqrt(dx * dx + dy * dy), inv_h, sigma_d)
-            if moving:
+            if moving or wallv is not None:
                 s = rho_i * ((vxi - pvx[jk]) * dx + (vyi - pvy[jk]) * dy)
             else:
                 s = rho_i * (vxi * dx + vyi * dy)
@@ -423,25 +453,26 @@ def _drho_span(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
 
 @njit(cache=True, inline="always")
 def _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, diffusion,
-              renorm, moving, acc):
+              renorm, moving, wallv, acc):
     """_drho_span with the kernel id as a compile-time constant (see _kernel_sum)."""
     if kid == WENDLAND:
         _drho_span(WENDLAND, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
-                   diffusion, renorm, moving, acc)
+                   diffusion, renorm, moving, wallv, acc)
     elif kid == CUBIC:
         _drho_span(CUBIC, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
-                   diffusion, renorm, moving, acc)
+                   diffusion, renorm, moving, wallv, acc)
     elif kid == GAUSSIAN:
         _drho_span(GAUSSIAN, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
-                   diffusion, renorm, moving, acc)
+                   diffusion, renorm, moving, wallv, acc)
     else:
         _drho_span(POLY6_SPIKY, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
-                   diffusion, renorm, moving, acc)
+                   diffusion, renorm, moving, wallv, acc)
 
 
 @njit(cache=True, parallel=True)
 def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
-                       wall_start, diffusion, renorm, dt, rho, drho, press, p_over_rho2):
+                       wall_start, diffusion, renorm, wallv, dt, rho, drho, press,
+                       p_over_rho2):
     """drho_i/dt = m sum_j F / rho_j (rho_i v_ij.x_ij - delta h c0 psi-term) over fluid and
     wall j (_drho_span; Monaghan 1992 eq. 2.9 with the delta-SPH diffusion), from the
     step's drifted positions and half-step velocities and the densities in lanes (rho_n);
@@ -464,6 +495,8 @@ def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_
     wx = wlanes[W_X]
     wy = wlanes[W_Y]
     wrho = wlanes[W_RHO]
+    wvx = wlanes[W_VX]
+    wvy = wlanes[W_VY]
     for blk in prange((n + BLOCK - 1) // BLOCK):
         acc = np.empty(LANES)
         for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
@@ -474,10 +507,10 @@ def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_
             for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
                 j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
                 _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j0, j1, pi, coef, diffusion,
-                          renorm, True, acc)
+                          renorm, True, None, acc)
                 j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
-                _drho_sum(kid, wx, wy, wx, wy, wrho, wx, wy, j0, j1, pi, coef, diffusion,
-                          renorm, False, acc)
+                _drho_sum(kid, wx, wy, wvx, wvy, wrho, wx, wy, j0, j1, pi, coef, diffusion,
+                          renorm, False, wallv, acc)
             d = mass * lane_total(acc)
             drho[i] = d
             rho[i] = prho[i] + dt * d
@@ -641,16 +674,64 @@ def gravity_at(prm, t):
 
 
 @njit(cache=True)
+def tank_kinematics(kin, t):
+    """(d, v, a) of the tank at time t, each an (x, y) pair: d = A sin(omega t),
+    v = A omega cos(omega t), a = -A omega^2 sin(omega t)."""
+    om = kin[M_OMEGA]
+    s = np.sin(om * t)
+    c = np.cos(om * t)
+    ax = kin[M_AX]
+    ay = kin[M_AY]
+    return ((ax * s, ay * s), (ax * om * c, ay * om * c),
+            (-ax * om * om * s, -ay * om * om * s))
+
+
+@njit(cache=True)
+def place_walls(motion, t, xw, wlanes, inv_cell, ncx, ncy, wall_start):
+    """A moving tank at time t: wall particles at x0 + d(t), sorted into the cell grid
+    again (wall_start), their velocity v0 + v(t) (v0: a side's wall_velocity) into rows
+    W_VX/W_VY, their last density (W_RHO, read by the continuity density before
+    wall_pressure) carried to their new slots. motion = (kinematics [A_x, A_y, omega],
+    x0 (n_w, 2) and v0 (n_w, 2) in set-up order, and scratch: keys, order, ids (slot ->
+    set-up index), positions (n_w, 2), densities (n_w)). Returns a(t)."""
+    kin, x0, v0, wkeys, worder, wids, wpos, wscr = motion
+    d, vel, acc = tank_kinematics(kin, t)
+    n = x0.shape[0]
+    for k in range(n):
+        wscr[wids[k]] = wlanes[W_RHO, k]
+    for i in range(n):
+        wpos[i, 0] = x0[i, 0] + d[0]
+        wpos[i, 1] = x0[i, 1] + d[1]
+    counting_sort(wpos, inv_cell, ncx, ncy, wkeys, worder, wall_start)
+    for k in range(n):
+        o = worder[k]
+        wids[k] = o
+        xw[k, 0] = wpos[o, 0]
+        xw[k, 1] = wpos[o, 1]
+        wlanes[W_X, k] = wpos[o, 0]
+        wlanes[W_Y, k] = wpos[o, 1]
+        wlanes[W_VX, k] = v0[o, 0] + vel[0]
+        wlanes[W_VY, k] = v0[o, 1] + vel[1]
+        wlanes[W_RHO, k] = wscr[o]
+    return acc
+
+
+@njit(cache=True)
 def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start,
                   x_tmp, v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp,
                   press, p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity,
-                  diffusion, renorm, laminar, t, dt, a):
-    """Sort the fluid into the grid, then the density (summation; or with `continuity`
-    rho += dt drho/dt, delta-SPH diffusion and the renormalised gradient as given), the
-    wall pressure and the forces at time t."""
+                  diffusion, renorm, laminar, wallv, noslip, motion, t, dt, a):
+    """Sort the fluid into the grid (and, a moving tank (`motion`), place the walls at
+    time t), then the density (summation; or with `continuity` rho += dt drho/dt,
+    delta-SPH diffusion and the renormalised gradient as given), the wall pressure and the
+    forces at time t."""
     ncx = grid_i[0]
     ncy = grid_i[1]
     reach = grid_i[2]
+    awx = 0.0
+    awy = 0.0
+    if motion is not None:
+        awx, awy = place_walls(motion, t, xw, wlanes, inv_cell, ncx, ncy, wall_start)
     sort_state(x, v, ids, inv_cell, ncx, ncy, keys, order, cell_start, x_tmp, v_tmp, ids_tmp)
     fill_lanes(x, v, lanes)
     if continuity is None:
@@ -661,19 +742,21 @@ def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_st
         if renorm is not None:
             renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start)
         continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
-                           wall_start, diffusion, renorm, dt, rho, drho, press, p_over_rho2)
+                           wall_start, diffusion, renorm, wallv, dt, rho, drho, press,
+                           p_over_rho2)
     gx, gy = gravity_at(prm, t)
-    wall_pressure(kid, xw, x, rho, press, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start,
-                  wall_rho, wall_p_over_rho2, wlanes)
+    # Adami 2012 eq. 27: the walls' pressure sees g - a_w
+    wall_pressure(kid, xw, x, v, rho, press, prm, gx - awx, gy - awy, inv_cell, ncx, ncy,
+                  reach, cell_start, wall_rho, wall_p_over_rho2, wlanes, noslip)
     forces(kid, lanes, wlanes, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start, wall_start,
-           viscous, laminar, a)
+           viscous, laminar, wallv, noslip, a)
 
 
 @njit(cache=True)
 def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
             v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp, press,
             p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity, diffusion, renorm,
-            laminar, clock, max_steps, t_stop, flag, chunk_out):
+            laminar, wallv, noslip, motion, clock, max_steps, t_stop, flag, chunk_out):
     """Up to `max_steps` leapfrog steps, the last one shortened to land on t_stop exactly.
 
     clock = [t, dt_next, limiter, dt_last] (float64) is read and updated. Returns
@@ -693,7 +776,7 @@ def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start
         accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
                       v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp, press,
                       p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity, diffusion,
-                      renorm, laminar, t, dt, a)
+                      renorm, laminar, wallv, noslip, motion, t, dt, a)
         kick(v, a, dt)
         clock[0] = t
         clock[3] = dt

@@ -16,14 +16,15 @@ import numpy as np
 from sphcli.core import Divergence, Frame
 from sphcli.models.base import Model
 from sphcli.models.state import check_state
+from sphcli.models.walls import SIDES, wall_layers, wall_particles_labelled
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.reference import (
+    cavity_errors,
     dam_break_column,
     front_excess,
     hydrostatic_error,
     hydrostatic_error_max,
 )
-from sphcli.models.walls import wall_layers, wall_particles
 from sphcli.numerics.fronts import leading_edge
 from sphcli.numerics.grid import counting_sort, grid_shape
 from sphcli.numerics.lanes import padded_rows
@@ -57,6 +58,8 @@ LIMITERS = {K.LIMIT_CFL: "cfl", K.LIMIT_FORCE: "force", K.LIMIT_VISCOUS: "viscou
             K.LIMIT_FIXED: "fixed", K.LIMIT_LAMINAR: "laminar"}
 BASE_OBSERVABLES = ("kinetic_energy", "max_compression", "surge_front", "dt", "dt_limit",
                     "leaks", "wall_penetration")
+# a moving tank's displacement d(t) (its walls are written once, where they start)
+TANK_OBSERVABLES = ("tank_offset_x", "tank_offset_y")
 UNITS = {"time": "s", "position": "m", "velocity": "m s-1", "density": "kg m-3",
          "pressure": "Pa"}
 
@@ -65,8 +68,45 @@ def observables_for(sc: Scenario) -> tuple[str, ...]:
     extra = ()
     if sc.reference is not None:
         extra = {"hydrostatic": ("hydrostatic_error", "hydrostatic_error_max"),
-                 "dam_break": ("front_excess", "column_height")}[sc.reference.case]
+                 "dam_break": ("front_excess", "column_height"),
+                 "cavity": ("ghia_u_error", "ghia_v_error")}[sc.reference.case]
+    if tank_motion(sc) is not None:
+        extra = extra + TANK_OBSERVABLES
     return BASE_OBSERVABLES + extra
+
+
+def tank_motion(sc: Scenario) -> np.ndarray | None:
+    """[A_x, A_y, omega] of a moving tank (sph.wall_motion), None when it stays in place."""
+    m = sc.sph.wall_motion
+    if m.frequency > 0 and any(a != 0 for a in m.amplitude):
+        return np.array([m.amplitude[0], m.amplitude[1], 2.0 * math.pi * m.frequency])
+    return None
+
+
+def tank_pad(sc: Scenario) -> tuple[float, float]:
+    """The internal grid's margin on each side along x and y: the wall layers plus one dx,
+    plus the amplitude of a moving tank."""
+    pad = (wall_layers(sc) + 1) * sc.simulation.spacing
+    kin = tank_motion(sc)
+    if kin is None:
+        return pad, pad
+    return pad + abs(kin[K.M_AX]), pad + abs(kin[K.M_AY])
+
+
+def wall_velocities(sc: Scenario, side: np.ndarray) -> np.ndarray:
+    """Each wall particle's prescribed velocity in place (sph.wall_velocity of its side;
+    obstacles 0)."""
+    table = np.zeros((len(SIDES) + 1, 2))
+    for k, name in enumerate(SIDES):
+        table[k] = getattr(sc.sph.wall_velocity, name)
+    return table[side]
+
+
+def wall_speed(sc: Scenario) -> float:
+    """The fastest wall: a side's sph.wall_velocity plus a moving tank's A omega."""
+    sides = max(math.hypot(*getattr(sc.sph.wall_velocity, k)) for k in SIDES)
+    m = sc.sph.wall_motion
+    return sides + math.hypot(*m.amplitude) * 2.0 * math.pi * m.frequency
 
 
 def sound_speed(sc: Scenario) -> tuple[float, float]:
@@ -77,7 +117,7 @@ def sound_speed(sc: Scenario) -> tuple[float, float]:
         g = math.hypot(*p.gravity)
         top = max(b.region[3] for b in sc.fluid)
         v_max = math.sqrt(2.0 * g * top)
-        v_max = max(v_max, *(math.hypot(*b.velocity) for b in sc.fluid))
+        v_max = max(v_max, *(math.hypot(*b.velocity) for b in sc.fluid), wall_speed(sc))
     c0 = p.sound_speed if p.sound_speed is not None else 10.0 * v_max
     return c0, v_max
 
@@ -188,15 +228,15 @@ class WCSPHModel(Model):
         self.c0, self.v_max = sound_speed(sc)
         rng = np.random.default_rng(sc.simulation.seed)
         x, v, block = fluid_particles(sc, rng, with_blocks=True)
-        xw = wall_particles(sc)
+        xw, side = wall_particles_labelled(sc)
         self.n = x.shape[0]
         self.n_walls = xw.shape[0]
         self.mass = p.rest_density / lattice_sum(self.kid, self.h, dx)
         # internal coordinates: shifted so the padded box starts at 0 (the grid's origin)
         w, hgt = sc.domain.size
-        pad = (wall_layers(sc) + 1) * dx
-        self.offset = np.array([pad, pad])
-        ext_w, ext_h = w + 2 * pad, hgt + 2 * pad
+        pad_x, pad_y = tank_pad(sc)
+        self.offset = np.array([pad_x, pad_y])
+        ext_w, ext_h = w + 2 * pad_x, hgt + 2 * pad_y
         cell, ncx, ncy, reach = grid_shape(ext_w, ext_h, self.support, self.n + self.n_walls,
                                            grid_cells_per_support, CELLS_PER_PARTICLE)
         self.inv_cell = 1.0 / cell
@@ -210,12 +250,24 @@ class WCSPHModel(Model):
         self.a = np.zeros_like(self.x)
         self.ids = np.arange(self.n, dtype=np.int64)
         self.cell_start = np.zeros(ncx * ncy + 1, np.int64)
-        self.xw, self.wall_start = self._sorted_walls(xw + self.offset, ncx, ncy)
+        xw = np.ascontiguousarray(xw + self.offset)
+        self.xw, self.wall_start, worder = self._sorted_walls(xw, ncx, ncy)
         self.lanes = padded_rows(K.N_LANE_ROWS, self.n, np.float64)  # pair-pass scratch
         self.wlanes = padded_rows(K.N_WALL_ROWS, self.n_walls, np.float64)
         self.wlanes[K.W_X, :self.n_walls] = self.xw[:, 0]
         self.wlanes[K.W_Y, :self.n_walls] = self.xw[:, 1]
         self.wlanes[K.W_RHO, :self.n_walls] = p.rest_density
+        # walls that carry a velocity (in place: sph.wall_velocity; or a moving tank)
+        wv0 = np.ascontiguousarray(wall_velocities(sc, side))
+        self.wlanes[K.W_VX, :self.n_walls] = wv0[worder, 0]
+        self.wlanes[K.W_VY, :self.n_walls] = wv0[worder, 1]
+        self.kinematics = tank_motion(sc)
+        self.motion = None
+        if self.kinematics is not None:
+            n_w = self.n_walls
+            self.motion = (self.kinematics, xw, wv0, np.empty(n_w, np.int64),
+                           np.empty(n_w, np.int64), worder.copy(), np.empty((n_w, 2)),
+                           np.empty(n_w))
         self.x_tmp = np.empty_like(self.x)
         self.v_tmp = np.empty_like(self.v)
         self.ids_tmp = np.empty_like(self.ids)
@@ -238,6 +290,9 @@ class WCSPHModel(Model):
         self.renorm = (np.zeros(1) if self.diffusion is not None and p.delta_form == "antuono"
                        else None)
         self.laminar = np.zeros(1) if p.viscosity > 0 else None
+        self.wallv = (np.zeros(1) if self.motion is not None or np.any(wv0 != 0.0) else None)
+        self.noslip = (np.zeros(1) if self.laminar is not None and p.wall_slip == "no_slip"
+                       else None)
         self.prm = self.parameter_vector()
         if rho_start is not None:
             self.rho[:] = rho_start
@@ -258,7 +313,8 @@ class WCSPHModel(Model):
         start = np.zeros(ncx * ncy + 1, np.int64)
         if n:
             counting_sort(np.ascontiguousarray(xw), self.inv_cell, ncx, ncy, keys, order, start)
-        return np.ascontiguousarray(xw[order] if n else xw.reshape(0, 2)), start
+        return (np.ascontiguousarray(xw[order] if n else xw.reshape(0, 2)), start,
+                order if n else np.zeros(0, np.int64))
 
     def parameter_vector(self) -> np.ndarray:
         return parameter_vector(self.scenario, self.kid, self.h, self.support, self.mass,
@@ -276,7 +332,8 @@ class WCSPHModel(Model):
                         self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes,
                         self.rho, self.drho, self.rho_tmp, self.press, self.p_over_rho2,
                         self.wall_rho, self.wall_p_over_rho2, self.viscous, self.continuity,
-                        self.diffusion, self.renorm, self.laminar, t, 0.0, self.a)
+                        self.diffusion, self.renorm, self.laminar, self.wallv, self.noslip,
+                        self.motion, t, 0.0, self.a)
 
     # --- the driver's interface ------------------------------------------------------------
     @property
@@ -334,8 +391,8 @@ class WCSPHModel(Model):
             self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes, self.rho,
             self.drho, self.rho_tmp, self.press, self.p_over_rho2, self.wall_rho,
             self.wall_p_over_rho2, self.viscous, self.continuity, self.diffusion, self.renorm,
-            self.laminar, self.clock, n_steps, self._next_output_time(), self.flag,
-            self.chunk_out)
+            self.laminar, self.wallv, self.noslip, self.motion, self.clock, n_steps,
+            self._next_output_time(), self.flag, self.chunk_out)
         self.step += int(done)
         self._frame_due = bool(landed)
         if n_bad == 0:
@@ -382,11 +439,19 @@ class WCSPHModel(Model):
         check_state(self.checkpoint_state(), state, self.n)
         for name in self._STATE:
             getattr(self, name)[...] = state[name]
+        self._place_walls()  # a moving tank: the walls where they were at t (before W_RHO)
         # the continuity pass reads the walls' density of the last step from wlanes
         self.wlanes[K.W_RHO, :self.n_walls] = self.wall_rho
         self.wlanes[K.W_POR2, :self.n_walls] = self.wall_p_over_rho2
         self.step = int(state["step"])
         self._frame_due = False
+
+    def _place_walls(self) -> None:
+        """A moving tank: its walls at the current time (their slots are a function of t)."""
+        if self.motion is not None:
+            ncx, ncy, _ = (int(v) for v in self.grid_i)
+            K.place_walls(self.motion, self.time, self.xw, self.wlanes, self.inv_cell, ncx,
+                          ncy, self.wall_start)
 
     def start_from_frame(self, position: np.ndarray, velocity: np.ndarray, step: int,
                          time: float) -> None:
@@ -405,6 +470,8 @@ class WCSPHModel(Model):
         self.v[...] = velocity
         self.ids[...] = np.arange(self.n)
         self.step = int(step)
+        self.clock[0] = float(time)
+        self._place_walls()
         if self.continuity is not None:
             self._restart_density(float(time))
         self._accelerations(float(time))
@@ -424,7 +491,17 @@ class WCSPHModel(Model):
 
     # --- output ------------------------------------------------------------------------------
     def wall_positions(self) -> np.ndarray:
+        """Wall particles where they start (a moving tank's at d(0) = 0)."""
+        if self.motion is not None:
+            return self.motion[1] - self.offset
         return self.xw - self.offset
+
+    def tank_offset(self) -> tuple[float, float]:
+        """d(t) of a moving tank, (0, 0) otherwise."""
+        if self.kinematics is None:
+            return 0.0, 0.0
+        d, _, _ = K.tank_kinematics(self.kinematics, self.time)
+        return float(d[0]), float(d[1])
 
     def static_groups(self) -> dict[str, np.ndarray]:
         return {"walls": self.wall_positions()}
@@ -432,7 +509,11 @@ class WCSPHModel(Model):
     def wall_depth(self, x: np.ndarray) -> np.ndarray:
         """Depth of each fluid particle past a wall surface (0 if none): past the lined sides
         of the box - only when every side it is past is lined (a splash that leaves over an
-        open top is outside the box, not in a wall) - or inside an obstacle."""
+        open top is outside the box, not in a wall) - or inside an obstacle; a moving tank's
+        sides and obstacles where they are at the current time."""
+        dx0, dy0 = self.tank_offset()
+        if dx0 or dy0:
+            x = x - np.array([dx0, dy0])
         w, h = self.scenario.domain.size
         sides = set(self.scenario.sph.walls)
         past = {"left": -x[:, 0], "right": x[:, 0] - w, "bottom": -x[:, 1],
@@ -479,6 +560,8 @@ class WCSPHModel(Model):
                "dt_limit": float(self.clock[2]),
                "leaks": float(self._count_leaks(depth)),
                "wall_penetration": float(np.max(depth, initial=0.0))}
+        if self.kinematics is not None:
+            obs["tank_offset_x"], obs["tank_offset_y"] = self.tank_offset()
         ref = self.scenario.reference
         if ref is not None and ref.case == "hydrostatic":
             g_now = math.hypot(*K.gravity_at(self.prm, self.time))
@@ -489,4 +572,7 @@ class WCSPHModel(Model):
         elif ref is not None and ref.case == "dam_break":
             obs["front_excess"] = front_excess(self.scenario, obs["surge_front"], self.time)
             obs["column_height"] = dam_break_column(self.scenario, x, self.dx)
+        elif ref is not None and ref.case == "cavity":
+            obs["ghia_u_error"], obs["ghia_v_error"] = cavity_errors(self.scenario, x, v,
+                                                                     self.support)
         return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)

@@ -69,3 +69,60 @@ def dam_break_column(sc: Scenario, x: np.ndarray, dx: float) -> float:
     (sphcli/numerics/fronts.py column_height)."""
     x0, y0, _, _ = sc.fluid[0].region
     return column_height(x, dx, x0, y0)
+
+
+# Ghia, Ghia & Shin 1982, J. Comput. Phys. 48, 387-411, Re = 100: Table I, u on the
+# vertical centre line x = 0.5 (y, u / U); Table II, v on the horizontal centre line
+# y = 0.5 (x, v / U); unit square, lid y = 1 moving at U in +x. The end points (the walls'
+# values 0 and the lid's 1) are boundary conditions, not results: left out.
+GHIA_RE100_U = (
+    (0.9766, 0.84123), (0.9688, 0.78871), (0.9609, 0.73722), (0.9531, 0.68717),
+    (0.8516, 0.23151), (0.7344, 0.00332), (0.6172, -0.13641), (0.5000, -0.20581),
+    (0.4531, -0.21090), (0.2813, -0.15662), (0.1719, -0.10150), (0.1016, -0.06434),
+    (0.0703, -0.04775), (0.0625, -0.04192), (0.0547, -0.03717))
+GHIA_RE100_V = (
+    (0.9688, -0.05906), (0.9609, -0.07391), (0.9531, -0.08864), (0.9453, -0.10313),
+    (0.9063, -0.16914), (0.8594, -0.22445), (0.8047, -0.24533), (0.5000, 0.05454),
+    (0.2344, 0.17527), (0.2266, 0.17507), (0.1563, 0.16077), (0.0938, 0.12317),
+    (0.0781, 0.10890), (0.0703, 0.10091), (0.0625, 0.09233))
+CAVITY_RE = 100.0
+
+
+def interpolate_velocity(x: np.ndarray, v: np.ndarray, points: np.ndarray,
+                         radius: float) -> np.ndarray:
+    """The fluid velocity at `points` by a first-order moving least-squares fit
+    v(p) ~ a + B (x_j - p) over the particles within `radius`, weights (1 - r/radius)^4
+    (1 + 4 r/radius) (Wendland C2's shape): exact for a linear field, also next to a wall
+    where the neighbourhood is one-sided (a Shepard average is not). NaN where fewer than
+    3 particles are in reach."""
+    out = np.full((len(points), 2), np.nan)
+    for k, p in enumerate(points):
+        d = x - p
+        r = np.hypot(d[:, 0], d[:, 1])
+        near = r < radius
+        if np.count_nonzero(near) < 3:
+            continue
+        q = r[near] / radius
+        w = (1.0 - q) ** 4 * (1.0 + 4.0 * q)
+        basis = np.column_stack([np.ones(np.count_nonzero(near)), d[near]])
+        m = basis.T @ (basis * w[:, None])
+        rhs = basis.T @ (v[near] * w[:, None])
+        out[k] = np.linalg.solve(m, rhs)[0]
+    return out
+
+
+def cavity_errors(sc: Scenario, x: np.ndarray, v: np.ndarray, radius: float
+                  ) -> tuple[float, float]:
+    """Lid-driven cavity against Ghia, Ghia & Shin 1982 (Re = 100): (max over Table I's
+    points of |u(0.5 L, y) - u_Ghia| / U, the same for v(x, 0.5 L) of Table II), the
+    velocity interpolated at each point (interpolate_velocity, `radius` = the kernel
+    support); L the box side, U the lid speed (sph.wall_velocity.top)."""
+    size = sc.domain.size[0]
+    lid = sc.sph.wall_velocity.top[0]
+    yu = np.array([[0.5, y] for y, _ in GHIA_RE100_U]) * size
+    xv = np.array([[xx, 0.5] for xx, _ in GHIA_RE100_V]) * size
+    u = interpolate_velocity(x, v, yu, radius)[:, 0] / lid
+    vv = interpolate_velocity(x, v, xv, radius)[:, 1] / lid
+    eu = np.abs(u - np.array([g for _, g in GHIA_RE100_U]))
+    ev = np.abs(vv - np.array([g for _, g in GHIA_RE100_V]))
+    return float(np.max(eu)), float(np.max(ev))

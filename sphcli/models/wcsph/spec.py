@@ -17,6 +17,7 @@ from sphcli.models.base import (
     ModelSpec,
     StabilityFacts,
 )
+from sphcli.models.walls import SIDES, wall_layers, wall_particles
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.model import (
     CELLS_PER_PARTICLE,
@@ -27,9 +28,11 @@ from sphcli.models.wcsph.model import (
     observables_for,
     parameter_vector,
     sound_speed,
+    tank_pad,
+    wall_speed,
 )
 from sphcli.models.wcsph.params import SPH, Reference
-from sphcli.models.walls import wall_layers, wall_particles
+from sphcli.models.wcsph.reference import CAVITY_RE
 from sphcli.numerics.grid import grid_shape
 from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR, lattice_sum
 from sphcli.scenario.checks import total_errors
@@ -78,7 +81,7 @@ def geometry(sc: Scenario) -> tuple[float, float, float, int]:
     h = sc.sph.h_factor * dx
     support = SUPPORT_FACTOR[KERNEL_IDS[sc.sph.kernel]] * h
     layers = wall_layers(sc)
-    return h, support, (layers + 1) * dx, layers
+    return h, support, max(tank_pad(sc)), layers
 
 
 def time_step(sc: Scenario) -> float:
@@ -283,6 +286,60 @@ def wall_problems(sc: Scenario) -> list[tuple[str, str]]:
     return out
 
 
+def wall_key_errors(sc: Scenario) -> list[tuple[str, str]]:
+    """sph.wall_slip, sph.wall_velocity and sph.wall_motion: no-slip needs the laminar term;
+    a side's velocity is tangential and on a lined side; a motion has both an amplitude
+    and a frequency."""
+    p = sc.sph
+    out = []
+    if p.wall_slip == "no_slip" and p.viscosity == 0:
+        out.append(("sph.wall_slip", "expected sph.viscosity > 0 with wall_slip = \"no_slip\" "
+                    "(it sets the walls in the laminar term), got viscosity = 0"))
+    for k, side in enumerate(SIDES):
+        vel = getattr(p.wall_velocity, side)
+        if vel == [0.0, 0.0]:
+            continue
+        normal = vel[0] if side in ("left", "right") else vel[1]
+        if side not in p.walls:
+            out.append((f"sph.wall_velocity.{side}", f"expected a side in sph.walls "
+                        f"{list(p.walls)} (an open side has no wall particles), got velocity "
+                        f"{vel} on the open {side} side"))
+        elif normal != 0:
+            axis = "x" if side in ("left", "right") else "y"
+            out.append((f"sph.wall_velocity.{side}", f"expected a velocity along the {side} "
+                        f"wall (its {axis} component 0: the wall stays in place; a moving "
+                        f"tank is sph.wall_motion), got {vel} m/s"))
+    m = p.wall_motion
+    moving_a = any(a != 0 for a in m.amplitude)
+    if moving_a and m.frequency == 0:
+        out.append(("sph.wall_motion.frequency", f"expected a frequency > 0 (Hz) with "
+                    f"sph.wall_motion.amplitude = {m.amplitude} m, got 0"))
+    elif m.frequency > 0 and not moving_a:
+        out.append(("sph.wall_motion.amplitude", f"expected a non-zero amplitude (m) with "
+                    f"sph.wall_motion.frequency = {m.frequency:g} Hz, got [0, 0]"))
+    return out
+
+
+def cavity_key_errors(sc: Scenario) -> list[tuple[str, str]]:
+    """reference.case = "cavity" compares with Ghia et al.'s Re = 100 square cavity: a
+    square box, a lid velocity along +x, Re = U L / nu = 100 within 1 %."""
+    w, h = sc.domain.size
+    lid = sc.sph.wall_velocity.top[0]
+    nu = sc.sph.viscosity
+    if w != h:
+        return [("domain.size", f"expected a square box for reference.case = \"cavity\", got "
+                 f"[{w:g}, {h:g}]")]
+    if lid <= 0:
+        return [("sph.wall_velocity.top", f"expected a lid moving along +x ([U, 0], U > 0) for "
+                 f"reference.case = \"cavity\", got {sc.sph.wall_velocity.top}")]
+    re = lid * w / nu if nu > 0 else math.inf
+    if not abs(re / CAVITY_RE - 1) <= 0.01:
+        return [("sph.viscosity", f"expected Re = U L / nu = {CAVITY_RE:g} (Ghia et al.'s "
+                 f"table) within 1 % for reference.case = \"cavity\", got {fmt(re)} (nu = "
+                 f"{fmt(nu)} m^2/s)")]
+    return []
+
+
 def site_errors(sc: Scenario, chunk: int = 1_000_000) -> list[tuple[str, str]]:
     """A block whose every lattice site lies in an obstacle (the model drops the sites
     within dx/2 of one) would start with no particle."""
@@ -359,10 +416,11 @@ class WCSPHSpec(ModelSpec):
             out.append(("sph.dt", "expected either sph.dt (fixed) or sph.cfl (adaptive), "
                         "not both"))
         if math.hypot(*p.gravity) == 0 and p.max_velocity is None and p.sound_speed is None \
-                and all(math.hypot(*b.velocity) == 0 for b in sc.fluid):
+                and all(math.hypot(*b.velocity) == 0 for b in sc.fluid) and wall_speed(sc) == 0:
             out.append(("sph.sound_speed", "expected sph.sound_speed or sph.max_velocity: "
-                        "without gravity or an initial velocity there is no speed to derive "
-                        "it from"))
+                        "without gravity, an initial velocity or a moving wall there is no "
+                        "speed to derive it from"))
+        out += wall_key_errors(sc)
         total = 0
         for i, b in enumerate(sc.fluid):
             x0, y0, x1, y1 = b.region
@@ -390,6 +448,8 @@ class WCSPHSpec(ModelSpec):
         if sc.reference is not None and len(sc.fluid) != 1:
             out.append(("reference", "expected exactly one [[fluid]] block (the reference "
                         "case takes its column from it)"))
+        if sc.reference is not None and sc.reference.case == "cavity":
+            out += cavity_key_errors(sc)
         return out
 
     def check_values(self, sc: Scenario) -> list[tuple[str, str]]:
@@ -523,7 +583,8 @@ class WCSPHSpec(ModelSpec):
         doc.pop("reference", None)
         key = ("wcsph", sc.sph.kernel, sc.sph.alpha > 0, sim.spacing, sc.sph.h_factor,
                tuple(sc.sph.walls), sc.sph.density, sc.sph.delta > 0, sc.sph.delta_form,
-               sc.sph.viscosity > 0)
+               sc.sph.viscosity > 0, sc.sph.wall_slip, wall_speed(sc) > 0,
+               tank_pad(sc)[0] != tank_pad(sc)[1] or wall_speed(sc) > 0)
         w, h = sc.domain.size
         _, support, pad, _ = geometry(sc)
         _, ncx, ncy, _ = grid_shape(w + 2 * pad, h + 2 * pad, support, n + n_walls,

@@ -1,0 +1,83 @@
+"""Moving and no-slip walls at full size (`make validate`): the lid-driven cavity at
+Re = 100 against Ghia, Ghia & Shin 1982 and the sloshing tank, run through the CLI."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from sphcli.cli import main
+from sphcli.io.reader import Trajectory
+from sphcli.models import load_scenario
+from sphcli.models.wcsph.reference import GHIA_RE100_U, GHIA_RE100_V, interpolate_velocity
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_case(name: str, tmp_path, sets=()) -> tuple[Trajectory, str]:
+    out = tmp_path / f"{name}.h5"
+    extra = [a for s in sets for a in ("--set", s)]
+    r = CliRunner().invoke(main, ["run", str(ROOT / "scenarios/validation" / f"{name}.toml"),
+                                  "-o", str(out), "--threads", "1"] + extra)
+    assert r.exit_code == 0, r.output
+    print(r.output)
+    return Trajectory(out), r.output
+
+
+@pytest.mark.validate
+def test_cavity_re100_against_ghia(tmp_path):
+    """dx = 0.02 (2,500 particles), t = 20 s: the centre-line profiles u(0.5, y) and
+    v(x, 0.5) within 5 % of the lid speed of Ghia et al.'s Re = 100 points (max over the
+    points, ghia_u_error and ghia_v_error), in every frame from t = 15 s on (the profiles
+    are steady by then; the particles' disorder makes single frames scatter)."""
+    tr, _ = run_case("cavity", tmp_path)
+    with tr:
+        t, eu = tr.observable("ghia_u_error")
+        _, ev = tr.observable("ghia_v_error")
+        _, leaks = tr.observable("leaks")
+        x = np.asarray(tr.positions(len(t) - 1), np.float64)[:, :2]
+        v = np.asarray(tr.read("velocity", len(t) - 1), np.float64)[:, :2]
+    sc = load_scenario(ROOT / "scenarios/validation/cavity.toml", []).scenario
+    radius = 2 * sc.sph.h_factor * sc.simulation.spacing
+    u = interpolate_velocity(x, v, np.array([[0.5, y] for y, _ in GHIA_RE100_U]), radius)
+    w = interpolate_velocity(x, v, np.array([[xx, 0.5] for xx, _ in GHIA_RE100_V]), radius)
+    print("y       u_Ghia   u (t_end)")
+    for (y, g), uu in zip(GHIA_RE100_U, u[:, 0]):
+        print(f"{y:.4f}  {g:+.5f}  {uu:+.5f}")
+    print("x       v_Ghia   v (t_end)")
+    for (xx, g), vv in zip(GHIA_RE100_V, w[:, 1]):
+        print(f"{xx:.4f}  {g:+.5f}  {vv:+.5f}")
+    late = t >= 15.0 - 1e-9
+    print(f"ghia_u_error: last {eu[-1]:.4f}, max over t >= 15 s {eu[late].max():.4f}, "
+          f"mean {eu[late].mean():.4f}")
+    print(f"ghia_v_error: last {ev[-1]:.4f}, max over t >= 15 s {ev[late].max():.4f}, "
+          f"mean {ev[late].mean():.4f}")
+    assert np.all(leaks == 0)
+    assert eu[late].max() <= 0.05, eu[late]
+    assert ev[late].max() <= 0.05, ev[late]
+
+
+@pytest.mark.validate
+def test_sloshing_ten_times_its_length(tmp_path):
+    """sloshing.toml run 10x its length (t = 50 s, 30 periods of the tank): completes with
+    no particle ever behind a wall of the moving tank (leaks = 0 in every frame), the
+    density within 3 % of rho0 (max_compression), the walls at d(t) = A sin(2 pi f t), and
+    the fluid's mean x following the tank (within the 0.3 m depth's slosh, |mean x - L/2 -
+    d| < 5 cm)."""
+    tr, output = run_case("sloshing", tmp_path, ["simulation.t_end=50.0",
+                                                 "output.interval=0.1"])
+    with tr:
+        assert tr.status == "completed"
+        t, leaks = tr.observable("leaks")
+        _, comp = tr.observable("max_compression")
+        _, d = tr.observable("tank_offset_x")
+        mean_x = np.array([np.asarray(tr.positions(k), np.float64)[:, 0].mean()
+                           for k in range(len(t))])
+    assert t[-1] == pytest.approx(50.0)
+    print(f"leaks max {leaks.max():g}; max_compression max {comp.max():.4f}; "
+          f"|mean x - 0.5 - d| max {np.abs(mean_x - 0.5 - d).max():.4f} m")
+    assert np.all(leaks == 0)
+    assert comp.max() < 0.03
+    np.testing.assert_allclose(d, 0.02 * np.sin(2 * np.pi * 0.6 * t), atol=1e-12)
+    assert np.abs(mean_x - 0.5 - d).max() < 0.05
