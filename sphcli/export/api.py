@@ -22,6 +22,7 @@ import json
 import math
 import os
 import shutil
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +45,7 @@ from sphcli.export.writers import (
     GNS_KINEMATIC,
     GNS_WATER,
     LB_FLUID,
+    LB_MOVING_WALL,
     LB_WALL,
     GNSSplit,
     LagrangeBenchSplit,
@@ -272,9 +274,10 @@ class _LagrangeBenchSplitOnDisk(LagrangeBenchSplit):
         create_empty(self.path, 0)
         self.file, self._raw = open_rw(self.path)
 
-    def add(self, positions: np.ndarray, n_fluid: int, n_walls: int) -> str:
+    def add(self, positions: np.ndarray, n_fluid: int, n_walls: int,
+            wall_kinds: np.ndarray | None = None) -> str:
         try:
-            key = super().add(positions, n_fluid, n_walls)
+            key = super().add(positions, n_fluid, n_walls, wall_kinds)
         except (OSError, RuntimeError):
             self._raise_first()
             raise
@@ -322,14 +325,18 @@ def _swap_in(tmp: Path, target: Path) -> None:
 
 def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
                  split: str | tuple[int, int, int] = "2:1:1", force: bool = False,
-                 case: str | None = None, allow_sparse_frames: bool = False) -> ExportResult:
+                 case: str | None = None, allow_sparse_frames: bool = False,
+                 skip_frames: int = 0, name: str | None = None) -> ExportResult:
     """Export the completed members of a sweep folder as a `fmt` dataset under `out`.
 
     lagrangebench: the dataset folder is `out/2D_{CASE}_{num_particles_max}_{T}every{write_every}`
-    (T = frames per training trajectory); gns: `out` itself. Existing output is refused
-    unless `force` (and then replaced only if it is an sphcli dataset). Frames whose fluid
-    moves a median of more than SPARSE_LIMIT connectivity radii are refused unless
-    `allow_sparse_frames`."""
+    (T = frames per training trajectory), or `out/{name}`; gns: `out` itself. Existing
+    output is refused unless `force` (and then replaced only if it is an sphcli dataset).
+    Frames whose fluid moves a median of more than SPARSE_LIMIT connectivity radii are
+    refused unless `allow_sparse_frames`. The first `skip_frames` frames of every
+    trajectory are left out (a burn-in: LagrangeBench's skip_first_n_frames). A sweep of one
+    member is split in time as LagrangeBench's generator splits one long trajectory
+    (time_split)."""
     if fmt not in FORMATS:
         raise InputError(f"--format {fmt}: expected lagrangebench or gns")
     ratio = parse_split(split) if isinstance(split, str) else tuple(split)
@@ -340,6 +347,10 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
                          f"({len(found.excluded)} excluded)")
     for m in usable:
         check_spacing(m)
+    if name is not None and (not name or Path(name).name != name or name in (".", "..")):
+        raise InputError(f"--name {name}: expected a folder name (no path separators)")
+    if skip_frames:
+        usable = [_skip(m, skip_frames) for m in usable]
     _same_run_setup(usable)
     dxs = [m.facts.dx for m in usable]
     dx = float(np.mean(dxs))
@@ -349,16 +360,16 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
     if fmt == "lagrangebench":
         _same_particle_count(found.folder, usable)
     case = _case(case, usable[0].facts.model)
-    splits = split_by_seed(usable, ratio)
+    splits = time_split(usable[0], ratio) if len(usable) == 1 else split_by_seed(usable, ratio)
     _equal_lengths(splits)
-    ref = usable[0]
+    ref = splits["train"][0]
     sim_bounds = _bounds(usable, dx)
     offset, bounds = _shifted(sim_bounds, radius)
     n_max = max(m.n_particles for m in usable)
     frames = {name: ms[0].n_frames for name, ms in splits.items()}
     out = Path(out)
     if fmt == "lagrangebench":
-        target = out / f"2D_{case}_{n_max}_{frames['train']}every{ref.write_every}"
+        target = out / (name or f"2D_{case}_{n_max}_{frames['train']}every{ref.write_every}")
     else:
         target = out
     made = [p for p in (target.parent, *target.parent.parents) if not p.exists()]
@@ -391,7 +402,7 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
                     step = np.linalg.norm(np.diff(fluid.astype(np.float64), axis=0), axis=2)
                     moved.append(step.astype(np.float32))
                     per_member.append((float(np.median(step)) / radius, m))
-                    keys[name].append((writer.add(pos, m.n_fluid, m.n_walls), m))
+                    keys[name].append((writer.add(pos, m.n_fluid, m.n_walls, m.wall_kinds), m))
             finally:
                 writer.close()
         spacing = _frame_spacing(moved, radius)
@@ -422,16 +433,50 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
     return ExportResult(target, fmt, splits, found.excluded, meta, size)
 
 
+def _window(m: Member, lo: int, hi: int) -> Member:
+    """The member's frames lo .. hi - 1 as a member of their own."""
+    return dataclasses.replace(m, first_frame=m.first_frame + lo, n_frames=hi - lo,
+                               steps=m.steps[lo:hi], times=m.times[lo:hi])
+
+
+def _skip(m: Member, n: int) -> Member:
+    if m.n_frames - n < 3:
+        raise InputError(f"--skip-frames {n}: {m.run_id} has {m.n_frames} frames; at least 3 "
+                         f"must remain")
+    return _window(m, n, m.n_frames)
+
+
+def time_split(m: Member, ratio: tuple[int, int, int]) -> dict[str, list[Member]]:
+    """One trajectory cut in time, as LagrangeBench's generator (gen_dataset.py, one long
+    trajectory) does: valid and test each get ceil(valid / total x frames) frames, train
+    the first rest; each split is one trajectory."""
+    n = m.n_frames
+    n_eval = math.ceil(ratio[1] / sum(ratio) * n)
+    if n - 2 * n_eval < 3 or n_eval < 3:
+        raise InputError(f"--split {':'.join(map(str, ratio))}: one trajectory of {n} frames "
+                         f"is split in time, and each split needs at least 3 frames (train "
+                         f"{n - 2 * n_eval}, valid and test {n_eval} each)")
+    cut = [0, n - 2 * n_eval, n - n_eval, n]
+    return {s: [_window(m, cut[k], cut[k + 1])] for k, s in enumerate(SPLITS)}
+
+
 def _layout(usable: list[Member], offset: list[float], spacing: dict, fmt: str) -> dict:
     """What the arrays hold beyond the published keys: the type ids, where the walls come
     from, the shift of every position, the fluid's box in exported coordinates and the
     measured frame spacing."""
     fluid, wall = (LB_FLUID, LB_WALL) if fmt == "lagrangebench" else (GNS_WATER, GNS_KINEMATIC)
+    moving = any(m.wall_kinds is not None and np.any(m.wall_kinds == 2) for m in usable)
+    ids = {"fluid": fluid, "wall": wall}
+    if moving and fmt == "lagrangebench":
+        ids["moving_wall"] = LB_MOVING_WALL
     w = max(m.domain_size[0] for m in usable)
     h = max(m.domain_size[1] for m in usable)
     walls = sorted({m.n_walls for m in usable})
     if walls == [0]:
         source = "none"
+    elif any(m.wall_kinds is not None for m in usable):
+        source = ("the solver's own boundary particles, as the model gives them for "
+                  "datasets (ExportFacts.dataset_walls)")
     elif any(m.kinematic is not None for m in usable):
         source = ("added by the export: the model's walls and obstacles sampled at dx, "
                   "their first layer on the surface, layers reaching the connectivity radius "
@@ -439,7 +484,7 @@ def _layout(usable: list[Member], offset: list[float], spacing: dict, fmt: str) 
     else:
         source = "the solver's own boundary particles (particles/walls)"
     return {
-        "particle_type_ids": {"fluid": fluid, "wall": wall},
+        "particle_type_ids": ids,
         "num_wall_particles": walls[0] if len(walls) == 1 else walls,
         "wall_particles": source,
         "position_offset": offset,

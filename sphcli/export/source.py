@@ -40,8 +40,11 @@ class Member:
     domain_size: tuple[float, float] = (0.0, 0.0)
     walls_lo: np.ndarray | None = None  # [2] min of the wall particles (None: no walls)
     walls_hi: np.ndarray | None = None
-    # the wall particles the export adds for a model without its own (add_kinematic)
+    # the wall particles the export adds for a model without its own (add_kinematic), or
+    # the model's dataset walls instead of the file's (ExportFacts.dataset_walls)
     kinematic: np.ndarray | None = None
+    wall_kinds: np.ndarray | None = None  # per exported wall: 1 at rest, 2 moving
+    first_frame: int = 0                  # the member's frames are first_frame + [0, n_frames)
     facts: ModelFacts | None = None
     scenario_toml: str = ""
     written_by: str = ""                # sphcli version that wrote the file
@@ -146,6 +149,14 @@ def add_kinematic(m: Member, dx: float, reach: float) -> None:
     """A member whose file holds no wall particles gets its model's export wall particles
     (ExportFacts.kinematic_particles: every wall and obstacle surface sampled at spacing dx,
     `reach` deep), when the model has walls the file does not hold."""
+    if m.facts is not None and m.facts.dataset_walls is not None:
+        walls, kinds = m.facts.dataset_walls()
+        m.kinematic = np.asarray(walls, np.float64).reshape(-1, 2)
+        m.wall_kinds = np.asarray(kinds, np.int64)
+        m.n_walls = m.kinematic.shape[0]
+        if m.n_walls:
+            m.walls_lo, m.walls_hi = m.kinematic.min(0), m.kinematic.max(0)
+        return
     if m.n_walls or m.facts is None or m.facts.kinematic_particles is None:
         return
     walls = np.asarray(m.facts.kinematic_particles(dx, reach), np.float64).reshape(-1, 2)
@@ -160,7 +171,8 @@ def read_positions(m: Member, offset=(0.0, 0.0)) -> np.ndarray:
     (the file's, or those add_kinematic gave; time-independent, repeated in every frame),
     each plus `offset` (added in float64, then rounded once to float32)."""
     with Trajectory(m.path) as tr:
-        fluid = tr.all_positions(FLUID_GROUP, np.float64)[: m.n_frames]
+        fluid = tr.all_positions(FLUID_GROUP, np.float64, m.first_frame,
+                                 m.first_frame + m.n_frames)
         if m.kinematic is not None:
             walls = m.kinematic
         else:

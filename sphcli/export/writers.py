@@ -15,13 +15,19 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-LB_FLUID, LB_WALL = 0, 1        # LagrangeBench NodeType: FLUID, SOLID_WALL
+LB_FLUID, LB_WALL, LB_MOVING_WALL = 0, 1, 2  # LagrangeBench NodeType: FLUID, SOLID_WALL, MOVING_WALL
 GNS_WATER, GNS_KINEMATIC = 5, 3  # DeepMind "learning to simulate": water, boundary
 MAX_TRAJECTORIES = 100_000       # LagrangeBench keys "00000".."99999"
 
 
-def particle_types(n_fluid: int, n_walls: int, fluid: int, wall: int) -> np.ndarray:
-    return np.concatenate([np.full(n_fluid, fluid, np.int64), np.full(n_walls, wall, np.int64)])
+def particle_types(n_fluid: int, n_walls: int, fluid: int, wall: int,
+                   wall_kinds: np.ndarray | None = None, moving: int | None = None) -> np.ndarray:
+    """fluid ids, then wall ids; with wall_kinds (1 at rest, 2 moving: ExportFacts.
+    dataset_walls) the moving ones get `moving`."""
+    walls = np.full(n_walls, wall, np.int64)
+    if wall_kinds is not None and moving is not None:
+        walls[np.asarray(wall_kinds) == 2] = moving
+    return np.concatenate([np.full(n_fluid, fluid, np.int64), walls])
 
 
 class LagrangeBenchSplit:
@@ -32,7 +38,8 @@ class LagrangeBenchSplit:
         self.file = h5py.File(self.path, "w")
         self.count = 0
 
-    def add(self, positions: np.ndarray, n_fluid: int, n_walls: int) -> str:
+    def add(self, positions: np.ndarray, n_fluid: int, n_walls: int,
+            wall_kinds: np.ndarray | None = None) -> str:
         if self.count >= MAX_TRAJECTORIES:
             from sphcli.errors import InputError
 
@@ -42,7 +49,8 @@ class LagrangeBenchSplit:
         g = self.file.create_group(key)
         g.create_dataset("position", data=np.asarray(positions, np.float32), dtype=np.float32,
                          compression="gzip")
-        g.create_dataset("particle_type", data=particle_types(n_fluid, n_walls, LB_FLUID, LB_WALL))
+        g.create_dataset("particle_type", data=particle_types(n_fluid, n_walls, LB_FLUID, LB_WALL,
+                                                              wall_kinds, LB_MOVING_WALL))
         self.count += 1
         return key
 
@@ -62,7 +70,8 @@ class GNSSplit:
     def count(self) -> int:
         return len(self.items)
 
-    def add(self, positions: np.ndarray, n_fluid: int, n_walls: int) -> str:
+    def add(self, positions: np.ndarray, n_fluid: int, n_walls: int,
+            wall_kinds: np.ndarray | None = None) -> str:
         types = particle_types(n_fluid, n_walls, GNS_WATER, GNS_KINEMATIC)
         self.items.append((np.asarray(positions, np.float32), types))
         return str(len(self.items) - 1)

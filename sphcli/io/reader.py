@@ -644,11 +644,14 @@ class Trajectory:
     def positions(self, frame: int, group: str = "fluid") -> np.ndarray:
         return self.read("position", frame, group)
 
-    def all_positions(self, group: str = "fluid", dtype=np.float32) -> np.ndarray:
-        """[frames, N, 2] positions of every committed frame of a time-dependent group."""
+    def all_positions(self, group: str = "fluid", dtype=np.float32, start: int = 0,
+                      stop: int | None = None) -> np.ndarray:
+        """[frames, N, 2] positions of every committed frame of a time-dependent group (or
+        of frames start .. stop - 1 of them)."""
         ds = self._element(group, "position")["value"]
+        stop = self.n_frames if stop is None else min(stop, self.n_frames)
         with self._reading(f"particles/{group}/position"):
-            return np.asarray(ds[: self.n_frames, :, :2], dtype)
+            return np.asarray(ds[start:stop, :, :2], dtype)
 
     def static_positions(self, group: str) -> np.ndarray | None:
         """[M, 2] positions of a time-independent group (wall particles), None when the

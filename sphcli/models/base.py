@@ -155,6 +155,11 @@ class ExportFacts:
     # (Model.static_groups) or has no walls.
     kinematic_particles: Callable[[float, float], np.ndarray] | None = field(
         default=None, compare=False)
+    # For a model whose dataset walls differ from the file's (a subset, or walls that
+    # carry a velocity): () -> ([M, 2] positions, [M] kinds: 1 a wall at rest, 2 a wall
+    # that moves or carries a velocity), exported instead of the file's wall particles.
+    dataset_walls: Callable[[], tuple[np.ndarray, np.ndarray]] | None = field(
+        default=None, compare=False)
 
 
 @dataclass(frozen=True)

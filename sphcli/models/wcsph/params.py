@@ -54,6 +54,7 @@ class SPH(_Strict):
     wall_slip: Literal["free", "no_slip"] = F("free", "Walls in the laminar term (sph.viscosity): free (no wall term: free-slip) or no_slip (fluid-wall pairs with the wall velocity extrapolated as 2 v_wall - the Shepard-interpolated fluid velocity, Adami, Hu & Adams 2012 eq. 23; needs sph.viscosity > 0). Free by default: with the default sph.viscosity = 0 it has no effect, and the shipped free-surface scenes keep their results.")
     wall_velocity: WallVelocity = F(WallVelocity(), "Velocities of the box sides' wall particles, which stay in place ([sph.wall_velocity]).")
     wall_motion: WallMotion = F(WallMotion(), "A prescribed oscillation of the whole tank ([sph.wall_motion]; sloshing).")
+    dataset_walls: Literal["all", "first_layer"] = F("all", "Wall particles a dataset export (sphcli export) writes: all (every layer) or first_layer (the layer next to the fluid, corners included, and the whole first row of a side with a wall_velocity: LagrangeBench's 2D LDC and DAM keep these, 208 and 740 particles). Sides with a wall_velocity are exported as moving walls (LagrangeBench type 2).")
 
 
 class Reference(_Strict):

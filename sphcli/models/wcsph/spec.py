@@ -3,6 +3,7 @@ stability facts (docs/models/wcsph.md)."""
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 
@@ -17,7 +18,7 @@ from sphcli.models.base import (
     ModelSpec,
     StabilityFacts,
 )
-from sphcli.models.walls import SIDES, wall_layers, wall_particles
+from sphcli.models.walls import SIDES, wall_layers, wall_particles, wall_particles_labelled
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.model import (
     CELLS_PER_PARTICLE,
@@ -36,7 +37,7 @@ from sphcli.models.wcsph.reference import CAVITY_RE
 from sphcli.numerics.grid import grid_shape
 from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR, lattice_sum
 from sphcli.scenario.checks import total_errors
-from sphcli.scenario.geometry import inside_obstacles, lattice_shape
+from sphcli.scenario.geometry import inside_obstacles, lattice_shape, obstacle_depth
 from sphcli.scenario.limits import (
     FLOAT_MAX,
     INT64_SAFE,
@@ -340,6 +341,32 @@ def cavity_key_errors(sc: Scenario) -> list[tuple[str, str]]:
     return []
 
 
+def dataset_walls(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The wall particles of a dataset export (sph.dataset_walls) and their kinds (1 at
+    rest, 2 a side with a wall_velocity: LagrangeBench's MOVING_WALL). first_layer: the
+    particles less than dx behind every lined side they are behind (the ring next to the
+    fluid, corners included; obstacles' first band likewise), and a moving side's whole first
+    row, its corner columns too (LagrangeBench's LDC generator keeps them: 2,708 = 2,500
+    fluid + 208)."""
+    x, side = wall_particles_labelled(sc)
+    dx = sc.simulation.spacing
+    w, h = sc.domain.size
+    moving = np.array([getattr(sc.sph.wall_velocity, k) != [0.0, 0.0] for k in SIDES]
+                      + [False])[side]
+    kinds = np.where(moving, 2, 1)
+    if sc.sph.dataset_walls == "all":
+        return x, kinds
+    behind = np.stack([-x[:, 0], x[:, 0] - w, -x[:, 1], x[:, 1] - h], 1)
+    depth = np.max(behind, axis=1)  # Chebyshev depth behind the box (corners: both sides)
+    row = np.zeros(len(x))
+    for k in range(len(SIDES)):
+        row = np.where(side == k, behind[:, k], row)
+    inside = side == len(SIDES)
+    first = np.where(inside, obstacle_depth(sc, x) < dx, depth < dx)
+    first |= moving & (row < dx)
+    return x[first], kinds[first]
+
+
 def site_errors(sc: Scenario, chunk: int = 1_000_000) -> list[tuple[str, str]]:
     """A block whose every lattice site lies in an obstacle (the model drops the sites
     within dx/2 of one) would start with no particle."""
@@ -412,7 +439,10 @@ class WCSPHSpec(ModelSpec):
             out.append(("sph.delta", "expected sph.density = \"continuity\" with a density "
                         f"diffusion sph.delta > 0 (summation density has none), got "
                         f"density = \"{p.density}\""))
-        if p.dt is not None and "cfl" in p.model_fields_set:
+        # a resolved scenario (a sweep member's, every output's /parameters) writes every
+        # key, sph.cfl at its default too: only a cfl of another value contradicts sph.dt
+        if (p.dt is not None and "cfl" in p.model_fields_set
+                and p.cfl != SPH.model_fields["cfl"].default):
             out.append(("sph.dt", "expected either sph.dt (fixed) or sph.cfl (adaptive), "
                         "not both"))
         if math.hypot(*p.gravity) == 0 and p.max_velocity is None and p.sound_speed is None \
@@ -618,14 +648,24 @@ class WCSPHSpec(ModelSpec):
     def export_facts(self, sc: Scenario) -> ExportFacts:
         """dx = simulation.spacing, gravity = sph.gravity, no margin beyond its wall
         particles (a centre deeper than dx/2 into a wall is a leak); frames land on a time
-        interval with an adaptive step."""
+        interval with an adaptive step (with a fixed sph.dt, a whole number of steps per
+        frame: dt and write_every as the steps say). Walls as sph.dataset_walls selects,
+        the sides with a wall_velocity as moving walls."""
+        fixed = sc.sph.dt is not None
+        walls = None
+        if sc.sph.dataset_walls == "first_layer" or wall_speed(sc) > 0:
+            walls = functools.partial(dataset_walls, sc)
         return ExportFacts(
-            "wcsph", float(sc.simulation.spacing), tuple(sc.sph.gravity), 0.0, 0.0,
+            "wcsph", float(sc.simulation.spacing), tuple(sc.sph.gravity), 0.0,
+            float(sc.sph.viscosity),
             f"sphcli wcsph: weakly compressible SPH ({sc.sph.kernel} kernel, artificial "
-            f"viscosity alpha = {sc.sph.alpha:g}), SI units", adaptive=True,
-            units="SI: m, s; the solver step is adaptive, so frames are written at a fixed "
-                  "interval and write_every = 1",
-            gravity_note="[wcsph] gravity, in the model's length per time^2")
+            f"viscosity alpha = {sc.sph.alpha:g}, laminar nu = {sc.sph.viscosity:g}), SI units",
+            adaptive=not fixed,
+            units=("SI: m, s; a fixed solver step sph.dt, frames every write_every steps"
+                   if fixed else "SI: m, s; the solver step is adaptive, so frames are "
+                                 "written at a fixed interval and write_every = 1"),
+            gravity_note="[wcsph] gravity, in the model's length per time^2",
+            dataset_walls=walls)
 
     def stability_facts(self, sc: Scenario) -> StabilityFacts:
         return StabilityFacts(length=geometry(sc)[1], leak_fraction=_leak_fraction,
