@@ -18,11 +18,11 @@ spacing the fluid blocks start with.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
 import shutil
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
