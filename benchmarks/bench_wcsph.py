@@ -66,15 +66,16 @@ def pass_times(model: WCSPHModel, repeats: int) -> dict:
         t1 = time.perf_counter()
         K.fill_lanes(m.x, m.v, m.lanes)
         K.density(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach, m.cell_start,
-                  m.wall_start, m.rho, m.press, m.p_over_rho2)
+                  m.wall_start, m.rho, m.press, m.p_over_rho2, m.periodic)
         t2 = time.perf_counter()
         gx, gy = m.prm[K.P_GX], m.prm[K.P_GY]
         K.wall_pressure(m.kid, m.xw, m.x, m.rho, m.press, m.prm, gx, gy, m.inv_cell, ncx, ncy,
-                        reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2, m.wlanes)
+                        reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2, m.wlanes,
+                        m.periodic)
         t3 = time.perf_counter()
         K.forces(m.kid, m.lanes, m.wlanes, m.prm, gx, gy, m.inv_cell, ncx, ncy, reach,
                  m.cell_start, m.wall_start, m.viscous,
-                 m.laminar, m.a)
+                 m.laminar, m.periodic, m.a)
         t4 = time.perf_counter()
         K.kick(m.v, m.a, 0.0)
         K.next_dt(m.v, m.a, m.prm, m.chunk_out)

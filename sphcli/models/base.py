@@ -260,6 +260,8 @@ class ModelSpec(ABC):
     units: ClassVar[Mapping[str, str]] = {}  # H5MD unit strings; empty: screen units
     # keys of its own that trade speed for accuracy (sphcli tradeoff)
     knobs: ClassVar[dict[str, Knob]] = {}
+    # whether it implements domain.periodic (the common checks reject it otherwise)
+    periodic: ClassVar[bool] = False
 
     # --- scenario ----------------------------------------------------------------------
     def check(self, sc: Scenario) -> list[Problem]:

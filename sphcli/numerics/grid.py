@@ -54,6 +54,108 @@ def row_span(cell_start, gy, cx, reach, ncx):
     return cell_start[row + max(cx - reach, 0)], cell_start[row + min(cx + reach, ncx - 1) + 1]
 
 
+# Periodic axes (minimum image, no ghost copies). A periodic grid axis spans the box length
+# L exactly (cells L / n wide, n >= 2 reach + 1), so a cell row reached past an edge is the
+# row at the other edge and its particles are seen shifted by -+L. The passes shift
+# particle i instead (x_i -+ L against the stored x_j: the same pair vector, and pairs
+# inside the grid are computed exactly as without periodicity). `periodic` is
+# [per_x, per_y, L_x, L_y] (per_* 1.0 or 0.0).
+
+
+@njit(cache=True, inline="always")
+def wrapped_row(gy, ncy, periodic):
+    """(row, shift of y_i, valid) of the raw row index gy = cy + oy: outside the grid it is
+    the wrapped row with y_i shifted by +L_y (below) or -L_y (above) on a periodic y axis,
+    else not valid."""
+    if gy < 0:
+        if periodic[1] > 0.0:
+            return gy + ncy, periodic[3], True
+        return 0, 0.0, False
+    if gy >= ncy:
+        if periodic[1] > 0.0:
+            return gy - ncy, -periodic[3], True
+        return 0, 0.0, False
+    return gy, 0.0, True
+
+
+@njit(cache=True, inline="always")
+def wrapped_spans(cell_start, gy, cx, reach, ncx, periodic):
+    """(j0, j1, k0, k1, shift of x_i): the slots of cells cx - reach .. cx + reach of row gy
+    inside the grid (j0..j1, row_span) and, on a periodic x axis, those of the cells past an
+    edge wrapped to the other edge (k0..k1, seen with x_i shifted by +L_x past the left
+    edge, -L_x past the right one; empty otherwise). Needs ncx >= 2 reach + 1: no cell twice."""
+    row = gy * ncx
+    lo = cx - reach
+    hi = cx + reach
+    j0 = cell_start[row + max(lo, 0)]
+    j1 = cell_start[row + min(hi, ncx - 1) + 1]
+    k0 = 0
+    k1 = 0
+    sx = 0.0
+    if periodic[0] > 0.0:
+        if lo < 0:
+            k0 = cell_start[row + ncx + lo]
+            k1 = cell_start[row + ncx]
+            sx = periodic[2]
+        elif hi >= ncx:
+            k0 = cell_start[row]
+            k1 = cell_start[row + hi - ncx + 1]
+            sx = -periodic[2]
+    return j0, j1, k0, k1, sx
+
+
+@njit(cache=True, parallel=True)
+def wrap_positions(x, periodic):
+    """x = x mod L on the periodic axes, into [0, L) (a value that rounds to L goes to 0)."""
+    for i in prange(x.shape[0]):
+        for d in range(2):
+            if periodic[d] > 0.0:
+                length = periodic[2 + d]
+                v = x[i, d]
+                if v < 0.0 or v >= length:
+                    v -= length * np.floor(v / length)
+                    if v >= length:
+                        v -= length
+                    if v < 0.0:
+                        v = 0.0
+                    x[i, d] = v
+
+
+def periodic_cells(lengths: tuple[float, float], periodic: tuple[bool, bool],
+                   cell: float) -> float | None:
+    """The smallest cell >= `cell` that divides every periodic length into whole cells
+    (both axes periodic: their ratio must allow a common cell); None if there is none with
+    at least one cell per axis."""
+    axes = [d for d in range(2) if periodic[d]]
+    if not axes:
+        return cell
+    first = lengths[axes[0]]
+    for n in range(max(1, int(math.floor(first / cell + 1e-9))), 0, -1):
+        c = first / n
+        if all(abs(lengths[d] / c - round(lengths[d] / c)) < 1e-9 * max(1.0, lengths[d] / c)
+               for d in axes):
+            return c
+    return None
+
+
+def periodic_grid_shape(lengths: tuple[float, float], periodic: tuple[bool, bool],
+                        radius: float, n_particles: int, cells_per_radius: int = 1,
+                        cells_per_particle: int = MAX_CELLS_PER_PARTICLE):
+    """grid_shape for a box whose periodic axes span exactly their length (the others keep
+    their padded extent): (cell, ncx, ncy, reach), or None if the periodic lengths admit no
+    common cell. The caller checks n >= 2 reach + 1 along each periodic axis."""
+    cell, ncx, ncy, reach = grid_shape(lengths[0], lengths[1], radius, n_particles,
+                                       cells_per_radius, cells_per_particle)
+    if not any(periodic):
+        return cell, ncx, ncy, reach
+    c = periodic_cells(lengths, periodic, cell)
+    if c is None:
+        return None
+    counts = [int(round(lengths[d] / c)) if periodic[d] else max(1, math.ceil(lengths[d] / c))
+              for d in range(2)]
+    return c, counts[0], counts[1], max(1, math.ceil(radius / c - 1e-12))
+
+
 @njit(cache=True)
 def counting_sort(x, inv_cell, ncx, ncy, keys, order, cell_start):
     """Stable counting sort of particles by cell.

@@ -18,6 +18,10 @@ def semantic_errors(sc: Scenario) -> list[tuple[str, str]]:
     if w <= 0 or h <= 0:
         out.append(("domain.size", f"expected positive width and height, got {sc.domain.size}"))
     out += foreign_keys(sc)
+    if any(sc.domain.periodic) and not spec.periodic:
+        out.append(("domain.periodic", f"expected [false, false] with simulation.model = "
+                    f"\"{sc.simulation.model}\" (it has no periodic boundaries), got "
+                    f"[{', '.join(str(v).lower() for v in sc.domain.periodic)}]"))
     twice = sorted({f for f in sc.output.fields if sc.output.fields.count(f) > 1})
     if twice:
         out.append(("output.fields", f"expected each field once, got {', '.join(twice)} "

@@ -50,6 +50,7 @@ class Simulation(_Strict):
 
 class Domain(_Strict):
     size: Vec2 = F([100.0, 100.0], "Box [width, height]; origin at (0, 0).", "length")
+    periodic: Annotated[list[bool], Field(min_length=2, max_length=2)] = F([False, False], "Periodic boundaries per axis [x, y]: a particle leaving one side enters at the other and pairs across the sides interact by the minimum image (no ghost copies). A periodic axis has no wall on its sides; models that do not support it reject true.")
 
 
 class FluidBlock(_Strict):

@@ -379,7 +379,7 @@ def test_wall_density_is_finite_under_tension():
     press = np.full(m.n, -3.0 * b)
     ncx, ncy, reach = (int(v) for v in m.grid_i)
     K.wall_pressure(m.kid, m.xw, m.x, m.rho, press, m.prm, 0.0, 0.0, m.inv_cell, ncx, ncy,
-                    reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2, m.wlanes)
+                    reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2, m.wlanes, None)
     assert np.all(np.isfinite(m.wall_rho)) and np.all(np.isfinite(m.wall_p_over_rho2))
     near = m.wall_rho < 1000.0  # walls with fluid in reach
     assert near.any()

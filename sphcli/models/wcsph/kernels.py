@@ -42,7 +42,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sphcli.numerics.grid import cell_of, row_span, sort_state
+from sphcli.numerics.grid import (
+    cell_of,
+    row_span,
+    sort_state,
+    wrap_positions,
+    wrapped_row,
+    wrapped_spans,
+)
 from sphcli.numerics.lanes import (
     BLOCK,
     LANES,
@@ -185,9 +192,11 @@ def tait(rho, rho0, b, gamma, clamp):
 
 @njit(cache=True, parallel=True)
 def density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, rho,
-            press, p_over_rho2):
+            press, p_over_rho2, periodic):
     """Summation density over fluid and wall particles (self included), the Tait pressure
-    and p / rho^2 (hoisted out of the force loop); rho and p / rho^2 also go to `lanes`."""
+    and p / rho^2 (hoisted out of the force loop); rho and p / rho^2 also go to `lanes`.
+    `periodic` (None: compiled out) = [per_x, per_y, L_x, L_y]: minimum-image pairs across
+    the periodic sides (grid.wrapped_row / wrapped_spans)."""
     inv_h = prm[P_INV_H]
     sigma = prm[P_SIGMA]
     mass = prm[P_MASS]
@@ -208,11 +217,23 @@ def density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall
             cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
             for k in range(LANES):
                 acc[k] = 0.0
-            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
-                _kernel_sum(kid, px, py, j0, j1, xi, yi, inv_h, sigma, acc)
-                j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
-                _kernel_sum(kid, wx, wy, j0, j1, xi, yi, inv_h, sigma, acc)
+            if periodic is None:
+                for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                    j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
+                    _kernel_sum(kid, px, py, j0, j1, xi, yi, inv_h, sigma, acc)
+                    j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
+                    _kernel_sum(kid, wx, wy, j0, j1, xi, yi, inv_h, sigma, acc)
+            else:
+                for oy in range(-reach, reach + 1):
+                    gy, sy, ok = wrapped_row(cy + oy, ncy, periodic)
+                    if not ok:
+                        continue
+                    j0, j1, k0, k1, sx = wrapped_spans(cell_start, gy, cx, reach, ncx, periodic)
+                    _kernel_sum(kid, px, py, j0, j1, xi, yi + sy, inv_h, sigma, acc)
+                    _kernel_sum(kid, px, py, k0, k1, xi + sx, yi + sy, inv_h, sigma, acc)
+                    j0, j1, k0, k1, sx = wrapped_spans(wall_start, gy, cx, reach, ncx, periodic)
+                    _kernel_sum(kid, wx, wy, j0, j1, xi, yi + sy, inv_h, sigma, acc)
+                    _kernel_sum(kid, wx, wy, k0, k1, xi + sx, yi + sy, inv_h, sigma, acc)
             r = mass * lane_total(acc)
             p = tait(r, rho0, b, gamma, clamp)
             rho[i] = r
@@ -222,9 +243,26 @@ def density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall
             lanes[L_POR2, i] = p / (r * r)
 
 
+@njit(cache=True, inline="always")
+def _wall_sums(kid, x, rho, press, j0, j1, xi, yi, inv_h, sigma, support2, sw, sp, srx, sry):
+    """(W, p W, rho dx W, rho dy W) summed onto (sw, sp, srx, sry) over the fluid slots
+    j0..j1 seen from (xi, yi)."""
+    for j in range(j0, j1):
+        dx = xi - x[j, 0]
+        dy = yi - x[j, 1]
+        r2 = dx * dx + dy * dy
+        if r2 < support2:
+            wv = kernel_value(kid, np.sqrt(r2), inv_h, sigma)
+            sw += wv
+            sp += press[j] * wv
+            srx += rho[j] * dx * wv
+            sry += rho[j] * dy * wv
+    return sw, sp, srx, sry
+
+
 @njit(cache=True, parallel=True)
 def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, reach,
-                  cell_start, wall_rho, wall_p_over_rho2, wlanes):
+                  cell_start, wall_rho, wall_p_over_rho2, wlanes, periodic):
     """Adami 2012 eq. 27 for static walls: p_w extrapolated from the fluid around it with
     the hydrostatic correction; rho_w from the inverse Tait equation, which needs p > -B:
     p_w is kept at or above the pressure of rho = RHO_MIN_WALL rho0. Walls with no fluid
@@ -245,18 +283,21 @@ def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, r
         sp = 0.0
         srx = 0.0
         sry = 0.0
-        for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-            j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
-            for j in range(j0, j1):
-                dx = xi - x[j, 0]
-                dy = yi - x[j, 1]
-                r2 = dx * dx + dy * dy
-                if r2 < support2:
-                    wv = kernel_value(kid, np.sqrt(r2), inv_h, sigma)
-                    sw += wv
-                    sp += press[j] * wv
-                    srx += rho[j] * dx * wv
-                    sry += rho[j] * dy * wv
+        if periodic is None:
+            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
+                sw, sp, srx, sry = _wall_sums(kid, x, rho, press, j0, j1, xi, yi, inv_h,
+                                              sigma, support2, sw, sp, srx, sry)
+        else:
+            for oy in range(-reach, reach + 1):
+                gy, sy, ok = wrapped_row(cy + oy, ncy, periodic)
+                if not ok:
+                    continue
+                j0, j1, k0, k1, sx = wrapped_spans(cell_start, gy, cx, reach, ncx, periodic)
+                sw, sp, srx, sry = _wall_sums(kid, x, rho, press, j0, j1, xi, yi + sy, inv_h,
+                                              sigma, support2, sw, sp, srx, sry)
+                sw, sp, srx, sry = _wall_sums(kid, x, rho, press, k0, k1, xi + sx, yi + sy,
+                                              inv_h, sigma, support2, sw, sp, srx, sry)
         if sw > 0.0:
             p = (sp + gx * srx + gy_acc * sry) / sw
             if clamp and p < 0.0:
@@ -353,8 +394,9 @@ def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, pi, coef, viscous, lamina
 
 @njit(cache=True, parallel=True)
 def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_start,
-           wall_start, viscous, laminar, a):
-    """a_i = g - m sum_j f_ij (_pair_force) over fluid and wall neighbours."""
+           wall_start, viscous, laminar, periodic, a):
+    """a_i = g - m sum_j f_ij (_pair_force) over fluid and wall neighbours (minimum image
+    across the periodic sides unless `periodic` is None)."""
     coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_ETA2], 2.0 * prm[P_ALPHA] * prm[P_C0] * prm[P_H],
             prm[P_NU])
     mass = prm[P_MASS]
@@ -378,13 +420,32 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
             for k in range(LANES):
                 acc_x[k] = 0.0
                 acc_y[k] = 0.0
-            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
-                _force_span(kid, px, py, pvx, pvy, prho, ppor2, j0, j1, pi, coef, viscous,
-                            laminar, True, acc_x, acc_y)
-                j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
-                _force_span(kid, wx, wy, wx, wy, wrho, wpor2, j0, j1, pi, coef, viscous,
-                            laminar, False, acc_x, acc_y)
+            if periodic is None:
+                for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                    j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
+                    _force_span(kid, px, py, pvx, pvy, prho, ppor2, j0, j1, pi, coef, viscous,
+                                laminar, True, acc_x, acc_y)
+                    j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
+                    _force_span(kid, wx, wy, wx, wy, wrho, wpor2, j0, j1, pi, coef, viscous,
+                                laminar, False, acc_x, acc_y)
+            else:
+                for oy in range(-reach, reach + 1):
+                    gy, sy, ok = wrapped_row(cy + oy, ncy, periodic)
+                    if not ok:
+                        continue
+                    j0, j1, k0, k1, sx = wrapped_spans(cell_start, gy, cx, reach, ncx, periodic)
+                    pa = (px[i], py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i])
+                    pb = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i])
+                    _force_span(kid, px, py, pvx, pvy, prho, ppor2, j0, j1, pa, coef, viscous,
+                                laminar, True, acc_x, acc_y)
+                    _force_span(kid, px, py, pvx, pvy, prho, ppor2, k0, k1, pb, coef, viscous,
+                                laminar, True, acc_x, acc_y)
+                    j0, j1, k0, k1, sx = wrapped_spans(wall_start, gy, cx, reach, ncx, periodic)
+                    pb = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i])
+                    _force_span(kid, wx, wy, wx, wy, wrho, wpor2, j0, j1, pa, coef, viscous,
+                                laminar, False, acc_x, acc_y)
+                    _force_span(kid, wx, wy, wx, wy, wrho, wpor2, k0, k1, pb, coef, viscous,
+                                laminar, False, acc_x, acc_y)
             a[i, 0] = gx - mass * lane_total(acc_x)
             a[i, 1] = gy_acc - mass * lane_total(acc_y)
 
@@ -441,7 +502,8 @@ def _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, 
 
 @njit(cache=True, parallel=True)
 def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
-                       wall_start, diffusion, renorm, dt, rho, drho, press, p_over_rho2):
+                       wall_start, diffusion, renorm, periodic, dt, rho, drho, press,
+                       p_over_rho2):
     """drho_i/dt = m sum_j F / rho_j (rho_i v_ij.x_ij - delta h c0 psi-term) over fluid and
     wall j (_drho_span; Monaghan 1992 eq. 2.9 with the delta-SPH diffusion), from the
     step's drifted positions and half-step velocities and the densities in lanes (rho_n);
@@ -471,13 +533,32 @@ def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_
             cx, cy = cell_of(px[i], py[i], inv_cell, ncx, ncy)
             for k in range(LANES):
                 acc[k] = 0.0
-            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
-                _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j0, j1, pi, coef, diffusion,
-                          renorm, True, acc)
-                j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
-                _drho_sum(kid, wx, wy, wx, wy, wrho, wx, wy, j0, j1, pi, coef, diffusion,
-                          renorm, False, acc)
+            if periodic is None:
+                for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                    j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
+                    _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j0, j1, pi, coef,
+                              diffusion, renorm, True, acc)
+                    j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
+                    _drho_sum(kid, wx, wy, wx, wy, wrho, wx, wy, j0, j1, pi, coef, diffusion,
+                              renorm, False, acc)
+            else:
+                for oy in range(-reach, reach + 1):
+                    gy, sy, ok = wrapped_row(cy + oy, ncy, periodic)
+                    if not ok:
+                        continue
+                    j0, j1, k0, k1, sx = wrapped_spans(cell_start, gy, cx, reach, ncx, periodic)
+                    pa = (px[i], py[i] + sy, pvx[i], pvy[i], prho[i], pgx[i], pgy[i])
+                    pb = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], pgx[i], pgy[i])
+                    _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j0, j1, pa, coef,
+                              diffusion, renorm, True, acc)
+                    _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, k0, k1, pb, coef,
+                              diffusion, renorm, True, acc)
+                    j0, j1, k0, k1, sx = wrapped_spans(wall_start, gy, cx, reach, ncx, periodic)
+                    pb = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], pgx[i], pgy[i])
+                    _drho_sum(kid, wx, wy, wx, wy, wrho, wx, wy, j0, j1, pa, coef, diffusion,
+                              renorm, False, acc)
+                    _drho_sum(kid, wx, wy, wx, wy, wrho, wx, wy, k0, k1, pb, coef, diffusion,
+                              renorm, False, acc)
             d = mass * lane_total(acc)
             drho[i] = d
             rho[i] = prho[i] + dt * d
@@ -527,7 +608,7 @@ def _renorm_sum(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_
 
 
 @njit(cache=True, parallel=True)
-def renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start):
+def renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start, periodic):
     """<grad rho>_i = L_i sum_j (rho_j - rho_i) grad_i W_ij V_j, L_i = (sum_j x_ji (x)
     grad_i W_ij V_j)^-1, V_j = m / rho_j, over fluid j (Antuono et al. 2010 eq. 9; exact
     for a linear density field), into lanes rows L_GX, L_GY; 0 where det L_i^-1 <
@@ -547,9 +628,20 @@ def renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start
             rho_i = prho[i]
             cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
             acc[:, :] = 0.0
-            for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
-                j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
-                _renorm_sum(kid, px, py, prho, j0, j1, xi, yi, rho_i, inv_h, sigma_d, acc)
+            if periodic is None:
+                for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                    j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
+                    _renorm_sum(kid, px, py, prho, j0, j1, xi, yi, rho_i, inv_h, sigma_d, acc)
+            else:
+                for oy in range(-reach, reach + 1):
+                    gy, sy, ok = wrapped_row(cy + oy, ncy, periodic)
+                    if not ok:
+                        continue
+                    j0, j1, k0, k1, sx = wrapped_spans(cell_start, gy, cx, reach, ncx, periodic)
+                    _renorm_sum(kid, px, py, prho, j0, j1, xi, yi + sy, rho_i, inv_h, sigma_d,
+                                acc)
+                    _renorm_sum(kid, px, py, prho, k0, k1, xi + sx, yi + sy, rho_i, inv_h,
+                                sigma_d, acc)
             # x_ji (x) F x_ij = -F x_ij x_ij^T
             a11 = -mass * lane_total(acc[0])
             a12 = -mass * lane_total(acc[1])
@@ -644,7 +736,7 @@ def gravity_at(prm, t):
 def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start,
                   x_tmp, v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp,
                   press, p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity,
-                  diffusion, renorm, laminar, t, dt, a):
+                  diffusion, renorm, laminar, periodic, t, dt, a):
     """Sort the fluid into the grid, then the density (summation; or with `continuity`
     rho += dt drho/dt, delta-SPH diffusion and the renormalised gradient as given), the
     wall pressure and the forces at time t."""
@@ -655,25 +747,27 @@ def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_st
     fill_lanes(x, v, lanes)
     if continuity is None:
         density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start,
-                rho, press, p_over_rho2)
+                rho, press, p_over_rho2, periodic)
     else:
         density_lanes(order, rho, rho_tmp, lanes)
         if renorm is not None:
-            renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start)
+            renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start,
+                                  periodic)
         continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
-                           wall_start, diffusion, renorm, dt, rho, drho, press, p_over_rho2)
+                           wall_start, diffusion, renorm, periodic, dt, rho, drho, press,
+                           p_over_rho2)
     gx, gy = gravity_at(prm, t)
     wall_pressure(kid, xw, x, rho, press, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start,
-                  wall_rho, wall_p_over_rho2, wlanes)
+                  wall_rho, wall_p_over_rho2, wlanes, periodic)
     forces(kid, lanes, wlanes, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start, wall_start,
-           viscous, laminar, a)
+           viscous, laminar, periodic, a)
 
 
 @njit(cache=True)
 def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
             v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp, press,
             p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity, diffusion, renorm,
-            laminar, clock, max_steps, t_stop, flag, chunk_out):
+            laminar, periodic, clock, max_steps, t_stop, flag, chunk_out):
     """Up to `max_steps` leapfrog steps, the last one shortened to land on t_stop exactly.
 
     clock = [t, dt_next, limiter, dt_last] (float64) is read and updated. Returns
@@ -689,11 +783,13 @@ def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start
         n_bad = kick_drift(x, v, a, dt, prm[P_MAX_DISP], flag)
         if n_bad > 0:
             return s, False, n_bad
+        if periodic is not None:
+            wrap_positions(x, periodic)
         t = t_stop if landed else t + dt
         accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
                       v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp, press,
                       p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity, diffusion,
-                      renorm, laminar, t, dt, a)
+                      renorm, laminar, periodic, t, dt, a)
         kick(v, a, dt)
         clock[0] = t
         clock[3] = dt

@@ -16,6 +16,7 @@ import numpy as np
 from sphcli.core import Divergence, Frame
 from sphcli.models.base import Model
 from sphcli.models.state import check_state
+from sphcli.models.walls import wall_layers, wall_particles
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.reference import (
     dam_break_column,
@@ -23,9 +24,8 @@ from sphcli.models.wcsph.reference import (
     hydrostatic_error,
     hydrostatic_error_max,
 )
-from sphcli.models.walls import wall_layers, wall_particles
 from sphcli.numerics.fronts import leading_edge
-from sphcli.numerics.grid import counting_sort, grid_shape
+from sphcli.numerics.grid import counting_sort, periodic_grid_shape, wrap_positions
 from sphcli.numerics.lanes import padded_rows
 from sphcli.numerics.sph_kernels import (
     KERNEL_IDS,
@@ -67,6 +67,42 @@ def observables_for(sc: Scenario) -> tuple[str, ...]:
         extra = {"hydrostatic": ("hydrostatic_error", "hydrostatic_error_max"),
                  "dam_break": ("front_excess", "column_height")}[sc.reference.case]
     return BASE_OBSERVABLES + extra
+
+
+def box_grid(sc: Scenario, support: float, n: int, cells_per_support_: int):
+    """(offset, grid, periodic) of a scene: internal coordinates are shifted by `offset`
+    so that the padded box (the wall layers behind each non-periodic side) starts at 0; a
+    periodic axis is not padded and its grid spans the box length exactly. grid = (cell,
+    ncx, ncy, reach) or None (periodic lengths with no common cell); periodic =
+    [per_x, per_y, L_x, L_y] or None when no axis is periodic (compiled out)."""
+    w, hgt = sc.domain.size
+    pad = (wall_layers(sc) + 1) * sc.simulation.spacing
+    per = (bool(sc.domain.periodic[0]), bool(sc.domain.periodic[1]))
+    offset = np.array([0.0 if per[0] else pad, 0.0 if per[1] else pad])
+    lengths = (w if per[0] else w + 2 * pad, hgt if per[1] else hgt + 2 * pad)
+    grid = periodic_grid_shape(lengths, per, support, n, cells_per_support_, CELLS_PER_PARTICLE)
+    vec = np.array([float(per[0]), float(per[1]), w, hgt]) if any(per) else None
+    return offset, grid, vec
+
+
+def periodic_grid_problem(sc: Scenario, grid) -> str | None:
+    """Why the grid of a periodic scene cannot hold minimum-image pairs, or None: the
+    periodic lengths need a common cell at least the support wide (the cell budget can
+    widen it) and at least 2 reach + 1 cells (a span wrapped past one side must not reach
+    the cells it started from)."""
+    per = sc.domain.periodic
+    if not any(per):
+        return None
+    if grid is None:
+        return ("expected periodic lengths with a common cell size (their ratio a ratio of "
+                f"small whole numbers), got {sc.domain.size}")
+    cell, ncx, ncy, reach = grid
+    for d, (name, count) in enumerate((("width", ncx), ("height", ncy))):
+        if per[d] and count < 2 * reach + 1:
+            return (f"expected a periodic {name} of at least {2 * reach + 1} grid cells of "
+                    f"{cell:.3g} (the kernel support {reach} cell(s) on each side and the "
+                    f"particle's own), got {count} ({sc.domain.size[d]:g})")
+    return None
 
 
 def sound_speed(sc: Scenario) -> tuple[float, float]:
@@ -193,12 +229,12 @@ class WCSPHModel(Model):
         self.n_walls = xw.shape[0]
         self.mass = p.rest_density / lattice_sum(self.kid, self.h, dx)
         # internal coordinates: shifted so the padded box starts at 0 (the grid's origin)
-        w, hgt = sc.domain.size
-        pad = (wall_layers(sc) + 1) * dx
-        self.offset = np.array([pad, pad])
-        ext_w, ext_h = w + 2 * pad, hgt + 2 * pad
-        cell, ncx, ncy, reach = grid_shape(ext_w, ext_h, self.support, self.n + self.n_walls,
-                                           grid_cells_per_support, CELLS_PER_PARTICLE)
+        self.offset, grid, self.periodic = box_grid(sc, self.support, self.n + self.n_walls,
+                                                    grid_cells_per_support)
+        problem = periodic_grid_problem(sc, grid)
+        if problem is not None:
+            raise ValueError(f"domain: {problem}")
+        cell, ncx, ncy, reach = grid
         self.inv_cell = 1.0 / cell
         self.grid_i = np.array([ncx, ncy, reach], np.int64)
         rho_start = None
@@ -206,6 +242,8 @@ class WCSPHModel(Model):
             g0 = (p.gravity[0], p.gravity[1] * (0.0 if p.gravity_ramp > 0 else 1.0))
             x, rho_start = hydrostatic_start(sc, x, self.c0, block, g0)
         self.x = np.ascontiguousarray(x + self.offset)
+        if self.periodic is not None:
+            wrap_positions(self.x, self.periodic)
         self.v = np.ascontiguousarray(v, dtype=np.float64)
         self.a = np.zeros_like(self.x)
         self.ids = np.arange(self.n, dtype=np.int64)
@@ -276,7 +314,8 @@ class WCSPHModel(Model):
                         self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes,
                         self.rho, self.drho, self.rho_tmp, self.press, self.p_over_rho2,
                         self.wall_rho, self.wall_p_over_rho2, self.viscous, self.continuity,
-                        self.diffusion, self.renorm, self.laminar, t, 0.0, self.a)
+                        self.diffusion, self.renorm, self.laminar, self.periodic, t, 0.0,
+                        self.a)
 
     # --- the driver's interface ------------------------------------------------------------
     @property
@@ -334,7 +373,7 @@ class WCSPHModel(Model):
             self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes, self.rho,
             self.drho, self.rho_tmp, self.press, self.p_over_rho2, self.wall_rho,
             self.wall_p_over_rho2, self.viscous, self.continuity, self.diffusion, self.renorm,
-            self.laminar, self.clock, n_steps, self._next_output_time(), self.flag,
+            self.laminar, self.periodic, self.clock, n_steps, self._next_output_time(), self.flag,
             self.chunk_out)
         self.step += int(done)
         self._frame_due = bool(landed)
@@ -402,6 +441,8 @@ class WCSPHModel(Model):
         if problem is not None:
             raise ValueError(problem)
         self.x[...] = np.asarray(position, np.float64) + self.offset
+        if self.periodic is not None:
+            wrap_positions(self.x, self.periodic)
         self.v[...] = velocity
         self.ids[...] = np.arange(self.n)
         self.step = int(step)
@@ -419,7 +460,8 @@ class WCSPHModel(Model):
         prm = self.prm.copy()
         prm[K.P_CLAMP] = 0.0
         K.density(self.kid, self.lanes, self.wlanes, prm, self.inv_cell, ncx, ncy, reach,
-                  self.cell_start, self.wall_start, self.rho, self.press, self.p_over_rho2)
+                  self.cell_start, self.wall_start, self.rho, self.press, self.p_over_rho2,
+                  self.periodic)
         np.maximum(self.rho, self.scenario.sph.rest_density, out=self.rho)
 
     # --- output ------------------------------------------------------------------------------

@@ -17,20 +17,20 @@ from sphcli.models.base import (
     ModelSpec,
     StabilityFacts,
 )
+from sphcli.models.walls import wall_layers, wall_particles
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.model import (
-    CELLS_PER_PARTICLE,
     MAX_CHUNKS,
     UNITS,
     WCSPHModel,
+    box_grid,
     cells_per_support,
     observables_for,
     parameter_vector,
+    periodic_grid_problem,
     sound_speed,
 )
 from sphcli.models.wcsph.params import SPH, Reference
-from sphcli.models.walls import wall_layers, wall_particles
-from sphcli.numerics.grid import grid_shape
 from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR, lattice_sum
 from sphcli.scenario.checks import total_errors
 from sphcli.scenario.geometry import inside_obstacles, lattice_shape
@@ -238,9 +238,44 @@ def derived_problems(sc: Scenario) -> list[tuple[str, str]]:
     if out:
         return out
     n_walls = SPEC.wall_count(sc)
-    _, ncx, ncy, _ = grid_shape(w + 2 * pad, hgt + 2 * pad, support, n + n_walls,
-                                cells_per_support(p.kernel), CELLS_PER_PARTICLE)
+    _, grid, _ = box_grid(sc, support, n + n_walls, cells_per_support(p.kernel))
+    problem = periodic_grid_problem(sc, grid)
+    if problem is not None:
+        return out + [("domain.size", problem)]
+    _, ncx, ncy, _ = grid
     out += grid_problem("domain.size", ncx, ncy, "the padded box over the kernel support")
+    return out
+
+
+AXES = (("x", ("left", "right")), ("y", ("bottom", "top")))
+
+
+def periodic_errors(sc: Scenario) -> list[tuple[str, str]]:
+    """A periodic axis: no wall on its sides, a length of whole spacings (the lattice
+    continues across the sides at dx), obstacles inside the box along it (their wall
+    particles must lie in the grid, which spans the box length exactly)."""
+    out = []
+    dx = sc.simulation.spacing
+    for d, (axis, sides) in enumerate(AXES):
+        if not sc.domain.periodic[d]:
+            continue
+        lined = [s for s in sides if s in sc.sph.walls]
+        if lined:
+            out.append(("sph.walls", f"expected no wall on the sides of periodic axis {axis} "
+                        f"(domain.periodic), got {', '.join(lined)}"))
+        length = sc.domain.size[d]
+        if dx is not None and length > 0:
+            cells = length / dx
+            if abs(cells - round(cells)) > 1e-6 * max(1.0, cells):
+                out.append(("domain.size", f"expected a periodic length along {axis} that is "
+                            f"a whole number of simulation.spacing = {dx:g}, got "
+                            f"{length:g} ({cells:.6g} spacings)"))
+        for i, o in enumerate(sc.obstacles):
+            lo, hi = ((o.region[d], o.region[d + 2]) if o.shape == "rectangle"
+                      else (o.center[d] - o.radius, o.center[d] + o.radius))
+            if lo < 0 or hi > length:
+                out.append((f"obstacles.{i}", f"expected an obstacle inside the box along "
+                            f"periodic axis {axis} [0, {length:g}], got [{lo:g}, {hi:g}]"))
     return out
 
 
@@ -326,6 +361,7 @@ class WCSPHSpec(ModelSpec):
                   ("simulation", "spacing"), ("output", "interval"))
     output_fields = FIELDS
     units = UNITS
+    periodic = True
     knobs = {"sph.cfl": Knob("min", float, "cfl"), "sph.dt": Knob("min", float, "dt")}
 
     # --- scenario ----------------------------------------------------------------------
@@ -350,6 +386,7 @@ class WCSPHSpec(ModelSpec):
         if bad:
             out.append(("output.fields", f"expected fields of model \"wcsph\" "
                         f"({', '.join(FIELDS)}), got {', '.join(bad)}"))
+        out += periodic_errors(sc)
         p = sc.sph
         if p.delta > 0 and p.density != "continuity":
             out.append(("sph.delta", "expected sph.density = \"continuity\" with a density "
@@ -523,11 +560,10 @@ class WCSPHSpec(ModelSpec):
         doc.pop("reference", None)
         key = ("wcsph", sc.sph.kernel, sc.sph.alpha > 0, sim.spacing, sc.sph.h_factor,
                tuple(sc.sph.walls), sc.sph.density, sc.sph.delta > 0, sc.sph.delta_form,
-               sc.sph.viscosity > 0)
-        w, h = sc.domain.size
+               sc.sph.viscosity > 0, tuple(sc.domain.periodic))
         _, support, pad, _ = geometry(sc)
-        _, ncx, ncy, _ = grid_shape(w + 2 * pad, h + 2 * pad, support, n + n_walls,
-                                    cells_per_support(sc.sph.kernel), CELLS_PER_PARTICLE)
+        _, grid, _ = box_grid(sc, support, n + n_walls, cells_per_support(sc.sph.kernel))
+        _, ncx, ncy, _ = grid if grid is not None else (0, 1, 1, 1)
         factor = KERNEL_FACTOR.get(sc.sph.kernel, 1.0) * term_factor(sc.sph)
         return CostFacts(t0=RATE_T0, t1=RATE_T1, factor=factor,
                          steps=steps, substeps=1, frames=frames, dt=dt, open_lattice=True,
