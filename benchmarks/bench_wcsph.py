@@ -66,15 +66,16 @@ def pass_times(model: WCSPHModel, repeats: int) -> dict:
         t1 = time.perf_counter()
         K.fill_lanes(m.x, m.v, m.lanes)
         K.density(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach, m.cell_start,
-                  m.wall_start, m.rho, m.press, m.p_over_rho2)
+                  m.wall_start, m.rho, m.press, m.p_over_rho2, m.periodic)
         t2 = time.perf_counter()
         gx, gy = m.prm[K.P_GX], m.prm[K.P_GY]
-        K.wall_pressure(m.kid, m.xw, m.x, m.rho, m.press, m.prm, gx, gy, m.inv_cell, ncx, ncy,
-                        reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2, m.wlanes)
+        K.wall_pressure(m.kid, m.xw, m.x, m.v, m.rho, m.press, m.prm, gx, gy, m.inv_cell, ncx,
+                        ncy, reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2, m.wlanes,
+                        m.noslip, m.periodic)
         t3 = time.perf_counter()
         K.forces(m.kid, m.lanes, m.wlanes, m.prm, gx, gy, m.inv_cell, ncx, ncy, reach,
                  m.cell_start, m.wall_start, m.viscous,
-                 m.laminar, m.a)
+                 m.laminar, m.wallv, m.noslip, m.periodic, m.a)
         t4 = time.perf_counter()
         K.kick(m.v, m.a, 0.0)
         K.next_dt(m.v, m.a, m.prm, m.chunk_out)
@@ -106,6 +107,33 @@ def dam_break(spacing: float, t_end: float, threads: int, cfl: float | None = No
             "walls": m.n_walls, "steps": m.step, "simulated_s": m.time,
             "wall_s": round(wall, 3), "wall_per_simulated_s": round(wall / m.time, 3),
             "particle_steps_per_s": round(m.n * m.step / wall)}
+
+
+CAVITY = ROOT / "scenarios" / "validation" / "cavity.toml"
+
+
+def walls_rates(repeats: int) -> dict:
+    """Moving and no-slip walls at 1 thread, in one run: the lid-driven cavity
+    (scenarios/validation/cavity.toml, 2,500 fluid particles: laminar viscosity, no-slip
+    walls, a lid velocity) against the resting tank of the same particle count (the default
+    keys: summation density, artificial viscosity; static free-slip walls, the wall terms
+    compiled out), and that tank with its walls given a velocity (sph.wall_velocity on the
+    bottom: the wall-velocity path on)."""
+    driver.set_threads(1)
+    cav = WCSPHModel(load_scenario(CAVITY, []).scenario)
+    still = tank(2500)
+    doc = {"simulation": {"model": "wcsph", "spacing": SPACING, "t_end": 1.0},
+           "domain": {"size": list(still.scenario.domain.size)},
+           "fluid": [{"region": list(still.scenario.fluid[0].region)}],
+           "sph": {"walls": ["left", "right", "bottom"],
+                   "wall_velocity": {"bottom": [1e-9, 0.0]}}}
+    lid = WCSPHModel(validate_document(doc, "bench").scenario)
+    out = {"n": cav.n, "cavity_1t": round(rate(cav, repeats)),
+           "tank_1t": round(rate(still, repeats)),
+           "tank_wall_velocity_1t": round(rate(lid, repeats))}
+    out["cavity_over_tank"] = round(out["cavity_1t"] / out["tank_1t"], 3)
+    out["wall_velocity_over_static"] = round(out["tank_wall_velocity_1t"] / out["tank_1t"], 3)
+    return out
 
 
 def main() -> dict:
@@ -152,6 +180,11 @@ def main() -> dict:
               f"{d['steps']} steps to t = {d['simulated_s']:.2f} s in {d['wall_s']} s -> "
               f"{d['wall_per_simulated_s']} s per simulated s "
               f"({d['particle_steps_per_s']:.3g} particle-steps/s)")
+    w = report["walls"] = walls_rates(a.repeats)
+    print(f"walls, N = {w['n']}, 1 thr: cavity {w['cavity_1t']:.3g}/s, tank "
+          f"{w['tank_1t']:.3g}/s (cavity / tank {w['cavity_over_tank']}); tank with a wall "
+          f"velocity {w['tank_wall_velocity_1t']:.3g}/s ({w['wall_velocity_over_static']} of "
+          f"static)")
     if a.json:
         Path(a.json).write_text(json.dumps(report, indent=2) + "\n")
     return report

@@ -155,6 +155,11 @@ class ExportFacts:
     # (Model.static_groups) or has no walls.
     kinematic_particles: Callable[[float, float], np.ndarray] | None = field(
         default=None, compare=False)
+    # For a model whose dataset walls differ from the file's (a subset, or walls that
+    # carry a velocity): () -> ([M, 2] positions, [M] kinds: 1 a wall at rest, 2 a wall
+    # that moves or carries a velocity), exported instead of the file's wall particles.
+    dataset_walls: Callable[[], tuple[np.ndarray, np.ndarray]] | None = field(
+        default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -260,6 +265,8 @@ class ModelSpec(ABC):
     units: ClassVar[Mapping[str, str]] = {}  # H5MD unit strings; empty: screen units
     # keys of its own that trade speed for accuracy (sphcli tradeoff)
     knobs: ClassVar[dict[str, Knob]] = {}
+    # whether it implements domain.periodic (the common checks reject it otherwise)
+    periodic: ClassVar[bool] = False
 
     # --- scenario ----------------------------------------------------------------------
     def check(self, sc: Scenario) -> list[Problem]:

@@ -3,6 +3,7 @@ stability facts (docs/models/wcsph.md)."""
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 
@@ -17,23 +18,26 @@ from sphcli.models.base import (
     ModelSpec,
     StabilityFacts,
 )
+from sphcli.models.walls import SIDES, wall_layers, wall_particles, wall_particles_labelled
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.model import (
-    CELLS_PER_PARTICLE,
     MAX_CHUNKS,
     UNITS,
     WCSPHModel,
+    box_grid,
     cells_per_support,
     observables_for,
     parameter_vector,
+    periodic_grid_problem,
     sound_speed,
+    tank_pad,
+    wall_speed,
 )
 from sphcli.models.wcsph.params import SPH, Reference
-from sphcli.models.walls import wall_layers, wall_particles
-from sphcli.numerics.grid import grid_shape
+from sphcli.models.wcsph.reference import CAVITY_RE
 from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR, lattice_sum
 from sphcli.scenario.checks import total_errors
-from sphcli.scenario.geometry import inside_obstacles, lattice_shape
+from sphcli.scenario.geometry import inside_obstacles, lattice_shape, obstacle_depth
 from sphcli.scenario.limits import (
     FLOAT_MAX,
     INT64_SAFE,
@@ -78,7 +82,7 @@ def geometry(sc: Scenario) -> tuple[float, float, float, int]:
     h = sc.sph.h_factor * dx
     support = SUPPORT_FACTOR[KERNEL_IDS[sc.sph.kernel]] * h
     layers = wall_layers(sc)
-    return h, support, (layers + 1) * dx, layers
+    return h, support, max(tank_pad(sc)), layers
 
 
 def time_step(sc: Scenario) -> float:
@@ -238,9 +242,44 @@ def derived_problems(sc: Scenario) -> list[tuple[str, str]]:
     if out:
         return out
     n_walls = SPEC.wall_count(sc)
-    _, ncx, ncy, _ = grid_shape(w + 2 * pad, hgt + 2 * pad, support, n + n_walls,
-                                cells_per_support(p.kernel), CELLS_PER_PARTICLE)
+    _, grid, _ = box_grid(sc, support, n + n_walls, cells_per_support(p.kernel))
+    problem = periodic_grid_problem(sc, grid)
+    if problem is not None:
+        return out + [("domain.size", problem)]
+    _, ncx, ncy, _ = grid
     out += grid_problem("domain.size", ncx, ncy, "the padded box over the kernel support")
+    return out
+
+
+AXES = (("x", ("left", "right")), ("y", ("bottom", "top")))
+
+
+def periodic_errors(sc: Scenario) -> list[tuple[str, str]]:
+    """A periodic axis: no wall on its sides, a length of whole spacings (the lattice
+    continues across the sides at dx), obstacles inside the box along it (their wall
+    particles must lie in the grid, which spans the box length exactly)."""
+    out = []
+    dx = sc.simulation.spacing
+    for d, (axis, sides) in enumerate(AXES):
+        if not sc.domain.periodic[d]:
+            continue
+        lined = [s for s in sides if s in sc.sph.walls]
+        if lined:
+            out.append(("sph.walls", f"expected no wall on the sides of periodic axis {axis} "
+                        f"(domain.periodic), got {', '.join(lined)}"))
+        length = sc.domain.size[d]
+        if dx is not None and length > 0:
+            cells = length / dx
+            if abs(cells - round(cells)) > 1e-6 * max(1.0, cells):
+                out.append(("domain.size", f"expected a periodic length along {axis} that is "
+                            f"a whole number of simulation.spacing = {dx:g}, got "
+                            f"{length:g} ({cells:.6g} spacings)"))
+        for i, o in enumerate(sc.obstacles):
+            lo, hi = ((o.region[d], o.region[d + 2]) if o.shape == "rectangle"
+                      else (o.center[d] - o.radius, o.center[d] + o.radius))
+            if lo < 0 or hi > length:
+                out.append((f"obstacles.{i}", f"expected an obstacle inside the box along "
+                            f"periodic axis {axis} [0, {length:g}], got [{lo:g}, {hi:g}]"))
     return out
 
 
@@ -281,6 +320,89 @@ def wall_problems(sc: Scenario) -> list[tuple[str, str]]:
                             f"{MAX_PARTICLES} wall particles at simulation.spacing, got "
                             f"about {fmt(ring)}"))
     return out
+
+
+def wall_key_errors(sc: Scenario) -> list[tuple[str, str]]:
+    """sph.wall_slip, sph.wall_velocity and sph.wall_motion: no-slip needs the laminar term;
+    a side's velocity is tangential and on a lined side; a motion has both an amplitude
+    and a frequency."""
+    p = sc.sph
+    out = []
+    if p.wall_slip == "no_slip" and p.viscosity == 0:
+        out.append(("sph.wall_slip", "expected sph.viscosity > 0 with wall_slip = \"no_slip\" "
+                    "(it sets the walls in the laminar term), got viscosity = 0"))
+    for k, side in enumerate(SIDES):
+        vel = getattr(p.wall_velocity, side)
+        if vel == [0.0, 0.0]:
+            continue
+        normal = vel[0] if side in ("left", "right") else vel[1]
+        if side not in p.walls:
+            out.append((f"sph.wall_velocity.{side}", f"expected a side in sph.walls "
+                        f"{list(p.walls)} (an open side has no wall particles), got velocity "
+                        f"{vel} on the open {side} side"))
+        elif normal != 0:
+            axis = "x" if side in ("left", "right") else "y"
+            out.append((f"sph.wall_velocity.{side}", f"expected a velocity along the {side} "
+                        f"wall (its {axis} component 0: the wall stays in place; a moving "
+                        f"tank is sph.wall_motion), got {vel} m/s"))
+    m = p.wall_motion
+    moving_a = any(a != 0 for a in m.amplitude)
+    if moving_a and m.frequency == 0:
+        out.append(("sph.wall_motion.frequency", f"expected a frequency > 0 (Hz) with "
+                    f"sph.wall_motion.amplitude = {m.amplitude} m, got 0"))
+    elif m.frequency > 0 and not moving_a:
+        out.append(("sph.wall_motion.amplitude", f"expected a non-zero amplitude (m) with "
+                    f"sph.wall_motion.frequency = {m.frequency:g} Hz, got [0, 0]"))
+    elif moving_a and any(sc.domain.periodic):
+        out.append(("sph.wall_motion", "expected a tank without periodic axes "
+                    "(domain.periodic): a moving tank's walls are placed in a padded box"))
+    return out
+
+
+def cavity_key_errors(sc: Scenario) -> list[tuple[str, str]]:
+    """reference.case = "cavity" compares with Ghia et al.'s Re = 100 square cavity: a
+    square box, a lid velocity along +x, Re = U L / nu = 100 within 1 %."""
+    w, h = sc.domain.size
+    lid = sc.sph.wall_velocity.top[0]
+    nu = sc.sph.viscosity
+    if w != h:
+        return [("domain.size", f"expected a square box for reference.case = \"cavity\", got "
+                 f"[{w:g}, {h:g}]")]
+    if lid <= 0:
+        return [("sph.wall_velocity.top", f"expected a lid moving along +x ([U, 0], U > 0) for "
+                 f"reference.case = \"cavity\", got {sc.sph.wall_velocity.top}")]
+    re = lid * w / nu if nu > 0 else math.inf
+    if not abs(re / CAVITY_RE - 1) <= 0.01:
+        return [("sph.viscosity", f"expected Re = U L / nu = {CAVITY_RE:g} (Ghia et al.'s "
+                 f"table) within 1 % for reference.case = \"cavity\", got {fmt(re)} (nu = "
+                 f"{fmt(nu)} m^2/s)")]
+    return []
+
+
+def dataset_walls(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The wall particles of a dataset export (sph.dataset_walls) and their kinds (1 at
+    rest, 2 a side with a wall_velocity: LagrangeBench's MOVING_WALL). first_layer: the
+    particles less than dx behind every lined side they are behind (the ring next to the
+    fluid, corners included; obstacles' first band likewise), and a moving side's whole first
+    row, its corner columns too (LagrangeBench's LDC generator keeps them: 2,708 = 2,500
+    fluid + 208)."""
+    x, side = wall_particles_labelled(sc)
+    dx = sc.simulation.spacing
+    w, h = sc.domain.size
+    moving = np.array([getattr(sc.sph.wall_velocity, k) != [0.0, 0.0] for k in SIDES]
+                      + [False])[side]
+    kinds = np.where(moving, 2, 1)
+    if sc.sph.dataset_walls == "all":
+        return x, kinds
+    behind = np.stack([-x[:, 0], x[:, 0] - w, -x[:, 1], x[:, 1] - h], 1)
+    depth = np.max(behind, axis=1)  # Chebyshev depth behind the box (corners: both sides)
+    row = np.zeros(len(x))
+    for k in range(len(SIDES)):
+        row = np.where(side == k, behind[:, k], row)
+    inside = side == len(SIDES)
+    first = np.where(inside, obstacle_depth(sc, x) < dx, depth < dx)
+    first |= moving & (row < dx)
+    return x[first], kinds[first]
 
 
 def site_errors(sc: Scenario, chunk: int = 1_000_000) -> list[tuple[str, str]]:
@@ -326,6 +448,7 @@ class WCSPHSpec(ModelSpec):
                   ("simulation", "spacing"), ("output", "interval"))
     output_fields = FIELDS
     units = UNITS
+    periodic = True
     knobs = {"sph.cfl": Knob("min", float, "cfl"), "sph.dt": Knob("min", float, "dt")}
 
     # --- scenario ----------------------------------------------------------------------
@@ -350,6 +473,7 @@ class WCSPHSpec(ModelSpec):
         if bad:
             out.append(("output.fields", f"expected fields of model \"wcsph\" "
                         f"({', '.join(FIELDS)}), got {', '.join(bad)}"))
+        out += periodic_errors(sc)
         p = sc.sph
         # the default delta (0.1) goes with the default continuity density and is unused
         # with summation; a delta set explicitly beside summation density is an error
@@ -357,14 +481,18 @@ class WCSPHSpec(ModelSpec):
             out.append(("sph.delta", "expected sph.density = \"continuity\" with a density "
                         f"diffusion sph.delta > 0 (summation density has none), got "
                         f"density = \"{p.density}\""))
-        if p.dt is not None and "cfl" in p.model_fields_set:
+        # a resolved scenario (a sweep member's, every output's /parameters) writes every
+        # key, sph.cfl at its default too: only a cfl of another value contradicts sph.dt
+        if (p.dt is not None and "cfl" in p.model_fields_set
+                and p.cfl != SPH.model_fields["cfl"].default):
             out.append(("sph.dt", "expected either sph.dt (fixed) or sph.cfl (adaptive), "
                         "not both"))
         if math.hypot(*p.gravity) == 0 and p.max_velocity is None and p.sound_speed is None \
-                and all(math.hypot(*b.velocity) == 0 for b in sc.fluid):
+                and all(math.hypot(*b.velocity) == 0 for b in sc.fluid) and wall_speed(sc) == 0:
             out.append(("sph.sound_speed", "expected sph.sound_speed or sph.max_velocity: "
-                        "without gravity or an initial velocity there is no speed to derive "
-                        "it from"))
+                        "without gravity, an initial velocity or a moving wall there is no "
+                        "speed to derive it from"))
+        out += wall_key_errors(sc)
         total = 0
         for i, b in enumerate(sc.fluid):
             x0, y0, x1, y1 = b.region
@@ -392,6 +520,8 @@ class WCSPHSpec(ModelSpec):
         if sc.reference is not None and len(sc.fluid) != 1:
             out.append(("reference", "expected exactly one [[fluid]] block (the reference "
                         "case takes its column from it)"))
+        if sc.reference is not None and sc.reference.case == "cavity":
+            out += cavity_key_errors(sc)
         return out
 
     def check_values(self, sc: Scenario) -> list[tuple[str, str]]:
@@ -525,11 +655,11 @@ class WCSPHSpec(ModelSpec):
         doc.pop("reference", None)
         key = ("wcsph", sc.sph.kernel, sc.sph.alpha > 0, sim.spacing, sc.sph.h_factor,
                tuple(sc.sph.walls), sc.sph.density, sc.sph.delta > 0, sc.sph.delta_form,
-               sc.sph.viscosity > 0)
-        w, h = sc.domain.size
+               sc.sph.viscosity > 0, tuple(sc.domain.periodic), sc.sph.wall_slip,
+               wall_speed(sc) > 0, tank_pad(sc)[0] != tank_pad(sc)[1] or wall_speed(sc) > 0)
         _, support, pad, _ = geometry(sc)
-        _, ncx, ncy, _ = grid_shape(w + 2 * pad, h + 2 * pad, support, n + n_walls,
-                                    cells_per_support(sc.sph.kernel), CELLS_PER_PARTICLE)
+        _, grid, _ = box_grid(sc, support, n + n_walls, cells_per_support(sc.sph.kernel))
+        _, ncx, ncy, _ = grid if grid is not None else (0, 1, 1, 1)
         factor = KERNEL_FACTOR.get(sc.sph.kernel, 1.0) * term_factor(sc.sph)
         return CostFacts(t0=RATE_T0, t1=RATE_T1, factor=factor,
                          steps=steps, substeps=1, frames=frames, dt=dt, open_lattice=True,
@@ -559,14 +689,24 @@ class WCSPHSpec(ModelSpec):
     def export_facts(self, sc: Scenario) -> ExportFacts:
         """dx = simulation.spacing, gravity = sph.gravity, no margin beyond its wall
         particles (a centre deeper than dx/2 into a wall is a leak); frames land on a time
-        interval with an adaptive step."""
+        interval with an adaptive step (with a fixed sph.dt, a whole number of steps per
+        frame: dt and write_every as the steps say). Walls as sph.dataset_walls selects,
+        the sides with a wall_velocity as moving walls."""
+        fixed = sc.sph.dt is not None
+        walls = None
+        if sc.sph.dataset_walls == "first_layer" or wall_speed(sc) > 0:
+            walls = functools.partial(dataset_walls, sc)
         return ExportFacts(
-            "wcsph", float(sc.simulation.spacing), tuple(sc.sph.gravity), 0.0, 0.0,
+            "wcsph", float(sc.simulation.spacing), tuple(sc.sph.gravity), 0.0,
+            float(sc.sph.viscosity),
             f"sphcli wcsph: weakly compressible SPH ({sc.sph.kernel} kernel, artificial "
-            f"viscosity alpha = {sc.sph.alpha:g}), SI units", adaptive=True,
-            units="SI: m, s; the solver step is adaptive, so frames are written at a fixed "
-                  "interval and write_every = 1",
-            gravity_note="[wcsph] gravity, in the model's length per time^2")
+            f"viscosity alpha = {sc.sph.alpha:g}, laminar nu = {sc.sph.viscosity:g}), SI units",
+            adaptive=not fixed,
+            units=("SI: m, s; a fixed solver step sph.dt, frames every write_every steps"
+                   if fixed else "SI: m, s; the solver step is adaptive, so frames are "
+                                 "written at a fixed interval and write_every = 1"),
+            gravity_note="[wcsph] gravity, in the model's length per time^2",
+            dataset_walls=walls)
 
     def stability_facts(self, sc: Scenario) -> StabilityFacts:
         return StabilityFacts(length=geometry(sc)[1], leak_fraction=_leak_fraction,
