@@ -45,6 +45,12 @@ def reference_lines(sc, result) -> list[str]:
     if "hydrostatic_error" in last:
         lines.append(f"hydrostatic_error (pressure profile vs rho0 g (H - y), / rho0 g H) at "
                      f"the last frame: {last['hydrostatic_error']:.4g}")
+    if "tgv_error" in last:
+        lines.append(f"tgv_error (max speed / U exp(-8 pi^2 nu t / L^2) - 1) at the last "
+                     f"frame: {last['tgv_error']:.4g}")
+    if "rpf_error" in last:
+        lines.append(f"rpf_error (max over rows |u_x - u_exact(y)| / max u_exact) at the last "
+                     f"frame: {last['rpf_error']:.4g}")
     if "front_excess" in peak:
         lines.append(f"front_excess (surge front - a - 2 sqrt(g H) t, <= 0 under the "
                      f"shallow-water bound), max over frames: {peak['front_excess']:.4g} m")

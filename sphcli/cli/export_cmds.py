@@ -22,13 +22,17 @@ import click
               help="LagrangeBench case name, three capital letters (default: from the model, "
                    "DDR for the thesis model).")
 @click.option("--force", is_flag=True, help="Replace an existing sphcli dataset at the output.")
+@click.option("--name", default=None, metavar="FOLDER",
+              help="LagrangeBench dataset folder name instead of 2D_<CASE>_<N>_<T>every<W> "
+                   "(e.g. 2D_TGV_2500_10kevery100, as the published sets).")
 @click.option("--allow-sparse-frames", is_flag=True,
               help="Export even when the fluid moves a median of more than 0.5 connectivity "
                    "radii per frame (refused by default: a learned simulator cannot follow "
                    "particles that far; write frames closer instead).")
 @click.option("--quiet", "-q", is_flag=True, help="No summary line (excluded members are "
               "still listed on stderr).")
-def export_command(sweep_dir, fmt, output, split, case, force, allow_sparse_frames, quiet):
+def export_command(sweep_dir, fmt, output, split, case, name, force, allow_sparse_frames,
+                   quiet):
     """Export the completed members of a sweep as a dataset for learned simulators, or a
     trajectory as a VTU series (--format vtu: one zlib-compressed .vtu per frame with every
     field, one for the wall particles, a .pvd that ParaView opens as a time series).
@@ -68,7 +72,7 @@ def export_command(sweep_dir, fmt, output, split, case, force, allow_sparse_fram
     from sphcli.export import export_sweep
 
     result = export_sweep(sweep_dir, fmt, output, split=split, force=force, case=case,
-                          allow_sparse_frames=allow_sparse_frames)
+                          allow_sparse_frames=allow_sparse_frames, name=name)
     for e in result.excluded:
         click.echo(f"excluded {e.run_id} (seed {e.seed}, {e.status}): {e.reason}", err=True)
     if not quiet:

@@ -39,7 +39,7 @@ from sphcli.export.source import (
     scan_sweep,
 )
 from sphcli.export.splits import SPLITS, parse_split, split_by_seed
-from sphcli.export.stats import Statistics
+from sphcli.export.stats import Statistics, minimum_image
 from sphcli.export.writers import (
     GNS_KINEMATIC,
     GNS_WATER,
@@ -128,18 +128,25 @@ def _bounds(usable: list[Member], dx: float) -> list[list[float]]:
         if m.walls_lo is not None:
             lo = np.minimum(lo, m.walls_lo - 0.5 * dx)
             hi = np.maximum(hi, m.walls_hi + 0.5 * dx)
+    # a periodic axis: the box exactly (LagrangeBench's periodic displacement wraps by it)
+    for d in range(2):
+        if usable[0].facts.periodic[d]:
+            lo[d], hi[d] = 0.0, float(usable[0].domain_size[d])
     return [[float(lo[d]), float(hi[d])] for d in range(2)]
 
 
-def _shifted(bounds: list[list[float]], radius: float) -> tuple[list[float], list[list[float]]]:
+def _shifted(bounds: list[list[float]], radius: float,
+             periodic=(False, False)) -> tuple[list[float], list[list[float]]]:
     """(offset, exported bounds): positions are written plus offset = -lower bound, so the
     bounds start at 0. LagrangeBench's neighbour search (jax_md's cell list) bins absolute
     positions into cells covering [0, upper - lower) and misses the pairs of particles
     outside it; its wall-distance feature uses the bounds as given. The upper bounds are
-    raised to the nearest cell-grid-safe float32 (_cell_grid_safe)."""
+    raised to the nearest cell-grid-safe float32 (_cell_grid_safe), except along a periodic
+    axis, whose bounds are the period."""
     offset = [_round_sig(-lo, 12) for lo, _ in bounds]  # 0.15, not 0.15000000000000002
-    return offset, [[0.0, _cell_grid_safe(_round_sig(hi + off, 12), radius)]
-                    for (_, hi), off in zip(bounds, offset)]
+    return offset, [[0.0, _round_sig(hi + off, 12) if periodic[d] else
+                     _cell_grid_safe(_round_sig(hi + off, 12), radius)]
+                    for d, ((_, hi), off) in enumerate(zip(bounds, offset))]
 
 
 def _cell_grid_safe(upper: float, radius: float) -> float:
@@ -322,11 +329,12 @@ def _swap_in(tmp: Path, target: Path) -> None:
 
 def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
                  split: str | tuple[int, int, int] = "2:1:1", force: bool = False,
-                 case: str | None = None, allow_sparse_frames: bool = False) -> ExportResult:
+                 case: str | None = None, allow_sparse_frames: bool = False,
+                 name: str | None = None) -> ExportResult:
     """Export the completed members of a sweep folder as a `fmt` dataset under `out`.
 
     lagrangebench: the dataset folder is `out/2D_{CASE}_{num_particles_max}_{T}every{write_every}`
-    (T = frames per training trajectory); gns: `out` itself. Existing output is refused
+    (T = frames per training trajectory) or `out/name`; gns: `out` itself. Existing output is refused
     unless `force` (and then replaced only if it is an sphcli dataset). Frames whose fluid
     moves a median of more than SPARSE_LIMIT connectivity radii are refused unless
     `allow_sparse_frames`."""
@@ -353,12 +361,17 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
     _equal_lengths(splits)
     ref = usable[0]
     sim_bounds = _bounds(usable, dx)
-    offset, bounds = _shifted(sim_bounds, radius)
+    periodic = tuple(bool(p) for p in ref.facts.periodic)
+    offset, bounds = _shifted(sim_bounds, radius, periodic)
+    period = ([bounds[d][1] if periodic[d] else 0.0 for d in range(2)] if any(periodic)
+              else None)
     n_max = max(m.n_particles for m in usable)
     frames = {name: ms[0].n_frames for name, ms in splits.items()}
     out = Path(out)
     if fmt == "lagrangebench":
-        target = out / f"2D_{case}_{n_max}_{frames['train']}every{ref.write_every}"
+        target = out / (name or f"2D_{case}_{n_max}_{frames['train']}every{ref.write_every}")
+        if name is not None and (not name or Path(name).name != name or name.startswith(".")):
+            raise InputError(f"--name {name}: expected a folder name (no path, not hidden)")
     else:
         target = out
     made = [p for p in (target.parent, *target.parent.parents) if not p.exists()]
@@ -385,10 +398,16 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
             try:
                 for m in splits[name]:
                     pos = read_positions(m, offset)
+                    if period is not None:  # float32 rounding may land a position on L
+                        for d in range(2):
+                            if period[d] > 0:
+                                edge = pos[..., d] >= np.float32(period[d])
+                                pos[..., d][edge] -= np.float32(period[d])
                     _check_positions(m, pos, bounds, offset)
                     fluid = pos[:, : m.n_fluid]
-                    stats.add(fluid)
-                    step = np.linalg.norm(np.diff(fluid.astype(np.float64), axis=0), axis=2)
+                    stats.add(fluid, period)
+                    step = np.linalg.norm(minimum_image(np.diff(fluid.astype(np.float64),
+                                                                axis=0), period), axis=2)
                     moved.append(step.astype(np.float32))
                     per_member.append((float(np.median(step)) / radius, m))
                     keys[name].append((writer.add(pos, m.n_fluid, m.n_walls), m))
@@ -398,11 +417,16 @@ def export_sweep(sweep_dir: str | Path, fmt: str, out: str | Path, *,
         _check_frame_spacing(found.folder, spacing, per_member, allow_sparse_frames)
         moments = stats.result()
         meta = _metadata(fmt, case, ref, splits, frames, bounds, n_max, dx, moments, found)
+        meta["periodic_boundary_conditions"] = list(periodic)
         meta.update(_layout(usable, offset, spacing, fmt))
         (tmp / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         gravity = ref.facts.gravity
-        if fmt == "lagrangebench" and any(g != 0.0 for g in gravity):
-            (tmp / "force.py").write_text(force_py(gravity, _gravity_note(ref)), encoding="utf-8")
+        if fmt == "lagrangebench" and (any(g != 0.0 for g in gravity)
+                                       or ref.facts.body_regions):
+            regions = [((lo[0] + offset[0], lo[1] + offset[1], lo[2] + offset[0],
+                         lo[3] + offset[1]), acc) for lo, acc in ref.facts.body_regions]
+            (tmp / "force.py").write_text(force_py(gravity, _gravity_note(ref), regions),
+                                          encoding="utf-8")
         text = card.dataset_card(CARD_MARKER, fmt, target.name, found, splits, keys, meta,
                                  dx_range=(min(dxs), max(dxs)))
         (tmp / "README.md").write_text(text, encoding="utf-8")

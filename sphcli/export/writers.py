@@ -78,7 +78,8 @@ class GNSSplit:
 FORCE_PY = '''\
 """Body force of this dataset (LagrangeBench loads force.py and calls force_fn).
 
-Written by sphcli {version}: uniform gravity of the generating scenario, {where}.
+Written by sphcli {version}: the gravity of the generating scenario, {where}, plus its
+body-force regions (REGIONS, if any).
 """
 
 try:  # LagrangeBench traces force_fn with jax; without jax (inspection) numpy does
@@ -89,14 +90,24 @@ except ImportError:  # pragma: no cover - depends on the reader's environment
 GRAVITY = ({gx!r}, {gy!r})
 
 
+# ((x0, y0, x1, y1), (ax, ay)): added inside x0 <= x < x1, y0 <= y < y1 (exported coordinates)
+REGIONS = {regions!r}
+
+
 def force_fn(r):
-    """Body force per unit mass on one particle at position r (shape [2]): uniform gravity."""
-    return xp.asarray(GRAVITY, dtype=xp.float32)
+    """Body force per unit mass on one particle at position r (shape [2]): gravity plus
+    the acceleration of every region that holds r."""
+    f = xp.asarray(GRAVITY, dtype=xp.float32)
+    for (x0, y0, x1, y1), acc in REGIONS:
+        inside = (r[0] >= x0) & (r[0] < x1) & (r[1] >= y0) & (r[1] < y1)
+        f = f + xp.where(inside, xp.asarray(acc, dtype=xp.float32), 0.0)
+    return f
 '''
 
 
-def force_py(gravity: tuple[float, float], where: str) -> str:
+def force_py(gravity: tuple[float, float], where: str, regions=()) -> str:
     from sphcli import __version__
 
+    regions = [(tuple(float(v) for v in r), tuple(float(v) for v in a)) for r, a in regions]
     return FORCE_PY.format(version=__version__, where=where, gx=float(gravity[0]),
-                           gy=float(gravity[1]))
+                           gy=float(gravity[1]), regions=regions)

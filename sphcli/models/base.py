@@ -155,6 +155,9 @@ class ExportFacts:
     # (Model.static_groups) or has no walls.
     kinematic_particles: Callable[[float, float], np.ndarray] | None = field(
         default=None, compare=False)
+    periodic: tuple[bool, bool] = (False, False)   # periodic axes: bounds = the box exactly
+    # body-force regions beyond gravity: ((x0, y0, x1, y1), (ax, ay)) each (force.py)
+    body_regions: tuple = ()
 
 
 @dataclass(frozen=True)

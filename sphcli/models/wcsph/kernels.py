@@ -71,8 +71,8 @@ from sphcli.numerics.sph_kernels import (
 
 P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_SUPPORT2, P_MASS, P_RHO0, P_B = 0, 1, 2, 3, 4, 5, 6, 7
 P_GAMMA, P_C0, P_ALPHA, P_ETA2, P_GX, P_GY, P_RAMP, P_CFL = 8, 9, 10, 11, 12, 13, 14, 15
-P_DT_FIXED, P_CLAMP, P_MAX_DISP, P_DELTA, P_NU = 16, 17, 18, 19, 20
-N_PARAMS = 21
+P_DT_FIXED, P_CLAMP, P_MAX_DISP, P_DELTA, P_NU, P_PB = 16, 17, 18, 19, 20, 21
+N_PARAMS = 22
 
 # time-step limiters (observable dt_limit)
 LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_FIXED, LIMIT_LAMINAR = 0, 1, 2, 3, 4
@@ -87,15 +87,19 @@ OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
 # rows of the padded structure-of-arrays scratch of the fluid (`lanes`) and of the walls
 # (`wlanes`; positions set once, density and p / rho^2 by wall_pressure)
 L_X, L_Y, L_VX, L_VY, L_RHO, L_POR2, L_GX, L_GY = ROW_X, ROW_Y, ROW_VX, ROW_VY, 4, 5, 6, 7
-N_LANE_ROWS = 8
-W_X, W_Y, W_RHO, W_POR2 = 0, 1, 2, 3
-N_WALL_ROWS = 4
+# transport velocity only: 1 / rho^2 and d = v~ - v (= dt/2 a_b of the drift)
+L_IR2, L_DX, L_DY = 8, 9, 10
+N_LANE_ROWS = 11
+W_X, W_Y, W_RHO, W_POR2, W_IR2 = 0, 1, 2, 3, 4
+N_WALL_ROWS = 5
 
 
 @njit(cache=True, parallel=True)
-def kick_drift(x, v, a, dt, max_disp, flag):
-    """v += dt/2 a; x += dt v. Flags (and counts) particles whose move is non-finite or
-    longer than max_disp (one smoothing length: the step was far too large)."""
+def kick_drift(x, v, a, ab, dt, max_disp, flag):
+    """v += dt/2 a; x += dt v, or with the transport velocity (ab = the background-pressure
+    acceleration a_b, else None) x += dt (v + dt/2 a_b) (Adami, Hu & Adams 2013 eq. 14).
+    Flags (and counts) particles whose move is non-finite or longer than max_disp (one
+    smoothing length: the step was far too large)."""
     n = x.shape[0]
     half = 0.5 * dt
     lim2 = max_disp * max_disp
@@ -103,8 +107,12 @@ def kick_drift(x, v, a, dt, max_disp, flag):
     for i in prange(n):
         vx = v[i, 0] + half * a[i, 0]
         vy = v[i, 1] + half * a[i, 1]
-        dx = dt * vx
-        dy = dt * vy
+        if ab is None:
+            dx = dt * vx
+            dy = dt * vy
+        else:
+            dx = dt * (vx + half * ab[i, 0])
+            dy = dt * (vy + half * ab[i, 1])
         d2 = dx * dx + dy * dy
         code = OK
         if not np.isfinite(d2):
@@ -315,60 +323,72 @@ def wall_pressure(kid, xw, x, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy, r
 
 
 @njit(cache=True, inline="always")
-def _force_span(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef, viscous,
-                laminar, moving, acc_x, acc_y):
+def _force_span(kid, px, py, pvx, pvy, prho, ppor2, ptv, j_first, j_last, pi, coef, viscous,
+                laminar, transport, moving, acc_x, acc_y, acc_bx, acc_by):
     """_force_span_of with the kernel id as a compile-time constant (see _kernel_sum).
     pi = (x, y, vx, vy, rho, p / rho^2) of particle i, coef = (1/h, sigma_d, eta^2,
     visc_coef, nu) (tuples: CPython passes a call of more than 30 arguments as *args, which
-    numba cannot inline)."""
+    numba cannot inline). acc rows: x, y (and with `transport` the background sums x, y)."""
     if kid == WENDLAND:
-        _force_span_of(WENDLAND, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
-                       viscous, laminar, moving, acc_x, acc_y)
+        _force_span_of(WENDLAND, px, py, pvx, pvy, prho, ppor2, ptv, j_first, j_last, pi,
+                       coef, viscous, laminar, transport, moving, acc_x, acc_y, acc_bx, acc_by)
     elif kid == CUBIC:
-        _force_span_of(CUBIC, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
-                       viscous, laminar, moving, acc_x, acc_y)
+        _force_span_of(CUBIC, px, py, pvx, pvy, prho, ppor2, ptv, j_first, j_last, pi, coef,
+                       viscous, laminar, transport, moving, acc_x, acc_y, acc_bx, acc_by)
     elif kid == GAUSSIAN:
-        _force_span_of(GAUSSIAN, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
-                       viscous, laminar, moving, acc_x, acc_y)
+        _force_span_of(GAUSSIAN, px, py, pvx, pvy, prho, ppor2, ptv, j_first, j_last, pi,
+                       coef, viscous, laminar, transport, moving, acc_x, acc_y, acc_bx, acc_by)
     else:
-        _force_span_of(POLY6_SPIKY, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef,
-                       viscous, laminar, moving, acc_x, acc_y)
+        _force_span_of(POLY6_SPIKY, px, py, pvx, pvy, prho, ppor2, ptv, j_first, j_last, pi,
+                       coef, viscous, laminar, transport, moving, acc_x, acc_y, acc_bx, acc_by)
 
 
 @njit(cache=True, inline="always")
-def _force_span_of(kid, px, py, pvx, pvy, prho, ppor2, j_first, j_last, pi, coef, viscous,
-                   laminar, moving, acc_x, acc_y):
+def _force_span_of(kid, px, py, pvx, pvy, prho, ppor2, ptv, j_first, j_last, pi, coef,
+                   viscous, laminar, transport, moving, acc_x, acc_y, acc_bx, acc_by):
     """acc[k] += f_ij (_pair_force) for the lane-k candidates of one span (lanes.py),
     branch-free: the kernel factor is 0 beyond the support and the pair vector is 0 for the
     particle itself. `moving` is False for walls (v_j = 0, pvx/pvy unused). The Gaussian
     sums one by one into lane 0 (see _kernel_sum_of)."""
     if kid == GAUSSIAN:
         for j in range(j_first, j_last):
-            fx, fy = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, pi, coef, viscous,
-                                 laminar, moving)
+            fx, fy, bx, by = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, ptv, j, pi, coef,
+                                         viscous, laminar, transport, moving)
             acc_x[0] += fx
             acc_y[0] += fy
+            if transport is not None:
+                acc_bx[0] += bx
+                acc_by[0] += by
         return
     for j0 in range(j_first, j_last, LANES):
         m = j_last - j0
         ju = np.uint64(j0)
         for k in range(LANES):
-            fx, fy = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, ju + np.uint64(k), pi,
-                                 coef, viscous, laminar, moving)
+            fx, fy, bx, by = _pair_force(kid, px, py, pvx, pvy, prho, ppor2, ptv,
+                                         ju + np.uint64(k), pi, coef, viscous, laminar,
+                                         transport, moving)
             acc_x[k] += fx if k < m else 0.0
             acc_y[k] += fy if k < m else 0.0
+            if transport is not None:
+                acc_bx[k] += bx if k < m else 0.0
+                acc_by[k] += by if k < m else 0.0
 
 
 @njit(cache=True, inline="always")
-def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, pi, coef, viscous, laminar, moving):
+def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, ptv, j, pi, coef, viscous, laminar,
+                transport, moving):
     """f_ij of one pair (a_i = g - m sum_j f_ij), F = (dW/dr) / r, x_ij = x_i - x_j,
     v_ij = v_i - v_j:
         f_ij = (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) F x_ij
                - nu (rho_i + rho_j) / (rho_i rho_j) F r^2 / (r^2 + eta^2) v_ij
     Pi_ij = -alpha c0 h min(v_ij.x_ij, 0) / ((r^2 + eta^2) rho_ij), rho_ij the mean density
     (visc_coef = 2 alpha c0 h; Monaghan 1992 eq. 4.1); the laminar term (Morris, Fox & Zhu
-    1997 eq. 8, mu = rho nu) for fluid pairs only: free-slip walls."""
-    xi, yi, vxi, vyi, rho_i, por2_i = pi
+    1997 eq. 8, mu = rho nu) for fluid pairs only: free-slip walls. With `transport` also
+    b_ij = (1/rho_i^2 + 1/rho_j^2) F x_ij (a_b,i = -p_b m sum_j b_ij, Adami et al. 2013
+    eq. 13), else (bx, by) = 0, and in f_ij the stress of the transport velocity,
+    -(1/rho_i^2 + 1/rho_j^2) (A_i + A_j)/2 . F x_ij, A = rho v (x) (v~ - v) (eq. 8; walls
+    A_j = 0). ptv = (1/rho^2, d_x, d_y) rows, d = v~ - v."""
+    xi, yi, vxi, vyi, rho_i, por2_i, ir2_i, dxi, dyi = pi
     inv_h, sigma_d, eta2, visc_coef, nu = coef
     dx = xi - px[j]
     dy = yi - py[j]
@@ -389,17 +409,50 @@ def _pair_force(kid, px, py, pvx, pvy, prho, ppor2, j, pi, coef, viscous, lamina
         lv = nu * (rho_i + rho_j) / (rho_i * rho_j) * f * r2 / (r2 + eta2)
         fx -= lv * (vxi - pvx[j])
         fy -= lv * (vyi - pvy[j])
-    return fx, fy
+    bx = 0.0
+    by = 0.0
+    if transport is not None:
+        pir2, pdx, pdy = ptv
+        cb = (ir2_i + pir2[j]) * f
+        bx = cb * dx
+        by = cb * dy
+        # (A_i + A_j)/2 . x_ij = (rho_i v_i (d_i . x_ij) + rho_j v_j (d_j . x_ij)) / 2
+        si = 0.5 * rho_i * (dxi * dx + dyi * dy)
+        ax_ = si * vxi
+        ay_ = si * vyi
+        if moving:
+            sj = 0.5 * prho[j] * (pdx[j] * dx + pdy[j] * dy)
+            ax_ += sj * pvx[j]
+            ay_ += sj * pvy[j]
+        fx -= cb * ax_
+        fy -= cb * ay_
+    return fx, fy, bx, by
+
+
+@njit(cache=True, inline="always")
+def body_at(body, xi, yi):
+    """The body-force acceleration at (xi, yi): the sum over the regions [x0, y0, x1, y1)
+    that hold it (rows of `body`: x0, y0, x1, y1, ax, ay)."""
+    bx = 0.0
+    by = 0.0
+    for r in range(body.shape[0]):
+        if body[r, 0] <= xi < body[r, 2] and body[r, 1] <= yi < body[r, 3]:
+            bx += body[r, 4]
+            by += body[r, 5]
+    return bx, by
 
 
 @njit(cache=True, parallel=True)
 def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_start,
-           wall_start, viscous, laminar, periodic, a):
-    """a_i = g - m sum_j f_ij (_pair_force) over fluid and wall neighbours (minimum image
-    across the periodic sides unless `periodic` is None)."""
+           wall_start, viscous, laminar, periodic, body, transport, a):
+    """a_i = g + b(x_i) - m sum_j f_ij (_pair_force) over fluid and wall neighbours (minimum
+    image across the periodic sides unless `periodic` is None; b the body-force regions,
+    None: none); with `transport` (an (n, 2) array, else None) also the background-pressure
+    acceleration transport_i = -p_b m sum_j b_ij."""
     coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_ETA2], 2.0 * prm[P_ALPHA] * prm[P_C0] * prm[P_H],
             prm[P_NU])
     mass = prm[P_MASS]
+    pb = prm[P_PB]
     n = a.shape[0]
     px = lanes[L_X]
     py = lanes[L_Y]
@@ -407,47 +460,96 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
     pvy = lanes[L_VY]
     prho = lanes[L_RHO]
     ppor2 = lanes[L_POR2]
+    ptv = (lanes[L_IR2], lanes[L_DX], lanes[L_DY])
     wx = wlanes[W_X]
     wy = wlanes[W_Y]
     wrho = wlanes[W_RHO]
     wpor2 = wlanes[W_POR2]
+    wtv = (wlanes[W_IR2], wlanes[W_X], wlanes[W_Y])  # d of walls unused (A_j = 0)
     for blk in prange((n + BLOCK - 1) // BLOCK):
         acc_x = np.empty(LANES)
         acc_y = np.empty(LANES)
+        acc_bx = np.zeros(LANES)
+        acc_by = np.zeros(LANES)
         for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
-            pi = (px[i], py[i], pvx[i], pvy[i], prho[i], ppor2[i])
+            ir2_i, dx_i, dy_i = ptv[0][i], ptv[1][i], ptv[2][i]
+            pi = (px[i], py[i], pvx[i], pvy[i], prho[i], ppor2[i], ir2_i, dx_i, dy_i)
             cx, cy = cell_of(px[i], py[i], inv_cell, ncx, ncy)
             for k in range(LANES):
                 acc_x[k] = 0.0
                 acc_y[k] = 0.0
+                if transport is not None:
+                    acc_bx[k] = 0.0
+                    acc_by[k] = 0.0
             if periodic is None:
                 for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
                     j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
-                    _force_span(kid, px, py, pvx, pvy, prho, ppor2, j0, j1, pi, coef, viscous,
-                                laminar, True, acc_x, acc_y)
+                    _force_span(kid, px, py, pvx, pvy, prho, ppor2, ptv, j0, j1, pi, coef,
+                                viscous, laminar, transport, True, acc_x, acc_y, acc_bx,
+                                acc_by)
                     j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
-                    _force_span(kid, wx, wy, wx, wy, wrho, wpor2, j0, j1, pi, coef, viscous,
-                                laminar, False, acc_x, acc_y)
+                    _force_span(kid, wx, wy, wx, wy, wrho, wpor2, wtv, j0, j1, pi, coef,
+                                viscous, laminar, transport, False, acc_x, acc_y, acc_bx,
+                                acc_by)
             else:
                 for oy in range(-reach, reach + 1):
                     gy, sy, ok = wrapped_row(cy + oy, ncy, periodic)
                     if not ok:
                         continue
                     j0, j1, k0, k1, sx = wrapped_spans(cell_start, gy, cx, reach, ncx, periodic)
-                    pa = (px[i], py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i])
-                    pb = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i])
-                    _force_span(kid, px, py, pvx, pvy, prho, ppor2, j0, j1, pa, coef, viscous,
-                                laminar, True, acc_x, acc_y)
-                    _force_span(kid, px, py, pvx, pvy, prho, ppor2, k0, k1, pb, coef, viscous,
-                                laminar, True, acc_x, acc_y)
+                    pa = (px[i], py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i], ir2_i, dx_i,
+                          dy_i)
+                    pb_ = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i], ir2_i,
+                           dx_i, dy_i)
+                    _force_span(kid, px, py, pvx, pvy, prho, ppor2, ptv, j0, j1, pa, coef,
+                                viscous, laminar, transport, True, acc_x, acc_y, acc_bx,
+                                acc_by)
+                    _force_span(kid, px, py, pvx, pvy, prho, ppor2, ptv, k0, k1, pb_, coef,
+                                viscous, laminar, transport, True, acc_x, acc_y, acc_bx,
+                                acc_by)
                     j0, j1, k0, k1, sx = wrapped_spans(wall_start, gy, cx, reach, ncx, periodic)
-                    pb = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i])
-                    _force_span(kid, wx, wy, wx, wy, wrho, wpor2, j0, j1, pa, coef, viscous,
-                                laminar, False, acc_x, acc_y)
-                    _force_span(kid, wx, wy, wx, wy, wrho, wpor2, k0, k1, pb, coef, viscous,
-                                laminar, False, acc_x, acc_y)
-            a[i, 0] = gx - mass * lane_total(acc_x)
-            a[i, 1] = gy_acc - mass * lane_total(acc_y)
+                    pb_ = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i], ir2_i,
+                           dx_i, dy_i)
+                    _force_span(kid, wx, wy, wx, wy, wrho, wpor2, wtv, j0, j1, pa, coef,
+                                viscous, laminar, transport, False, acc_x, acc_y, acc_bx,
+                                acc_by)
+                    _force_span(kid, wx, wy, wx, wy, wrho, wpor2, wtv, k0, k1, pb_, coef,
+                                viscous, laminar, transport, False, acc_x, acc_y, acc_bx,
+                                acc_by)
+            ax = gx - mass * lane_total(acc_x)
+            ay = gy_acc - mass * lane_total(acc_y)
+            if body is not None:
+                bx, by = body_at(body, px[i], py[i])
+                ax += bx
+                ay += by
+            a[i, 0] = ax
+            a[i, 1] = ay
+            if transport is not None:
+                transport[i, 0] = -pb * mass * lane_total(acc_bx)
+                transport[i, 1] = -pb * mass * lane_total(acc_by)
+
+
+@njit(cache=True, parallel=True)
+def transport_lanes(lanes, n, wlanes, n_walls, order, transport, tmp, dt):
+    """The transport velocity's rows: L_IR2 and W_IR2 = 1 / rho^2 of the fluid and the
+    walls, and d = v~ - v = dt/2 a_b of the drift just made (transport holds a_b in the
+    order before this step's sort: it is permuted into the new cell order, slot k <- old
+    index order[k])."""
+    half = 0.5 * dt
+    for k in prange(n):
+        j = order[k]
+        tmp[k, 0] = transport[j, 0]
+        tmp[k, 1] = transport[j, 1]
+    for i in prange(n):
+        transport[i, 0] = tmp[i, 0]
+        transport[i, 1] = tmp[i, 1]
+        lanes[L_DX, i] = half * tmp[i, 0]
+        lanes[L_DY, i] = half * tmp[i, 1]
+        r = lanes[L_RHO, i]
+        lanes[L_IR2, i] = 1.0 / (r * r)
+    for w in prange(n_walls):
+        r = wlanes[W_RHO, w]
+        wlanes[W_IR2, w] = 1.0 / (r * r)
 
 
 @njit(cache=True, inline="always")
@@ -736,7 +838,7 @@ def gravity_at(prm, t):
 def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start,
                   x_tmp, v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp,
                   press, p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity,
-                  diffusion, renorm, laminar, periodic, t, dt, a):
+                  diffusion, renorm, laminar, periodic, body, transport, t, dt, a):
     """Sort the fluid into the grid, then the density (summation; or with `continuity`
     rho += dt drho/dt, delta-SPH diffusion and the renormalised gradient as given), the
     wall pressure and the forces at time t."""
@@ -759,15 +861,17 @@ def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_st
     gx, gy = gravity_at(prm, t)
     wall_pressure(kid, xw, x, rho, press, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start,
                   wall_rho, wall_p_over_rho2, wlanes, periodic)
+    if transport is not None:
+        transport_lanes(lanes, x.shape[0], wlanes, xw.shape[0], order, transport, x_tmp, dt)
     forces(kid, lanes, wlanes, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start, wall_start,
-           viscous, laminar, periodic, a)
+           viscous, laminar, periodic, body, transport, a)
 
 
 @njit(cache=True)
 def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
             v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp, press,
             p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity, diffusion, renorm,
-            laminar, periodic, clock, max_steps, t_stop, flag, chunk_out):
+            laminar, periodic, body, transport, clock, max_steps, t_stop, flag, chunk_out):
     """Up to `max_steps` leapfrog steps, the last one shortened to land on t_stop exactly.
 
     clock = [t, dt_next, limiter, dt_last] (float64) is read and updated. Returns
@@ -780,7 +884,7 @@ def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start
         if t + dt >= t_stop:
             dt = t_stop - t
             landed = True
-        n_bad = kick_drift(x, v, a, dt, prm[P_MAX_DISP], flag)
+        n_bad = kick_drift(x, v, a, transport, dt, prm[P_MAX_DISP], flag)
         if n_bad > 0:
             return s, False, n_bad
         if periodic is not None:
@@ -789,7 +893,7 @@ def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start
         accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
                       v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp, press,
                       p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity, diffusion,
-                      renorm, laminar, periodic, t, dt, a)
+                      renorm, laminar, periodic, body, transport, t, dt, a)
         kick(v, a, dt)
         clock[0] = t
         clock[3] = dt

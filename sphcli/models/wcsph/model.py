@@ -23,6 +23,10 @@ from sphcli.models.wcsph.reference import (
     front_excess,
     hydrostatic_error,
     hydrostatic_error_max,
+    reverse_poiseuille_error,
+    taylor_green_amplitude_error,
+    taylor_green_error,
+    taylor_green_l2,
 )
 from sphcli.numerics.fronts import leading_edge
 from sphcli.numerics.grid import counting_sort, periodic_grid_shape, wrap_positions
@@ -65,7 +69,9 @@ def observables_for(sc: Scenario) -> tuple[str, ...]:
     extra = ()
     if sc.reference is not None:
         extra = {"hydrostatic": ("hydrostatic_error", "hydrostatic_error_max"),
-                 "dam_break": ("front_excess", "column_height")}[sc.reference.case]
+                 "dam_break": ("front_excess", "column_height"),
+                 "taylor_green": ("tgv_error", "tgv_amplitude_error", "tgv_l2"),
+                 "reverse_poiseuille": ("rpf_error",)}[sc.reference.case]
     return BASE_OBSERVABLES + extra
 
 
@@ -113,7 +119,7 @@ def sound_speed(sc: Scenario) -> tuple[float, float]:
         g = math.hypot(*p.gravity)
         top = max(b.region[3] for b in sc.fluid)
         v_max = math.sqrt(2.0 * g * top)
-        v_max = max(v_max, *(math.hypot(*b.velocity) for b in sc.fluid))
+        v_max = max(v_max, *(math.hypot(*b.velocity) for b in sc.fluid), p.taylor_green)
     c0 = p.sound_speed if p.sound_speed is not None else 10.0 * v_max
     return c0, v_max
 
@@ -172,7 +178,36 @@ def parameter_vector(sc: Scenario, kid: int, h: float, support: float, mass: flo
     prm[K.P_MAX_DISP] = h
     prm[K.P_DELTA] = p.delta
     prm[K.P_NU] = p.viscosity
+    if p.transport_velocity:
+        prm[K.P_PB] = (p.background_pressure if p.background_pressure is not None
+                       else prm[K.P_B])
     return prm
+
+
+def taylor_green(sc: Scenario, x: np.ndarray) -> np.ndarray:
+    """u = -U cos(2 pi x / W) sin(2 pi y / H), v = U sin(2 pi x / W) cos(2 pi y / H) (Taylor &
+    Green 1937; the 2D case of Adami, Hu & Adams 2013 sec. 4.1), U = sph.taylor_green."""
+    u0 = sc.sph.taylor_green
+    w, h = sc.domain.size
+    kx, ky = 2.0 * np.pi * x[:, 0] / w, 2.0 * np.pi * x[:, 1] / h
+    return np.stack([-u0 * np.cos(kx) * np.sin(ky), u0 * np.sin(kx) * np.cos(ky)], 1)
+
+
+def body_regions(sc: Scenario, offset: np.ndarray):
+    """Rows (x0, y0, x1, y1, ax, ay) of sph.body_force in internal coordinates, or None."""
+    if not sc.sph.body_force:
+        return None
+    return np.array([[b.region[0] + offset[0], b.region[1] + offset[1],
+                      b.region[2] + offset[0], b.region[3] + offset[1], *b.acceleration]
+                     for b in sc.sph.body_force], np.float64)
+
+
+def position_noise(sc: Scenario, x: np.ndarray) -> np.ndarray:
+    """The lattice displaced by N(0, (sph.position_noise dx)^2) per component, from its own
+    stream of simulation.seed (default_rng([seed, 2]): the velocity jitter's draws stay)."""
+    sigma = sc.sph.position_noise * sc.simulation.spacing
+    rng = np.random.default_rng([sc.simulation.seed, 2])
+    return x + rng.normal(0.0, sigma, x.shape)
 
 
 def hydrostatic_start(sc: Scenario, x: np.ndarray, c0: float, block: np.ndarray,
@@ -241,6 +276,8 @@ class WCSPHModel(Model):
         if p.density == "continuity":
             g0 = (p.gravity[0], p.gravity[1] * (0.0 if p.gravity_ramp > 0 else 1.0))
             x, rho_start = hydrostatic_start(sc, x, self.c0, block, g0)
+        if p.position_noise > 0:
+            x = position_noise(sc, x)
         self.x = np.ascontiguousarray(x + self.offset)
         if self.periodic is not None:
             wrap_positions(self.x, self.periodic)
@@ -276,6 +313,8 @@ class WCSPHModel(Model):
         self.renorm = (np.zeros(1) if self.diffusion is not None and p.delta_form == "antuono"
                        else None)
         self.laminar = np.zeros(1) if p.viscosity > 0 else None
+        self.body = body_regions(sc, self.offset)
+        self.transport = np.zeros((self.n, 2)) if p.transport_velocity else None
         self.prm = self.parameter_vector()
         if rho_start is not None:
             self.rho[:] = rho_start
@@ -286,6 +325,10 @@ class WCSPHModel(Model):
         self.interval = sc.output.interval
         self.every = sc.simulation.output_every
         self._frame_due = False
+        if p.relax_steps > 0:
+            self._relax(p.relax_steps)
+        if p.taylor_green > 0:
+            self.v += taylor_green(sc, self.x - self.offset)
         self._start()
 
     # --- set-up ----------------------------------------------------------------------------
@@ -302,6 +345,29 @@ class WCSPHModel(Model):
         return parameter_vector(self.scenario, self.kid, self.h, self.support, self.mass,
                                 self.c0)
 
+    def _relax(self, steps: int) -> None:
+        """Overdamped relaxation of the initial positions: `steps` leapfrog steps without
+        gravity or body force (zeroed, not removed: the same compiled variant), the velocity
+        reset to 0 after each, so
+        particles creep down the pressure gradient (and the background pressure's, with the
+        transport velocity) to a uniform distribution; then the clock is reset."""
+        prm, body = self.prm, self.body
+        self.prm = prm.copy()
+        self.prm[K.P_GX] = self.prm[K.P_GY] = 0.0
+        if body is not None:
+            self.body = body.copy()
+            self.body[:, 4:] = 0.0
+        self.v[...] = 0.0
+        self._start()
+        for _ in range(steps):
+            self.advance(1)
+            self.v[...] = 0.0  # a stays: the force at the new positions
+        self.clock[:] = 0.0
+        self.prm, self.body = prm, body
+        self.step = 0
+        if self.transport is not None:
+            self.transport[...] = 0.0
+
     def _start(self) -> None:
         self._accelerations(0.0)
         dt, limiter = K.next_dt(self.v, self.a, self.prm, self.chunk_out)
@@ -314,8 +380,8 @@ class WCSPHModel(Model):
                         self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes,
                         self.rho, self.drho, self.rho_tmp, self.press, self.p_over_rho2,
                         self.wall_rho, self.wall_p_over_rho2, self.viscous, self.continuity,
-                        self.diffusion, self.renorm, self.laminar, self.periodic, t, 0.0,
-                        self.a)
+                        self.diffusion, self.renorm, self.laminar, self.periodic, self.body,
+                        self.transport, t, 0.0, self.a)
 
     # --- the driver's interface ------------------------------------------------------------
     @property
@@ -373,7 +439,7 @@ class WCSPHModel(Model):
             self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes, self.rho,
             self.drho, self.rho_tmp, self.press, self.p_over_rho2, self.wall_rho,
             self.wall_p_over_rho2, self.viscous, self.continuity, self.diffusion, self.renorm,
-            self.laminar, self.periodic, self.clock, n_steps, self._next_output_time(), self.flag,
+            self.laminar, self.periodic, self.body, self.transport, self.clock, n_steps, self._next_output_time(), self.flag,
             self.chunk_out)
         self.step += int(done)
         self._frame_due = bool(landed)
@@ -405,6 +471,10 @@ class WCSPHModel(Model):
     _STATE = ("x", "v", "a", "ids", "rho", "drho", "press", "p_over_rho2", "wall_rho",
               "wall_p_over_rho2", "clock")
 
+    def _state_names(self) -> tuple[str, ...]:
+        # the transport velocity's a_b of the last step drives the next drift
+        return self._STATE + (("transport",) if self.transport is not None else ())
+
     def checkpoint_state(self) -> dict[str, np.ndarray]:
         """Everything that evolves, as copies; `restore_state` of it continues the run bit
         for bit: x, v, a (the leapfrog's last acceleration) and ids in internal cell order,
@@ -412,14 +482,14 @@ class WCSPHModel(Model):
         adaptive dt, its limiter, the last dt) and step; drho/dt (continuity density; 0
         otherwise). Wall positions are fixed; the grid
         and scratch arrays are rewritten before they are read each step."""
-        out = {name: getattr(self, name).copy() for name in self._STATE}
+        out = {name: getattr(self, name).copy() for name in self._state_names()}
         out["step"] = np.array(self.step, dtype=np.int64)
         return out
 
     def restore_state(self, state: dict[str, np.ndarray]) -> None:
         """Continue from a `checkpoint_state()` dict of a model of the same scenario."""
         check_state(self.checkpoint_state(), state, self.n)
-        for name in self._STATE:
+        for name in self._state_names():
             getattr(self, name)[...] = state[name]
         # the continuity pass reads the walls' density of the last step from wlanes
         self.wlanes[K.W_RHO, :self.n_walls] = self.wall_rho
@@ -531,4 +601,11 @@ class WCSPHModel(Model):
         elif ref is not None and ref.case == "dam_break":
             obs["front_excess"] = front_excess(self.scenario, obs["surge_front"], self.time)
             obs["column_height"] = dam_break_column(self.scenario, x, self.dx)
+        elif ref is not None and ref.case == "taylor_green":
+            obs["tgv_error"] = taylor_green_error(self.scenario, v, self.time)
+            obs["tgv_amplitude_error"] = taylor_green_amplitude_error(self.scenario, x, v,
+                                                                      self.time)
+            obs["tgv_l2"] = taylor_green_l2(self.scenario, x, v, self.time)
+        elif ref is not None and ref.case == "reverse_poiseuille":
+            obs["rpf_error"] = reverse_poiseuille_error(self.scenario, x, v, self.dx)
         return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)

@@ -6,9 +6,16 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from sphcli.scenario.schema import F, Finite, Strict, Vec2
+from sphcli.scenario.schema import F, Finite, Rect, Strict, Vec2
 
 _Strict = Strict
+
+
+class BodyForce(_Strict):
+    """A body acceleration added to gravity for the fluid particles inside a region."""
+
+    region: Rect = F(..., "Region [x0, y0, x1, y1] (half-open: x0 <= x < x1, y0 <= y < y1) in which the acceleration acts, by each particle's current position.", "m")
+    acceleration: Vec2 = F(..., "Acceleration added to sph.gravity inside the region.", "m/s^2")
 
 
 class SPH(_Strict):
@@ -33,9 +40,15 @@ class SPH(_Strict):
     viscosity: Finite = F(0.0, "Kinematic viscosity nu of the laminar term (Morris, Fox & Zhu 1997), fluid-fluid pairs; walls are free-slip for it (0 = the term is compiled out). Water: 1e-6.", "m^2/s", ge=0)
     negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps); allow: the EOS as is.")
     walls: list[Literal["left", "right", "bottom", "top"]] = F(["left", "right", "bottom", "top"], "Box sides lined with wall particles (others are open).")
+    body_force: list[BodyForce] = F([], "Body-force fields beyond uniform gravity ([[sph.body_force]]): each adds its acceleration inside its region (the reverse Poiseuille flow: +F in one half of the box, -F in the other). Empty = the term is compiled out.", max_length=64)
+    transport_velocity: bool = F(False, "Transport-velocity formulation (Adami, Hu & Adams 2013): particles drift with v + dt/2 a_b, a_b = -p_b m sum_j (1/rho_i^2 + 1/rho_j^2) grad W_ij, which keeps internal flows from clumping (false = compiled out).")
+    background_pressure: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = F(None, "Background pressure p_b of the transport velocity; none = rho0 c0^2 / gamma (Adami 2013: p_b = p0).", "Pa")
+    taylor_green: Finite = F(0.0, "Amplitude U of the Taylor-Green initial velocity u = -U cos(2 pi x / W) sin(2 pi y / H), v = U sin(2 pi x / W) cos(2 pi y / H) (W x H the domain), added to the blocks' velocities (0 = none).", "m/s", ge=0)
+    position_noise: Finite = F(0.0, "Initial positions: the lattice displaced by Gaussian noise of this standard deviation in units of dx (JAX-SPH's r0_noise_factor; 0.25 for LagrangeBench), drawn from its own stream of simulation.seed, then relaxed (relax_steps).", "dx", ge=0, le=1)
+    relax_steps: int = F(0, "Steps of overdamped relaxation of the initial positions before the run (the velocity is reset to 0 after every step; no gravity or body force): a noisy lattice becomes a uniform, disordered distribution. 0 = none.", "step", ge=0, le=100_000)
 
 
 class Reference(_Strict):
     """A validation case's analytic reference; its error measure becomes an observable."""
 
-    case: Literal["hydrostatic", "dam_break"] = F(..., "hydrostatic: pressure vs rho0 |g| (H - y) in the interior, relative to rho0 |g| H: observable hydrostatic_error (the largest error of a particle row's mean) and hydrostatic_error_max (of a single particle); dam_break: surge front vs the shallow-water bound x - a <= 2 sqrt(|g| H) t (observable front_excess, <= 0).")
+    case: Literal["hydrostatic", "dam_break", "taylor_green", "reverse_poiseuille"] = F(..., "hydrostatic: pressure vs rho0 |g| (H - y) in the interior, relative to rho0 |g| H: observable hydrostatic_error (the largest error of a particle row's mean) and hydrostatic_error_max (of a single particle); dam_break: surge front vs the shallow-water bound x - a <= 2 sqrt(|g| H) t (observable front_excess, <= 0); taylor_green: the largest speed vs U exp(-8 pi^2 nu t / W^2) (observable tgv_error = max|v| / that - 1); reverse_poiseuille: the x velocity per row of particles vs the steady piecewise parabola of sph.body_force (observable rpf_error = max over rows |u_row - u_exact| / max u_exact).")

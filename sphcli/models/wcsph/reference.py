@@ -69,3 +69,78 @@ def dam_break_column(sc: Scenario, x: np.ndarray, dx: float) -> float:
     (sphcli/numerics/fronts.py column_height)."""
     x0, y0, _, _ = sc.fluid[0].region
     return column_height(x, dx, x0, y0)
+
+
+def taylor_green_speed(sc: Scenario, t: float) -> float:
+    """The largest speed of the Taylor-Green vortex at time t, U exp(-8 pi^2 nu t / L^2)
+    (u = -U cos(2 pi x / L) sin(2 pi y / L), ...; the Navier-Stokes solution in a periodic
+    L x L box decays at nu (k_x^2 + k_y^2) = 8 pi^2 nu / L^2)."""
+    length = sc.domain.size[0]
+    return sc.sph.taylor_green * math.exp(-8.0 * math.pi**2 * sc.sph.viscosity * t / length**2)
+
+
+def taylor_green_error(sc: Scenario, v: np.ndarray, t: float) -> float:
+    """max_i |v_i| / (U exp(-8 pi^2 nu t / L^2)) - 1: the relative error of the largest
+    particle speed against the analytic decay (signed: < 0 decays too fast)."""
+    return float(np.sqrt(np.max(np.sum(v * v, 1))) / taylor_green_speed(sc, t) - 1.0)
+
+
+def body_force_profile(sc: Scenario, y: np.ndarray) -> np.ndarray:
+    """The steady x velocity u(y) that nu u'' = -f(y) gives in a box periodic along y, f the
+    x acceleration of sph.body_force along the vertical centre line x = W/2 (plus
+    gravity's x component), with zero mean (the initial momentum): solved spectrally on
+    4096 points, exact for the piecewise-constant force of the reverse Poiseuille flow
+    (u = F y (H - y) / (2 nu) in the half where the force is +F, H the half height)."""
+    w, height = sc.domain.size
+    m = 4096
+    s = (np.arange(m) + 0.5) * height / m
+    f = np.full(m, sc.sph.gravity[0])
+    for b in sc.sph.body_force:
+        x0, y0, x1, y1 = b.region
+        if x0 <= 0.5 * w < x1:
+            f += np.where((s >= y0) & (s < y1), b.acceleration[0], 0.0)
+    k = 2.0 * np.pi * np.fft.rfftfreq(m, height / m)
+    fh = np.fft.rfft(f)
+    uh = np.zeros_like(fh)
+    uh[1:] = fh[1:] / (sc.sph.viscosity * k[1:] ** 2)
+    u = np.fft.irfft(uh, m)
+    return np.interp(y, s, u, period=height)
+
+
+def reverse_poiseuille_error(sc: Scenario, x: np.ndarray, v: np.ndarray, dx: float) -> float:
+    """max over rows |mean_row(u_x) - u(y_row)| / max |u|: the x velocity of every row of
+    particles (rows dx high, floor(y / dx)) against the steady profile u(y)
+    (body_force_profile) at the row's mean height."""
+    row = np.floor(x[:, 1] / dx).astype(np.int64)
+    row -= row.min()
+    counts = np.bincount(row)
+    has = counts > 0
+    u_row = np.bincount(row, weights=v[:, 0])[has] / counts[has]
+    y_row = np.bincount(row, weights=x[:, 1])[has] / counts[has]
+    exact = body_force_profile(sc, y_row)
+    scale = np.max(np.abs(body_force_profile(sc, np.linspace(0, sc.domain.size[1], 1001))))
+    return float(np.max(np.abs(u_row - exact)) / scale)
+
+
+def taylor_green_field(sc: Scenario, x: np.ndarray, t: float) -> np.ndarray:
+    """The analytic velocity of the vortex at the particle positions x and time t."""
+    length = sc.domain.size[0]
+    k = 2.0 * math.pi / length
+    u = taylor_green_speed(sc, t)
+    return np.stack([-u * np.cos(k * x[:, 0]) * np.sin(k * x[:, 1]),
+                     u * np.sin(k * x[:, 0]) * np.cos(k * x[:, 1])], 1)
+
+
+def taylor_green_amplitude_error(sc: Scenario, x: np.ndarray, v: np.ndarray, t: float) -> float:
+    """A / U(t) - 1, A = sum_i v_i . e_i / sum_i e_i . e_i the amplitude of the analytic
+    mode e (the field of unit amplitude at the particles) in the particle velocities: the
+    decay of the vortex itself, which particle noise does not bias (it does the max)."""
+    e = taylor_green_field(sc, x, t) / taylor_green_speed(sc, t)
+    amplitude = float(np.sum(v * e) / np.sum(e * e))
+    return amplitude / taylor_green_speed(sc, t) - 1.0
+
+
+def taylor_green_l2(sc: Scenario, x: np.ndarray, v: np.ndarray, t: float) -> float:
+    """sqrt(mean_i |v_i - v_exact(x_i, t)|^2) / U(t): the velocity field's error."""
+    d = v - taylor_green_field(sc, x, t)
+    return float(np.sqrt(np.mean(np.sum(d * d, 1))) / taylor_green_speed(sc, t))

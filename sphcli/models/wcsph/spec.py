@@ -58,7 +58,8 @@ KERNEL_FACTOR = {"gaussian": 3.3}
 # the optional terms' cost on top, as measured 2026-12-17 (2e4 resting tank, Wendland
 # 1.3 dx, 1 thread, particle-steps/s against summation density's 1.94e6: continuity 1.68e6,
 # with Molteni delta 1.47e6, with Antuono delta 0.98e6; laminar viscosity 1.42e6)
-TERM_FACTOR = {"continuity": 1.16, "molteni": 1.32, "antuono": 2.0, "laminar": 1.36}
+TERM_FACTOR = {"continuity": 1.16, "molteni": 1.32, "antuono": 2.0, "laminar": 1.36,
+               "transport": 1.15}
 
 
 def term_factor(p: SPH) -> float:
@@ -68,6 +69,8 @@ def term_factor(p: SPH) -> float:
         f = TERM_FACTOR[p.delta_form] if p.delta > 0 else TERM_FACTOR["continuity"]
     if p.viscosity > 0:
         f *= TERM_FACTOR["laminar"]
+    if p.transport_velocity:
+        f *= TERM_FACTOR["transport"]
     return f
 DENSITY_RANGE = 0.05  # live colour range of density: rho0 (1 -+ this)
 
@@ -247,6 +250,42 @@ def derived_problems(sc: Scenario) -> list[tuple[str, str]]:
     return out
 
 
+def field_errors(sc: Scenario) -> list[tuple[str, str]]:
+    """Body-force regions, the background pressure and the references of the internal
+    flows (they need the set-up their analytic solution is for)."""
+    p = sc.sph
+    out = []
+    for i, b in enumerate(p.body_force):
+        x0, y0, x1, y1 = b.region
+        if not (x1 > x0 and y1 > y0):
+            out.append((f"sph.body_force.{i}.region", f"expected x1 > x0 and y1 > y0, got "
+                        f"{b.region}"))
+    if p.background_pressure is not None and not p.transport_velocity:
+        out.append(("sph.background_pressure", "expected sph.transport_velocity = true with "
+                    "a background pressure (it acts only through the transport velocity)"))
+    case = sc.reference.case if sc.reference is not None else None
+    if case in ("taylor_green", "reverse_poiseuille"):
+        if not all(sc.domain.periodic):
+            out.append(("domain.periodic", f"expected [true, true] for reference.case = "
+                        f"\"{case}\" (its analytic solution is for a periodic box), got "
+                        f"[{', '.join(str(v).lower() for v in sc.domain.periodic)}]"))
+        if p.viscosity <= 0:
+            out.append(("sph.viscosity", f"expected a kinematic viscosity > 0 for "
+                        f"reference.case = \"{case}\" (the analytic solution is viscous)"))
+    if case == "taylor_green":
+        w, h = sc.domain.size
+        if p.taylor_green <= 0:
+            out.append(("sph.taylor_green", "expected an amplitude U > 0 for reference.case "
+                        "= \"taylor_green\""))
+        if w != h:
+            out.append(("domain.size", f"expected a square box for reference.case = "
+                        f"\"taylor_green\", got {sc.domain.size}"))
+    if case == "reverse_poiseuille" and not p.body_force:
+        out.append(("sph.body_force", "expected body-force regions for reference.case = "
+                    "\"reverse_poiseuille\" (the flow they drive is the reference)"))
+    return out
+
+
 AXES = (("x", ("left", "right")), ("y", ("bottom", "top")))
 
 
@@ -387,6 +426,7 @@ class WCSPHSpec(ModelSpec):
             out.append(("output.fields", f"expected fields of model \"wcsph\" "
                         f"({', '.join(FIELDS)}), got {', '.join(bad)}"))
         out += periodic_errors(sc)
+        out += field_errors(sc)
         p = sc.sph
         if p.delta > 0 and p.density != "continuity":
             out.append(("sph.delta", "expected sph.density = \"continuity\" with a density "
@@ -396,7 +436,7 @@ class WCSPHSpec(ModelSpec):
             out.append(("sph.dt", "expected either sph.dt (fixed) or sph.cfl (adaptive), "
                         "not both"))
         if math.hypot(*p.gravity) == 0 and p.max_velocity is None and p.sound_speed is None \
-                and all(math.hypot(*b.velocity) == 0 for b in sc.fluid):
+                and p.taylor_green == 0 and all(math.hypot(*b.velocity) == 0 for b in sc.fluid):
             out.append(("sph.sound_speed", "expected sph.sound_speed or sph.max_velocity: "
                         "without gravity or an initial velocity there is no speed to derive "
                         "it from"))
@@ -560,7 +600,8 @@ class WCSPHSpec(ModelSpec):
         doc.pop("reference", None)
         key = ("wcsph", sc.sph.kernel, sc.sph.alpha > 0, sim.spacing, sc.sph.h_factor,
                tuple(sc.sph.walls), sc.sph.density, sc.sph.delta > 0, sc.sph.delta_form,
-               sc.sph.viscosity > 0, tuple(sc.domain.periodic))
+               sc.sph.viscosity > 0, tuple(sc.domain.periodic), bool(sc.sph.body_force),
+               sc.sph.transport_velocity)
         _, support, pad, _ = geometry(sc)
         _, grid, _ = box_grid(sc, support, n + n_walls, cells_per_support(sc.sph.kernel))
         _, ncx, ncy, _ = grid if grid is not None else (0, 1, 1, 1)
@@ -594,13 +635,25 @@ class WCSPHSpec(ModelSpec):
         """dx = simulation.spacing, gravity = sph.gravity, no margin beyond its wall
         particles (a centre deeper than dx/2 into a wall is a leak); frames land on a time
         interval with an adaptive step."""
+        p = sc.sph
+        # a fixed sph.dt with frames every output_every steps: dt and write_every as is
+        adaptive = p.dt is None or sc.output.interval is not None
+        terms = [f"artificial viscosity alpha = {p.alpha:g}"]
+        if p.viscosity > 0:
+            terms.append(f"laminar viscosity nu = {p.viscosity:g} m^2/s")
+        if p.transport_velocity:
+            terms.append("transport velocity")
         return ExportFacts(
-            "wcsph", float(sc.simulation.spacing), tuple(sc.sph.gravity), 0.0, 0.0,
-            f"sphcli wcsph: weakly compressible SPH ({sc.sph.kernel} kernel, artificial "
-            f"viscosity alpha = {sc.sph.alpha:g}), SI units", adaptive=True,
-            units="SI: m, s; the solver step is adaptive, so frames are written at a fixed "
-                  "interval and write_every = 1",
-            gravity_note="[wcsph] gravity, in the model's length per time^2")
+            "wcsph", float(sc.simulation.spacing), tuple(p.gravity), 0.0, p.viscosity,
+            f"sphcli wcsph: weakly compressible SPH ({p.kernel} kernel, {', '.join(terms)}), "
+            f"SI units", adaptive=adaptive,
+            units=("SI: m, s; the solver step is adaptive, so frames are written at a fixed "
+                   "interval and write_every = 1" if adaptive else
+                   "SI: m, s; a fixed solver step dt, a frame every write_every steps"),
+            gravity_note="[wcsph] gravity, in the model's length per time^2",
+            periodic=(bool(sc.domain.periodic[0]), bool(sc.domain.periodic[1])),
+            body_regions=tuple((tuple(b.region), tuple(b.acceleration))
+                               for b in p.body_force))
 
     def stability_facts(self, sc: Scenario) -> StabilityFacts:
         return StabilityFacts(length=geometry(sc)[1], leak_fraction=_leak_fraction,
