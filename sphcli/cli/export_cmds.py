@@ -27,7 +27,7 @@ import click
 @click.option("--name", default=None, metavar="NAME",
               help="lagrangebench: the dataset folder's name instead of "
                    "2D_<CASE>_<N>_<T>every<W> (LagrangeBench's own names, e.g. "
-                   "2D_LDC_2708_10kevery100).")
+                   "2D_TGV_2500_10kevery100, 2D_LDC_2708_10kevery100).")
 @click.option("--force", is_flag=True, help="Replace an existing sphcli dataset at the output.")
 @click.option("--allow-sparse-frames", is_flag=True,
               help="Export even when the fluid moves a median of more than 0.5 connectivity "

@@ -155,6 +155,9 @@ class ExportFacts:
     # (Model.static_groups) or has no walls.
     kinematic_particles: Callable[[float, float], np.ndarray] | None = field(
         default=None, compare=False)
+    periodic: tuple[bool, bool] = (False, False)   # periodic axes: bounds = the box exactly
+    # body-force regions beyond gravity: ((x0, y0, x1, y1), (ax, ay)) each (force.py)
+    body_regions: tuple = ()
     # For a model whose dataset walls differ from the file's (a subset, or walls that
     # carry a velocity): () -> ([M, 2] positions, [M] kinds: 1 a wall at rest, 2 a wall
     # that moves or carries a velocity), exported instead of the file's wall particles.

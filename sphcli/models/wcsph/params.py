@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from sphcli.scenario.schema import F, Finite, Strict, Vec2
+from sphcli.scenario.schema import F, Finite, Rect, Strict, Vec2
 
 _Strict = Strict
 
@@ -36,6 +36,13 @@ class WallMotion(_Strict):
 
     amplitude: Vec2 = F([0.0, 0.0], "Amplitude A of the tank's displacement d(t) = A sin(2 pi f t) ([0, 0] = the tank stays in place).", "m")
     frequency: Finite = F(0.0, "Frequency f of the tank's oscillation (0 = none).", "Hz", ge=0)
+
+
+class BodyForce(_Strict):
+    """A body acceleration added to gravity for the fluid particles inside a region."""
+
+    region: Rect = F(..., "Region [x0, y0, x1, y1] (half-open: x0 <= x < x1, y0 <= y < y1) in which the acceleration acts, by each particle's current position.", "m")
+    acceleration: Vec2 = F(..., "Acceleration added to sph.gravity inside the region.", "m/s^2")
 
 
 class SPH(_Strict):
@@ -73,9 +80,15 @@ class SPH(_Strict):
     wall_velocity: WallVelocity = F(WallVelocity(), "Velocities of the box sides' wall particles, which stay in place ([sph.wall_velocity]).")
     wall_motion: WallMotion = F(WallMotion(), "A prescribed oscillation of the whole tank ([sph.wall_motion]; sloshing).")
     dataset_walls: Literal["all", "first_layer"] = F("all", "Wall particles a dataset export (sphcli export) writes: all (every layer) or first_layer (the layer next to the fluid, corners included, and the whole first row of a side with a wall_velocity: LagrangeBench's 2D LDC and DAM keep these, 208 and 740 particles). Sides with a wall_velocity are exported as moving walls (LagrangeBench type 2).")
+    body_force: list[BodyForce] = F([], "Body-force fields beyond uniform gravity ([[sph.body_force]]): each adds its acceleration inside its region (the reverse Poiseuille flow: +F in one half of the box, -F in the other). Empty = the term is compiled out.", max_length=64)
+    transport_velocity: bool = F(False, "Transport-velocity formulation (Adami, Hu & Adams 2013): particles drift with v + dt/2 a_b, a_b = -p_b m sum_j (1/rho_i^2 + 1/rho_j^2) grad W_ij, which keeps internal flows from clumping (false = compiled out).")
+    background_pressure: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = F(None, "Background pressure p_b of the transport velocity; none = rho0 c0^2 / gamma (Adami 2013: p_b = p0).", "Pa")
+    taylor_green: Finite = F(0.0, "Amplitude U of the Taylor-Green initial velocity u = -U cos(2 pi x / W) sin(2 pi y / H), v = U sin(2 pi x / W) cos(2 pi y / H) (W x H the domain), added to the blocks' velocities (0 = none).", "m/s", ge=0)
+    position_noise: Finite = F(0.0, "Initial positions: the lattice displaced by Gaussian noise of this standard deviation in units of dx (JAX-SPH's r0_noise_factor; 0.25 for LagrangeBench), drawn from its own stream of simulation.seed, then relaxed (relax_steps).", "dx", ge=0, le=1)
+    relax_steps: int = F(0, "Steps of overdamped relaxation of the initial positions before the run (the velocity is reset to 0 after every step; no gravity or body force): a noisy lattice becomes a uniform, disordered distribution. 0 = none.", "step", ge=0, le=100_000)
 
 
 class Reference(_Strict):
     """A validation case's analytic reference; its error measure becomes an observable."""
 
-    case: Literal["hydrostatic", "dam_break", "cavity"] = F(..., "hydrostatic: pressure vs rho0 |g| (H - y) in the interior, relative to rho0 |g| H: observable hydrostatic_error (the largest error of a particle row's mean) and hydrostatic_error_max (of a single particle); dam_break: surge front vs the shallow-water bound x - a <= 2 sqrt(|g| H) t (observable front_excess, <= 0); cavity: a lid-driven square cavity at Re = U L / nu = 100 (U = sph.wall_velocity.top) vs Ghia, Ghia & Shin 1982: observables ghia_u_error (max over their Table I points of |u(L/2, y) - u_Ghia| / U) and ghia_v_error (Table II, v(x, L/2)).")
+    case: Literal["hydrostatic", "dam_break", "cavity", "taylor_green", "reverse_poiseuille"] = F(..., "hydrostatic: pressure vs rho0 |g| (H - y) in the interior, relative to rho0 |g| H: observable hydrostatic_error (the largest error of a particle row's mean) and hydrostatic_error_max (of a single particle); dam_break: surge front vs the shallow-water bound x - a <= 2 sqrt(|g| H) t (observable front_excess, <= 0); cavity: a lid-driven square cavity at Re = U L / nu = 100 (U = sph.wall_velocity.top) vs Ghia, Ghia & Shin 1982: observables ghia_u_error (max over their Table I points of |u(L/2, y) - u_Ghia| / U) and ghia_v_error (Table II, v(x, L/2)); taylor_green: the largest speed vs U exp(-8 pi^2 nu t / W^2) (observable tgv_error = max|v| / that - 1); reverse_poiseuille: the x velocity per row of particles vs the steady piecewise parabola of sph.body_force (observable rpf_error = max over rows |u_row - u_exact| / max u_exact).")
