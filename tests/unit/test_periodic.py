@@ -29,6 +29,7 @@ region = [0.0, 0.0, 0.24, 0.24]
 sound_speed = 15.0
 alpha = 0.5
 negative_pressure = "allow"
+density = "summation"  # the oracle sums the density (the default, continuity, integrates it)
 walls = []
 """
 

@@ -736,8 +736,9 @@ class WCSPHSpec(ModelSpec):
         walls = None
         if p.dataset_walls == "first_layer" or wall_speed(sc) > 0:
             walls = functools.partial(dataset_walls, sc)
-        # a fixed sph.dt with frames every output_every steps: dt and write_every as is
-        adaptive = p.dt is None or sc.output.interval is not None
+        # a fixed sph.dt: dt and write_every from the steps (frames must then be evenly
+        # spaced in steps, which export checks)
+        adaptive = p.dt is None
         terms = [f"artificial viscosity alpha = {p.alpha:g}"]
         if p.viscosity > 0:
             terms.append(f"laminar viscosity nu = {p.viscosity:g} m^2/s")
