@@ -188,6 +188,7 @@ region = [0.0, 0.0, 0.12, 0.1]
 [sph]
 sound_speed = 15.0
 gravity_ramp = 0.1
+density = "summation"  # the oracle sums the density (the default, continuity, integrates it)
 """
 KERNELS = ["wendland", "cubic", "gaussian", "poly6_spiky"]
 
