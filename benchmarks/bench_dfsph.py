@@ -96,9 +96,11 @@ def breakdown(m) -> dict:
     return out
 
 
-def one(model: str, spacing: float, t_end: float) -> dict:
+def one(model: str, spacing: float, t_end: float, tolerance: float | None = None) -> dict:
     sets = [("simulation.model", model), ("simulation.spacing", spacing),
             ("simulation.t_end", t_end), ("output.fields", ["density"])]
+    if tolerance is not None:
+        sets.append(("dfsph.tolerance", tolerance))
     sc = load_scenario(DAM, sets).scenario
     warm = load_scenario(DAM, sets + [("simulation.steps", 1)]).scenario
     driver.run(warm, [], model=build_model(warm))  # compile
@@ -107,7 +109,7 @@ def one(model: str, spacing: float, t_end: float) -> dict:
     t0 = time.perf_counter()
     res = driver.run(sc, [st], model=m)
     wall = time.perf_counter() - t0
-    out = {"model": model, "status": res.status, "particles": m.n, "steps": m.step,
+    out = {"model": model, "tolerance": tolerance, "status": res.status, "particles": m.n, "steps": m.step,
            "simulated_s": m.time, "wall_s": wall, "wall_per_simulated_s": wall / m.time,
            "mean_dt_s": m.time / max(1, m.step),
            "compression_mean_over_frames": statistics.fmean(st.mean),
@@ -131,28 +133,37 @@ def main() -> dict:
     ap.add_argument("--spacing", type=float, default=0.02)
     ap.add_argument("--t-end", type=float, default=1.0)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--tolerances", default="0.0005,0.0001",
+                    help="dfsph.tolerance values, each run as its own dfsph configuration "
+                         "(the first is the default)")
     a = ap.parse_args()
     driver.set_threads(1)
-    runs = {"wcsph": [], "dfsph": []}
-    for _ in range(a.repeats):  # alternating, so a change in the machine's load hits both
-        for m in ("wcsph", "dfsph"):
-            runs[m].append(one(m, a.spacing, a.t_end))
+    tols = [float(t) for t in a.tolerances.split(",")]
+    configs = [("wcsph", "wcsph", None)] + [(f"dfsph tolerance {t:g}", "dfsph", t)
+                                            for t in tols]
+    runs = {name: [] for name, _, _ in configs}
+    for _ in range(a.repeats):  # alternating, so a change in the machine's load hits all
+        for name, model, tol in configs:
+            runs[name].append(one(model, a.spacing, a.t_end, tol))
     best = {m: sorted(r, key=lambda x: x["wall_per_simulated_s"])[len(r) // 2]
             for m, r in runs.items()}
-    w, d = best["wcsph"], best["dfsph"]
-    summary = {
-        "speedup_wall_per_simulated_s": w["wall_per_simulated_s"] / d["wall_per_simulated_s"],
-        "dt_ratio": d["mean_dt_s"] / w["mean_dt_s"],
-        "incompressibility_ratio_mean": w["compression_mean_over_frames"]
-        / max(1e-300, d["compression_mean_over_frames"]),
-        "incompressibility_ratio_max_particle": w["compression_max_particle"]
-        / max(1e-300, d["compression_max_particle"]),
-    }
+    w = best["wcsph"]
+    summary = {}
+    for name, model, _ in configs[1:]:
+        d = best[name]
+        summary[name] = {
+            "speedup_wall_per_simulated_s": w["wall_per_simulated_s"]
+            / d["wall_per_simulated_s"],
+            "dt_ratio": d["mean_dt_s"] / w["mean_dt_s"],
+            "incompressibility_ratio_mean": w["compression_mean_over_frames"]
+            / max(1e-300, d["compression_mean_over_frames"]),
+            "incompressibility_ratio_max_particle": w["compression_max_particle"]
+            / max(1e-300, d["compression_max_particle"])}
     report = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(),
               "machine": platform.node(), "threads": 1, "spacing": a.spacing,
               "t_end": a.t_end, "statistic": f"median of {a.repeats} runs by wall time",
               "runs": runs, "summary": summary}
-    for m in ("wcsph", "dfsph"):
+    for m in runs:
         r = best[m]
         extra = (f", {r['density_iterations_per_step']:.2f} density + "
                  f"{r['divergence_iterations_per_step']:.2f} divergence iterations/step"
@@ -162,16 +173,19 @@ def main() -> dict:
               f"s, compression mean {r['compression_mean_over_frames']:.3g} (worst frame "
               f"{r['compression_mean_worst_frame']:.3g}), max particle "
               f"{r['compression_max_particle']:.3g}{extra}")
-    b = best["dfsph"]["breakdown"]
-    print(f"dfsph step {1e3 * b['step_measured_s']:.2f} ms: neighbourhood "
-          f"{1e3 * b['neighbourhood_s']:.2f} ms, accelerations {1e3 * b['accelerations_s']:.2f} "
-          f"ms, one iteration {1e3 * b['iteration_s']:.3f} ms ({b['pairs_per_particle']:.1f} "
-          f"pairs per particle); the parts add up to {1e3 * b['step_from_parts_s']:.2f} ms")
-    print(f"dfsph / wcsph: {summary['speedup_wall_per_simulated_s']:.2f}x faster per simulated "
-          f"second, dt ratio {summary['dt_ratio']:.1f}, mean compression "
-          f"{summary['incompressibility_ratio_mean']:.1f}x lower, max particle compression "
-          f"{summary['incompressibility_ratio_max_particle']:.1f}x lower (1 thread, median of "
-          f"{a.repeats} runs)")
+    for name, _, _ in configs[1:]:
+        b = best[name]["breakdown"]
+        sm = summary[name]
+        print(f"{name}: step {1e3 * b['step_measured_s']:.2f} ms: neighbourhood "
+              f"{1e3 * b['neighbourhood_s']:.2f} ms, accelerations "
+              f"{1e3 * b['accelerations_s']:.2f} ms, one iteration "
+              f"{1e3 * b['iteration_s']:.3f} ms ({b['pairs_per_particle']:.1f} pairs per "
+              f"particle); the parts add up to {1e3 * b['step_from_parts_s']:.2f} ms")
+        print(f"{name} / wcsph: {sm['speedup_wall_per_simulated_s']:.2f}x faster per "
+              f"simulated second, dt ratio {sm['dt_ratio']:.1f}, mean compression "
+              f"{sm['incompressibility_ratio_mean']:.1f}x lower, max particle compression "
+              f"{sm['incompressibility_ratio_max_particle']:.1f}x lower (1 thread, median of "
+              f"{a.repeats} runs)")
     if a.json:
         Path(a.json).write_text(json.dumps(report, indent=1))
     return report

@@ -47,15 +47,15 @@ from sphcli.scenario.schema import MAX_PARTICLES, MAX_STEPS, F, Scenario
 FIELDS = ("velocity", "density", "pressure")
 # the [sph] keys that mean the same here as in wcsph (the rest of [sph] is wcsph's alone)
 SHARED_SPH = ("kernel", "h_factor", "rest_density", "alpha", "gravity", "walls")
-# Rate table (1 thread): seconds per fluid particle and pair pass = T0 + T1 x neighbours,
-# times the passes of a step: 4 + 2 (density + divergence iterations) + 2 x 2 warm starts.
-# Measured 2026-12-17 (benchmarks/bench_dfsph.py, dam break dx 0.02 to t = 1 s, 1 thread,
-# in the same run as wcsph): a dfsph step cost 7.1x a wcsph step at 6.2 + 1.0 iterations
-# (21 passes); the machine was shared (wcsph ran 5x slower than its rate table), so the
-# table takes 7.1 x wcsph's 2.69e-7 s per particle-step / 21 passes, split into T0 and T1
-# in wcsph's ratio.
-RATE_T0, RATE_T1 = 2.6e-8, 3.2e-9
-PASSES_PER_STEP = 21.0
+# Rate table (1 thread): seconds per fluid particle and step = T0 + T1 x neighbours. From
+# benchmarks/bench_dfsph.py's breakdown (2026-12-17, dam break dx 0.02, 5000 particles, 19.1
+# pairs per particle, each part the median of 50 calls): neighbourhood 2.14 ms, non-pressure
+# accelerations 0.40 ms, one solver iteration 0.48 ms, 4.6 + 1.0 iterations plus 2 warm-start
+# kicks per step: 5.7 ms a step, 1.15e-6 s per particle-step, split as wcsph's table into a
+# per-particle and a per-pair part. (The run itself measured 17.9 ms a step on a 2-core
+# machine at load 8-10, frames included.)
+RATE_T0, RATE_T1 = 2.0e-7, 5.0e-8
+PASSES_PER_STEP = 1.0
 DENSITY_RANGE = 0.02
 
 
