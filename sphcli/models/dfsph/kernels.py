@@ -49,7 +49,7 @@ import numpy as np
 from numba import njit, prange
 
 from sphcli.numerics.grid import cell_of, row_span, sort_state
-from sphcli.numerics.sph_kernels import WENDLAND, kernel_slope_over_r, kernel_value
+from sphcli.numerics.sph_kernels import kernel_slope_over_r, kernel_value
 
 P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_MASS, P_RHO0, P_ALPHA, P_C = 0, 1, 2, 3, 4, 5, 6, 7
 P_ETA2, P_GX, P_GY, P_CFL, P_DX, P_DT_MAX, P_DT_FIXED, P_TOL = 8, 9, 10, 11, 12, 13, 14, 15
@@ -144,14 +144,9 @@ def pair_list(kid, x, xw, v, prm, inv_cell, ncx, ncy, reach, cell_start, wall_st
     for blk in prange((n + BLOCK - 1) // BLOCK):
         most = 0
         for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
-            if kid == WENDLAND:
-                m, nf, w_sum, fx, fy, wx, wy, g2, div = _list_one(
-                    WENDLAND, i, x, xw, n, prm, inv_cell, ncx, ncy, reach, cell_start,
-                    wall_start, v, nbr, gxs, gys)
-            else:
-                m, nf, w_sum, fx, fy, wx, wy, g2, div = _list_one(
-                    kid, i, x, xw, n, prm, inv_cell, ncx, ncy, reach, cell_start,
-                    wall_start, v, nbr, gxs, gys)
+            m, nf, w_sum, fx, fy, wx, wy, g2, div = _list_one(
+                kid, i, x, xw, n, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, v,
+                nbr, gxs, gys)
             count[i] = m
             n_fluid[i] = nf
             gw[i, 0] = wx
