@@ -63,7 +63,7 @@ def compression(fr, rho0=1000.0):
 
 
 def test_dam_break_mean_density_error_and_leaks(dam):
-    """Measured 2026-12-17: mean compression 0.043 % (frames' mean), worst frame 0.051 %."""
+    """Measured 2026-12-17: mean compression 0.037 % (frames' mean), worst frame 0.051 %."""
     _, frames = dam
     means = [compression(f).mean() for f in frames[1:]]
     assert max(means) <= 1e-3, max(means)
@@ -71,7 +71,7 @@ def test_dam_break_mean_density_error_and_leaks(dam):
 
 
 @pytest.mark.xfail(strict=True, reason="measured mean |Z - Z_exp| / Z_exp over T in [1, 3]: "
-                   "9.8 % (a = 2.25 in) and 7.8 % (a = 1.125 in) at dx 0.02, the run ahead "
+                   "9.7 % (a = 2.25 in) and 7.8 % (a = 1.125 in) at dx 0.02, the run ahead "
                    "(wcsph: 8.3 / 6.5 %; the experiment's gate delay, docs/validation.md)")
 def test_dam_break_leading_edge_within_5_percent_of_martin_moyce(dam):
     sc, frames = dam

@@ -55,8 +55,8 @@ P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_MASS, P_RHO0, P_ALPHA, P_C = 0, 1, 2, 3, 4, 
 P_ETA2, P_GX, P_GY, P_CFL, P_DX, P_DT_MAX, P_DT_FIXED, P_TOL = 8, 9, 10, 11, 12, 13, 14, 15
 P_TOL_V, P_MAX_IT, P_MIN_IT, P_WARM, P_DIV_ON, P_MAX_DISP = 16, 17, 18, 19, 20, 21
 P_WARM_V, P_SIGNED, P_OMEGA, P_SIGNED_V, P_OMEGA_V, P_SUPPORT = 22, 23, 24, 25, 26, 27
-P_MU = 28
-N_PARAMS = 29
+P_MU, P_MIN_PAIRS = 28, 29
+N_PARAMS = 30
 
 LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_CAP, LIMIT_FIXED = 0, 1, 2, 3, 4
 OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
@@ -154,7 +154,10 @@ def pair_list(kid, x, xw, v, prm, inv_cell, ncx, ncy, reach, cell_start, wall_st
             rho[i] = mass * w_sum
             # (G_f + 2 G_w) . (G_f + G_w) + sum_f |grad W|^2: the walls mirror beta_i
             den = mass * mass * ((fx + 2.0 * wx) * (fx + wx) + (fy + 2.0 * wy) * (fy + wy) + g2)
-            afac[i] = 1.0 / den if den > 0.0 else 0.0
+            # a particle with fewer than P_MIN_PAIRS pairs (spray) takes no pressure of its
+            # own: its factor is huge and its rate a single encounter (SPlisHSPlasH skips
+            # such particles' divergence residual, fewer than 7 neighbours in 2D)
+            afac[i] = 1.0 / den if den > 0.0 and m >= prm[P_MIN_PAIRS] else 0.0
             drho[i] = mass * div
             most = max(most, m)
         top[blk] = most

@@ -35,6 +35,9 @@ WARM_D, SIGNED_D, WARM_V, SIGNED_V, OMEGA_V = 0.5, 0, 0.5, 0, 1.0
 # pair-list slots per particle to start with: the lattice's pairs within the support
 # (fluid and walls) times this; a longer list is made when a particle has more
 PAIR_SLACK = 1.5
+# fewest pairs (fluid and wall) a particle needs to take a pressure of its own (kernels.P_
+# MIN_PAIRS; SPlisHSPlasH's 2D threshold for the divergence solve)
+MIN_PAIRS = 7
 LIMITERS = {K.LIMIT_CFL: "cfl", K.LIMIT_FORCE: "force", K.LIMIT_VISCOUS: "viscous",
             K.LIMIT_CAP: "dt_max", K.LIMIT_FIXED: "fixed"}
 BASE_OBSERVABLES = ("kinetic_energy", "density_error_mean", "density_error_max",
@@ -134,6 +137,7 @@ def parameter_vector(sc: Scenario, kid: int, h: float, mass: float) -> np.ndarra
     prm[K.P_OMEGA] = d.relaxation
     prm[K.P_OMEGA_V] = OMEGA_V
     prm[K.P_MU] = d.momentum
+    prm[K.P_MIN_PAIRS] = MIN_PAIRS
     prm[K.P_SUPPORT] = SUPPORT_FACTOR[kid] * h
     prm[K.P_DIV_ON] = 1.0 if d.divergence_solve else 0.0
     prm[K.P_MAX_DISP] = h
