@@ -49,14 +49,14 @@ import numpy as np
 from numba import njit, prange
 
 from sphcli.numerics.grid import cell_of, row_span, sort_state
-from sphcli.numerics.sph_kernels import WENDLAND, kernel_slope_over_r, kernel_value
+from sphcli.numerics.sph_kernels import kernel_slope_over_r, kernel_value
 
 P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_MASS, P_RHO0, P_ALPHA, P_C = 0, 1, 2, 3, 4, 5, 6, 7
 P_ETA2, P_GX, P_GY, P_CFL, P_DX, P_DT_MAX, P_DT_FIXED, P_TOL = 8, 9, 10, 11, 12, 13, 14, 15
 P_TOL_V, P_MAX_IT, P_MIN_IT, P_WARM, P_DIV_ON, P_MAX_DISP = 16, 17, 18, 19, 20, 21
 P_WARM_V, P_SIGNED, P_OMEGA, P_SIGNED_V, P_OMEGA_V, P_SUPPORT = 22, 23, 24, 25, 26, 27
-P_MU = 28
-N_PARAMS = 29
+P_MU, P_MIN_PAIRS = 28, 29
+N_PARAMS = 30
 
 LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_CAP, LIMIT_FIXED = 0, 1, 2, 3, 4
 OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
@@ -144,14 +144,9 @@ def pair_list(kid, x, xw, v, prm, inv_cell, ncx, ncy, reach, cell_start, wall_st
     for blk in prange((n + BLOCK - 1) // BLOCK):
         most = 0
         for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
-            if kid == WENDLAND:
-                m, nf, w_sum, fx, fy, wx, wy, g2, div = _list_one(
-                    WENDLAND, i, x, xw, n, prm, inv_cell, ncx, ncy, reach, cell_start,
-                    wall_start, v, nbr, gxs, gys)
-            else:
-                m, nf, w_sum, fx, fy, wx, wy, g2, div = _list_one(
-                    kid, i, x, xw, n, prm, inv_cell, ncx, ncy, reach, cell_start,
-                    wall_start, v, nbr, gxs, gys)
+            m, nf, w_sum, fx, fy, wx, wy, g2, div = _list_one(
+                kid, i, x, xw, n, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start, v,
+                nbr, gxs, gys)
             count[i] = m
             n_fluid[i] = nf
             gw[i, 0] = wx
@@ -159,7 +154,10 @@ def pair_list(kid, x, xw, v, prm, inv_cell, ncx, ncy, reach, cell_start, wall_st
             rho[i] = mass * w_sum
             # (G_f + 2 G_w) . (G_f + G_w) + sum_f |grad W|^2: the walls mirror beta_i
             den = mass * mass * ((fx + 2.0 * wx) * (fx + wx) + (fy + 2.0 * wy) * (fy + wy) + g2)
-            afac[i] = 1.0 / den if den > 0.0 else 0.0
+            # a particle with fewer than P_MIN_PAIRS pairs (spray) takes no pressure of its
+            # own: its factor is huge and its rate a single encounter (SPlisHSPlasH skips
+            # such particles' divergence residual, fewer than 7 neighbours in 2D)
+            afac[i] = 1.0 / den if den > 0.0 and m >= prm[P_MIN_PAIRS] else 0.0
             drho[i] = mass * div
             most = max(most, m)
         top[blk] = most
