@@ -483,6 +483,12 @@ def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_
             rho[i] = prho[i] + dt * d
     for i in prange(n):  # after every particle has read rho_n from lanes
         r = rho[i]
+        if clamp and r < rho0:
+            # clamp: the density never falls below rho0 either (p = 0 there anyway); else a
+            # splash's density drifts down (to 0.55 rho0, measured) and it meets a wall with
+            # no pressure to stop it (leaks into a corner of the wcsph dataset scene)
+            r = rho0
+            rho[i] = r
         p = tait(r, rho0, b, gamma, clamp)
         press[i] = p
         p_over_rho2[i] = p / (r * r)
