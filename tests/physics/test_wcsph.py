@@ -40,6 +40,10 @@ gravity = [0.0, 0.0]
 alpha = 0.0
 sound_speed = 20.0
 negative_pressure = "allow"
+# summation density at h = 1.3 dx (the defaults until 2026-12-18): the energy and density
+# tests below are of this path, which stays a key
+density = "summation"
+h_factor = 1.3
 walls = []
 """
 
@@ -317,18 +321,17 @@ def test_checkpoint_state_continues_bit_for_bit():
 
 
 TANK_AT_REST = ROOT / "scenarios" / "validation" / "tank_at_rest.toml"
-# the terms that hold a tank at rest (docs/validation.md, "WCSPH terms and the tank at rest")
-HELD = [("sph.density", "continuity"), ("sph.delta", 0.1), ("sph.h_factor", 2.0)]
 
 
 def test_reduced_tank_at_rest_holds_still():
-    """tank_at_rest.toml at dx = 0.05 (400 particles) for 3 s with continuity density,
-    delta-SPH 0.1 and h = 2 dx (measured 2026-12-17: kinetic energy at most 1.04x its
-    running minimum from t = 2 s, drift 0.027 dx from 2 s to 3 s, per-row and per-particle
-    error 0.25 %). The full size is in make validate."""
+    """tank_at_rest.toml (the default terms since 2026-12-18: continuity density, delta-SPH
+    0.1, h = 2 dx; gravity ramped in over 0.5 s) at dx = 0.05 (400 particles) for 3 s:
+    kinetic energy at most 2x its running minimum from t = 2 s, drift below 0.2 dx from 2 s
+    to 3 s, per-row and per-particle pressure error below 1 % (measured 2026-12-18: kinetic energy at most 1.23x its running minimum, drift 0.033 dx, 0.27 % and 0.28 %). The
+    full size (dx 0.02, 10 s) is in make validate."""
     dx = 0.05
     sc = load_scenario(TANK_AT_REST, [("simulation.spacing", dx), ("simulation.t_end", 3.0)]
-                       + HELD).scenario
+                       ).scenario
     m = WCSPHModel(sc)
     result, frames = run_model(m)
     assert result.status == "completed"
@@ -346,13 +349,14 @@ def test_reduced_tank_at_rest_holds_still():
     assert all(f.observables["leaks"] == 0 for f in frames)
 
 
-def test_summation_default_tank_drifts_where_the_held_terms_do_not():
-    """The same reduced tank with summation density at h = 1.3 dx: its pressure profile is
-    80x worse (measured 20 % per row at t = 1 s, the held terms 0.25 %), so the reduced
-    test above can fail."""
+def test_summation_tank_drifts_where_the_defaults_do_not():
+    """The same reduced tank with the old defaults (summation density at h = 1.3 dx, no
+    gravity ramp): its pressure profile is 80x worse (measured 20 % per row at t = 1 s, the
+    new defaults 0.25 %), so the reduced test above can fail."""
     sc = load_scenario(TANK_AT_REST, [("simulation.spacing", 0.05), ("simulation.t_end", 1.0),
                                       ("sph.density", "summation"), ("sph.delta", 0.0),
-                                      ("sph.h_factor", 1.3)]).scenario
+                                      ("sph.h_factor", 1.3), ("sph.gravity_ramp", 0.0)]
+                       ).scenario
     result, frames = run_model(WCSPHModel(sc))
     assert result.status == "completed"
     assert frames[-1].observables["hydrostatic_error"] > 0.05
@@ -409,7 +413,8 @@ def test_laminar_viscosity_decays_a_shear_wave_at_nu_k2():
 
     decay = {}
     for nu in (0.0, 0.01):
-        sc = scenario(doc, [("sph.density", "continuity"), ("sph.viscosity", nu)])
+        sc = scenario(doc, [("sph.density", "continuity"), ("sph.delta", 0.0),
+                            ("sph.viscosity", nu)])
         m = WCSPHModel(sc)
         y = m.x[:, 1] - m.offset[1]
         m.v[:, 0] = 0.01 * np.sin(k * y)
@@ -425,11 +430,11 @@ def test_laminar_viscosity_decays_a_shear_wave_at_nu_k2():
 
 
 def test_continuity_terms_are_identical_with_one_and_two_threads_and_resume_bit_for_bit():
-    """The held terms (continuity density, Antuono delta-SPH, laminar viscosity) on the
-    reduced dam break: 1 vs 2 threads bitwise, and a checkpoint restored into a fresh model
+    """The default terms (continuity density, Antuono delta-SPH) with laminar viscosity on
+    the reduced dam break: 1 vs 2 threads bitwise, and a checkpoint restored into a fresh model
     continues identically (the density is state)."""
     sets = [("simulation.spacing", 0.1), ("simulation.t_end", 0.3),
-            ("output.interval", 0.05), ("sph.viscosity", 1e-3)] + HELD
+            ("output.interval", 0.05), ("sph.viscosity", 1e-3)]
     sc = load_scenario(DAM, sets).scenario
     out = []
     for threads in (1, 2):

@@ -57,8 +57,9 @@ def test_dam_break_full_size(tmp_path):
     # the leading edge (surge_front) against Martin & Moyce 1952 (both column sizes) and
     # Koshizuka & Oka 1996, relative deviation over T in [1, 3], with no time shift and with
     # the one documented release shift (docs/validation.md, "The dam-break measures").
-    # Measured 2026-12-17 on main f96ab64 at dx = 0.02 (no shift): mean 8.3 / 6.5 / 7.7 %,
-    # max 11.6 / 13.6 / 13.0 % (M&M 2.25 in / M&M 1.125 in / K&O); a regression guard only,
+    # Measured 2026-12-18 with the new defaults at dx = 0.02 (no shift): mean 7.8 / 6.5 /
+    # 7.2 %, max 11.5 / 13.4 / 12.2 % (M&M 2.25 in / M&M 1.125 in / K&O; the old defaults
+    # 8.3 / 6.5 / 7.7 %, max 11.6 / 13.6 / 13.0 %); a regression guard only,
     # the issue-16 target is test_dam_break_front_within_5_percent_of_martin_moyce
     comp = honest_comparison(t, front, a=1.0, g=9.81)
     for line in comparison_lines(comp):
@@ -79,8 +80,8 @@ def dam_break_front(tmp_path):
 @pytest.mark.validate
 @pytest.mark.xfail(strict=True, reason="issue 16 point 2, not yet met: the leading edge's mean "
                    "deviation from Martin & Moyce (both columns, T in [1, 3], no shift) is "
-                   "7.3 % at dx = 0.02 on main f96ab64 (target 5 %); strict, so the test "
-                   "reports when a physics change meets it")
+                   "7.1 % at dx = 0.02 with the 2026-12-18 defaults (7.3 % with the old ones; "
+                   "target 5 %); strict, so the test reports when a physics change meets it")
 def test_dam_break_front_within_5_percent_of_martin_moyce(tmp_path):
     """The issue's accuracy target at dx = 0.02: the leading edge within 5 % mean of
     Martin & Moyce 1952 (both column sizes pooled) over T in [1, 3], with no time shift."""
@@ -112,31 +113,17 @@ def tank_at_rest_measures(tr: Trajectory, dx: float, settle: float = 2.0) -> dic
             "row_max": float(row[after].max()), "particle_max": float(part[after].max())}
 
 
-# the keys that hold the tank (docs/validation.md, "WCSPH terms and the tank at rest")
-HELD = ("sph.density=\"continuity\"", "sph.delta=0.1", "sph.h_factor=2.0")
-
-
 @pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason="the default keys do not hold the tank (measured "
-                   "2026-12-17: kinetic energy 69x its running minimum after 2 s, drift "
-                   "1.42 dx, per-row error 2.4 % at 10 s and up to 40 % after 2 s); remove "
-                   "this mark when the defaults change")
 def test_tank_at_rest_holds_still_with_the_defaults(tmp_path):
-    """scenarios/validation/tank_at_rest.toml (the default keys, dx = 0.02, 10 s), the
-    issue 16 targets: from t = 2 s on the kinetic energy never exceeds 2x its running
-    minimum, no particle moves 0.2 dx between t = 2 s and 10 s, the per-row pressure error
-    of the last frame is at most 1 %."""
-    check_tank_at_rest(tmp_path, ())
-
-
-@pytest.mark.validate
-def test_tank_at_rest_holds_still_with_the_held_terms(tmp_path):
-    """The same with continuity density, delta-SPH 0.1, h = 2 dx and gravity ramped in over
-    0.5 s, every target (measured 2026-12-17: kinetic energy at most 1.83x its running
-    minimum from 2 s, drift 0.144 dx, per-row and per-particle error 0.35 %). Without the
-    ramp the kinetic energy bounces to 6.7x its running minimum between 2.45 and 4.8 s
-    (drift 0.119 dx, 0.34 %): docs/validation.md."""
-    check_tank_at_rest(tmp_path, HELD + ("sph.gravity_ramp=0.5",), decay=0.01)
+    """scenarios/validation/tank_at_rest.toml (the default physics keys since 2026-12-18:
+    continuity density, delta-SPH 0.1, h = 2 dx; the scene ramps gravity in over 0.5 s),
+    dx = 0.02, 10 s, the issue 16 targets: from t = 2 s on the kinetic energy never exceeds
+    2x its running minimum, no particle moves 0.2 dx between t = 2 s and 10 s, the per-row
+    pressure error of the last frame is at most 1 %; and the kinetic energy decays at least
+    20x from 2 s to 10 s. Measured 2026-12-18: 1.83x, 0.144 dx, 0.35 % per row and per
+    particle, a 76x decay. The old defaults (summation density, h = 1.3 dx): 69x, 1.42 dx,
+    2.4 % (docs/validation.md)."""
+    check_tank_at_rest(tmp_path, (), decay=0.05)
 
 
 def check_tank_at_rest(tmp_path, sets, ke_ratio: float = 2.0, decay: float | None = None):
