@@ -104,8 +104,10 @@ def test_dry_run_prints_the_estimate_and_runs_nothing(tmp_path):
 def test_dry_run_of_a_wcsph_case():
     r = invoke("run", DAM, "--dry-run", "--threads", 1)
     assert r.exit_code == 0, r.output
-    assert "  particles: 5000 + 1518 wall particles (model wcsph), " in r.output
-    assert "kernel support 0.052)" in r.output
+    # h = 2 dx, the wcsph default since 2026-12-18 (1.3 dx before: 1518 wall particles in
+    # 3 layers, support 0.052): 4 wall layers
+    assert "  particles: 5000 + 2032 wall particles (model wcsph), " in r.output
+    assert "kernel support 0.08)" in r.output
 
 
 def test_time_estimate_is_the_right_order_of_magnitude(tmp_path):
