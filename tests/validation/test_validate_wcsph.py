@@ -57,8 +57,8 @@ def test_dam_break_full_size(tmp_path):
     # the leading edge (surge_front) against Martin & Moyce 1952 (both column sizes) and
     # Koshizuka & Oka 1996, relative deviation over T in [1, 3], with no time shift and with
     # the one documented release shift (docs/validation.md, "The dam-break measures").
-    # Measured 2026-12-18 with the new defaults at dx = 0.02 (no shift): mean 7.8 / 6.5 /
-    # 7.2 %, max 11.5 / 13.4 / 12.2 % (M&M 2.25 in / M&M 1.125 in / K&O; the old defaults
+    # Measured 2026-12-18 with the new defaults at dx = 0.02 (no shift): mean 8.9 / 7.0 /
+    # 8.3 %, max 12.5 / 14.5 / 13.5 % (M&M 2.25 in / M&M 1.125 in / K&O; the old defaults
     # 8.3 / 6.5 / 7.7 %, max 11.6 / 13.6 / 13.0 %); a regression guard only,
     # the issue-16 target is test_dam_break_front_within_5_percent_of_martin_moyce
     comp = honest_comparison(t, front, a=1.0, g=9.81)
@@ -80,7 +80,7 @@ def dam_break_front(tmp_path):
 @pytest.mark.validate
 @pytest.mark.xfail(strict=True, reason="issue 16 point 2, not yet met: the leading edge's mean "
                    "deviation from Martin & Moyce (both columns, T in [1, 3], no shift) is "
-                   "7.1 % at dx = 0.02 with the 2026-12-18 defaults (7.3 % with the old ones; "
+                   "7.8 % at dx = 0.02 with the 2026-12-18 defaults (7.3 % with the old ones; "
                    "target 5 %); strict, so the test reports when a physics change meets it")
 def test_dam_break_front_within_5_percent_of_martin_moyce(tmp_path):
     """The issue's accuracy target at dx = 0.02: the leading edge within 5 % mean of

@@ -49,7 +49,7 @@ class SPH(_Strict):
     delta: Finite = F(0.1, "delta-SPH density diffusion coefficient (Molteni & Colagrossi 2009; 0 = the term is compiled out; used with density = \"continuity\" only, and set explicitly it needs it). 0.1, the usual value, holds the tank at rest (docs/validation.md).", "-", ge=0, le=1)
     delta_form: Literal["antuono", "molteni"] = F("antuono", "Density diffusion psi_ij: antuono (Antuono et al. 2010: 2 (rho_j - rho_i) x_ji / r^2 minus the sum of the two renormalised density gradients, zero for a hydrostatic profile) or molteni (the first part only; diffuses the hydrostatic profile at a free surface).")
     viscosity: Finite = F(0.0, "Kinematic viscosity nu of the laminar term (Morris, Fox & Zhu 1997), fluid-fluid pairs; walls are free-slip for it (0 = the term is compiled out). Water: 1e-6.", "m^2/s", ge=0)
-    negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps); allow: the EOS as is.")
+    negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps), and with continuity density rho = max(rho, rho0) (else a splash's density drifts down and it meets a wall with no pressure); allow: the EOS as is.")
     walls: list[Literal["left", "right", "bottom", "top"]] = F(["left", "right", "bottom", "top"], "Box sides lined with wall particles (others are open).")
 
 
