@@ -28,10 +28,15 @@ class SPH(_Strict):
     @model_validator(mode="after")
     def _kernel_h_factor(self):
         """h_factor not given: the kernel's default (H_FACTOR), so --set sph.kernel=X alone
-        gives X at its own default h. Set in place (the table is
-        frozen) and not marked as given, so the foreign-key checks see it as a default."""
+        gives X at its own default h; delta not given with summation density: 0. Set in
+        place (the table is frozen) and not marked as given, so the foreign-key checks see
+        them as defaults."""
         if "h_factor" not in self.model_fields_set:
             object.__setattr__(self, "h_factor", H_FACTOR[self.kernel])
+        # the default delta goes with the default continuity density: 0 with summation
+        # (so a resolved scenario, written out and read back, stays valid)
+        if self.density == "summation" and "delta" not in self.model_fields_set:
+            object.__setattr__(self, "delta", 0.0)
         return self
 
     kernel: Literal["wendland", "cubic", "gaussian", "poly6_spiky"] = F("wendland", "Smoothing kernel: Wendland C2, cubic spline (Monaghan 1992), Gaussian truncated at 3h and renormalised, or poly6 density with spiky gradient (Mueller 2003). Support 2h (Gaussian 3h).")

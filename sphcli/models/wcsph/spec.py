@@ -351,9 +351,8 @@ class WCSPHSpec(ModelSpec):
             out.append(("output.fields", f"expected fields of model \"wcsph\" "
                         f"({', '.join(FIELDS)}), got {', '.join(bad)}"))
         p = sc.sph
-        # the default delta (0.1) goes with the default continuity density and is unused
-        # with summation; a delta set explicitly beside summation density is an error
-        if "delta" in p.model_fields_set and p.delta > 0 and p.density != "continuity":
+        # (the default delta is 0 with summation density: params.SPH)
+        if p.delta > 0 and p.density != "continuity":
             out.append(("sph.delta", "expected sph.density = \"continuity\" with a density "
                         f"diffusion sph.delta > 0 (summation density has none), got "
                         f"density = \"{p.density}\""))
