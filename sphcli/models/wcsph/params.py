@@ -53,10 +53,15 @@ class SPH(_Strict):
     @model_validator(mode="after")
     def _kernel_h_factor(self):
         """h_factor not given: the kernel's default (H_FACTOR), so --set sph.kernel=X alone
-        gives X at its own default h. Set in place (the table is
-        frozen) and not marked as given, so the foreign-key checks see it as a default."""
+        gives X at its own default h; delta not given with summation density: 0. Set in
+        place (the table is frozen) and not marked as given, so the foreign-key checks see
+        them as defaults."""
         if "h_factor" not in self.model_fields_set:
             object.__setattr__(self, "h_factor", H_FACTOR[self.kernel])
+        # the default delta goes with the default continuity density: 0 with summation
+        # (so a resolved scenario, written out and read back, stays valid)
+        if self.density == "summation" and "delta" not in self.model_fields_set:
+            object.__setattr__(self, "delta", 0.0)
         return self
 
     kernel: Literal["wendland", "cubic", "gaussian", "poly6_spiky"] = F("wendland", "Smoothing kernel: Wendland C2, cubic spline (Monaghan 1992), Gaussian truncated at 3h and renormalised, or poly6 density with spiky gradient (Mueller 2003). Support 2h (Gaussian 3h).")
@@ -74,7 +79,7 @@ class SPH(_Strict):
     delta: Finite = F(0.1, "delta-SPH density diffusion coefficient (Molteni & Colagrossi 2009; 0 = the term is compiled out; used with density = \"continuity\" only, and set explicitly it needs it). 0.1, the usual value, holds the tank at rest (docs/validation.md).", "-", ge=0, le=1)
     delta_form: Literal["antuono", "molteni"] = F("antuono", "Density diffusion psi_ij: antuono (Antuono et al. 2010: 2 (rho_j - rho_i) x_ji / r^2 minus the sum of the two renormalised density gradients, zero for a hydrostatic profile) or molteni (the first part only; diffuses the hydrostatic profile at a free surface).")
     viscosity: Finite = F(0.0, "Kinematic viscosity nu of the laminar term (Morris, Fox & Zhu 1997), fluid-fluid pairs and, with sph.wall_slip = \"no_slip\", fluid-wall pairs (0 = the term is compiled out). Water: 1e-6.", "m^2/s", ge=0)
-    negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps); allow: the EOS as is.")
+    negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps), and with continuity density rho = max(rho, rho0) (else a splash's density drifts down and it meets a wall with no pressure); allow: the EOS as is.")
     walls: list[Literal["left", "right", "bottom", "top"]] = F(["left", "right", "bottom", "top"], "Box sides lined with wall particles (others are open).")
     wall_slip: Literal["free", "no_slip"] = F("free", "Walls in the laminar term (sph.viscosity): free (no wall term: free-slip) or no_slip (fluid-wall pairs with the wall velocity extrapolated as 2 v_wall - the Shepard-interpolated fluid velocity, Adami, Hu & Adams 2012 eq. 23; needs sph.viscosity > 0). Free by default: with the default sph.viscosity = 0 it has no effect, and the shipped free-surface scenes keep their results.")
     wall_velocity: WallVelocity = F(WallVelocity(), "Velocities of the box sides' wall particles, which stay in place ([sph.wall_velocity]).")
