@@ -123,3 +123,32 @@ def test_moving_tank_checkpoint_continues_bit_for_bit():
     d = 0.01 * np.sin(2 * np.pi * 3.0 * fa.time)
     assert fa.observables["tank_offset_x"] == pytest.approx(d, rel=1e-12)
     assert abs(d) > 0.005
+
+
+def test_poiseuille_series_starts_at_rest_and_ends_parabolic():
+    """Morris 1997 eq. 21 as coded: u(y, 0) = 0 (the series cancels the parabola to
+    1e-4 of u_max with 200 terms), u(y, t) -> F y (L - y) / (2 nu), and the start-up
+    obeys du/dt = F + nu d2u/dy2 (finite differences at t = 0.05 s)."""
+    from sphcli.models.wcsph.reference import poiseuille_series
+
+    f, nu, gap = 1e-4, 1e-6, 1e-3
+    u_max = f * gap**2 / (8 * nu)
+    y = np.linspace(0.02, 0.98, 25) * gap
+    assert np.abs(poiseuille_series(y, 0.0, f, nu, gap)).max() < 1e-4 * u_max
+    np.testing.assert_allclose(poiseuille_series(y, 20.0, f, nu, gap),
+                               f / (2 * nu) * y * (gap - y), rtol=1e-12)
+    t, dt, dy = 0.05, 1e-5, 1e-6
+    dudt = (poiseuille_series(y, t + dt, f, nu, gap)
+            - poiseuille_series(y, t - dt, f, nu, gap)) / (2 * dt)
+    d2u = (poiseuille_series(y + dy, t, f, nu, gap) - 2 * poiseuille_series(y, t, f, nu, gap)
+           + poiseuille_series(y - dy, t, f, nu, gap)) / dy**2
+    np.testing.assert_allclose(dudt, f + nu * d2u, rtol=0, atol=1e-3 * f)
+
+
+def test_poiseuille_reference_needs_its_set_up():
+    path = ROOT / "scenarios" / "validation" / "poiseuille.toml"
+    r = CliRunner().invoke(main, ["validate", str(path), "--set", "sph.gravity=[0.0,-1.0]"])
+    assert r.exit_code == 2, r.output
+    assert r.output == (f"error: {path}: sph.gravity: expected a body force along x only "
+                        f"([F, 0], F != 0) for reference.case = \"poiseuille\", got [0.0, "
+                        f"-1.0] (set by --set)\n")

@@ -81,3 +81,22 @@ def test_sloshing_ten_times_its_length(tmp_path):
     assert comp.max() < 0.03
     np.testing.assert_allclose(d, 0.02 * np.sin(2 * np.pi * 0.6 * t), atol=1e-12)
     assert np.abs(mean_x - 0.5 - d).max() < 0.05
+
+
+@pytest.mark.validate
+def test_poiseuille_against_the_start_up_series(tmp_path):
+    """Morris, Fox & Zhu 1997's plane Poiseuille flow (dx = L / 40, periodic in x, no-slip
+    plates) to t = 1 s (= L^2 / nu): poiseuille_error, the largest deviation of a particle
+    row's mean u from the series solution relative to u_max = F L^2 / (8 nu), is printed at
+    several times of the start-up and is within 1 % at steady state (the last frame, where
+    the series' slowest mode has decayed to 5e-5)."""
+    tr, _ = run_case("poiseuille", tmp_path)
+    with tr:
+        t, err = tr.observable("poiseuille_error")
+        _, leaks = tr.observable("leaks")
+    for when in (0.025, 0.1, 0.25, 0.5, 1.0):
+        k = int(np.argmin(np.abs(t - when)))
+        print(f"t = {t[k]:.3f} s: poiseuille_error {err[k]:.4f}")
+    assert t[-1] == pytest.approx(1.0)
+    assert np.all(leaks == 0)
+    assert err[-1] <= 0.01, err[-1]

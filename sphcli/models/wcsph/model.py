@@ -21,6 +21,7 @@ from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.reference import (
     cavity_errors,
     dam_break_column,
+    poiseuille_error,
     front_excess,
     hydrostatic_error,
     hydrostatic_error_max,
@@ -69,7 +70,8 @@ def observables_for(sc: Scenario) -> tuple[str, ...]:
     if sc.reference is not None:
         extra = {"hydrostatic": ("hydrostatic_error", "hydrostatic_error_max"),
                  "dam_break": ("front_excess", "column_height"),
-                 "cavity": ("ghia_u_error", "ghia_v_error")}[sc.reference.case]
+                 "cavity": ("ghia_u_error", "ghia_v_error"),
+                 "poiseuille": ("poiseuille_error",)}[sc.reference.case]
     if tank_motion(sc) is not None:
         extra = extra + TANK_OBSERVABLES
     return BASE_OBSERVABLES + extra
@@ -616,4 +618,6 @@ class WCSPHModel(Model):
         elif ref is not None and ref.case == "cavity":
             obs["ghia_u_error"], obs["ghia_v_error"] = cavity_errors(self.scenario, x, v,
                                                                      self.support)
+        elif ref is not None and ref.case == "poiseuille":
+            obs["poiseuille_error"] = poiseuille_error(self.scenario, x, v, self.time)
         return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)

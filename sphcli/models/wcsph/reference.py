@@ -126,3 +126,38 @@ def cavity_errors(sc: Scenario, x: np.ndarray, v: np.ndarray, radius: float
     eu = np.abs(u - np.array([g for _, g in GHIA_RE100_U]))
     ev = np.abs(vv - np.array([g for _, g in GHIA_RE100_V]))
     return float(np.max(eu)), float(np.max(ev))
+
+
+def poiseuille_series(y: np.ndarray, t: float, force: float, nu: float, gap: float,
+                      terms: int = 200) -> np.ndarray:
+    """Start-up of plane Poiseuille flow between plates y = 0 and y = L at rest, driven
+    from t = 0 by a body force F along x (Morris, Fox & Zhu 1997 eq. 21):
+        u(y, t) = F / (2 nu) y (L - y)
+                  - sum_n 4 F L^2 / (nu pi^3 (2n + 1)^3) sin(pi y (2n + 1) / L)
+                    exp(-(2n + 1)^2 pi^2 nu t / L^2)."""
+    y = np.asarray(y, np.float64)
+    u = force / (2.0 * nu) * y * (gap - y)
+    for n in range(terms):
+        k = 2 * n + 1
+        u -= (4.0 * force * gap**2 / (nu * np.pi**3 * k**3) * np.sin(np.pi * y * k / gap)
+              * np.exp(-k * k * np.pi**2 * nu * t / gap**2))
+    return u
+
+
+def poiseuille_error(sc: Scenario, x: np.ndarray, v: np.ndarray, t: float) -> float:
+    """The velocity profile against poiseuille_series at time t: the largest |mean u of a
+    particle row - u(y_row, t)| over the rows (dx high, y_row the row's mean height),
+    relative to the steady centre-line speed F L^2 / (8 nu); F = sph.gravity[0], L the box
+    height (the plates are the bottom and top walls)."""
+    gap = sc.domain.size[1]
+    force = sc.sph.gravity[0]
+    nu = sc.sph.viscosity
+    u_max = force * gap**2 / (8.0 * nu)
+    row = np.floor(x[:, 1] / sc.simulation.spacing).astype(np.int64)
+    row -= row.min()
+    counts = np.bincount(row)
+    keep = counts > 0
+    y_mean = np.bincount(row, weights=x[:, 1])[keep] / counts[keep]
+    u_mean = np.bincount(row, weights=v[:, 0])[keep] / counts[keep]
+    exact = poiseuille_series(y_mean, t, force, nu, gap)
+    return float(np.max(np.abs(u_mean - exact)) / abs(u_max))

@@ -379,6 +379,23 @@ def cavity_key_errors(sc: Scenario) -> list[tuple[str, str]]:
     return []
 
 
+def poiseuille_key_errors(sc: Scenario) -> list[tuple[str, str]]:
+    """reference.case = "poiseuille": plates at the bottom and top (no-slip), periodic in
+    x, a body force along x only, a viscosity."""
+    p = sc.sph
+    if list(sc.domain.periodic) != [True, False]:
+        return [("domain.periodic", f"expected [true, false] (periodic along the plates) for "
+                 f"reference.case = \"poiseuille\", got {list(sc.domain.periodic)}")]
+    if sorted(p.walls) != ["bottom", "top"] or p.wall_slip != "no_slip":
+        return [("sph.walls", f"expected the plates as no-slip bottom and top walls "
+                 f"(walls = [\"bottom\", \"top\"], wall_slip = \"no_slip\") for "
+                 f"reference.case = \"poiseuille\", got {list(p.walls)}, {p.wall_slip}")]
+    if p.gravity[0] == 0 or p.gravity[1] != 0:
+        return [("sph.gravity", f"expected a body force along x only ([F, 0], F != 0) for "
+                 f"reference.case = \"poiseuille\", got {list(p.gravity)}")]
+    return []
+
+
 def dataset_walls(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """The wall particles of a dataset export (sph.dataset_walls) and their kinds (1 at
     rest, 2 a side with a wall_velocity: LagrangeBench's MOVING_WALL). first_layer: the
@@ -520,6 +537,8 @@ class WCSPHSpec(ModelSpec):
                         "case takes its column from it)"))
         if sc.reference is not None and sc.reference.case == "cavity":
             out += cavity_key_errors(sc)
+        if sc.reference is not None and sc.reference.case == "poiseuille":
+            out += poiseuille_key_errors(sc)
         return out
 
     def check_values(self, sc: Scenario) -> list[tuple[str, str]]:
