@@ -30,15 +30,15 @@ DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
 SPACING = 0.01
 
 
-def tank(n: int, kernel: str = "wendland") -> WCSPHModel:
+def tank(n: int, kernel: str = "wendland", t_end: float = 1.0, **sph) -> WCSPHModel:
     """A tank of about n fluid particles, twice as wide as deep, walls on three sides."""
     nx = int(round(math.sqrt(2 * n)))
     ny = max(1, n // nx)
     w, d = nx * SPACING, ny * SPACING
-    doc = {"simulation": {"model": "wcsph", "spacing": SPACING, "t_end": 1.0},
+    doc = {"simulation": {"model": "wcsph", "spacing": SPACING, "t_end": t_end},
            "domain": {"size": [w, 1.5 * d]},
            "fluid": [{"region": [0.0, 0.0, w, d]}],
-           "sph": {"kernel": kernel, "walls": ["left", "right", "bottom"]}}
+           "sph": {"kernel": kernel, "walls": ["left", "right", "bottom"], **sph}}
     return WCSPHModel(validate_document(doc, "bench").scenario)
 
 
@@ -47,9 +47,10 @@ def rate(model: WCSPHModel, repeats: int, work: float = 2e7) -> float:
     model.advance(1)
     rates = []
     for _ in range(repeats):
+        s0 = model.step
         t0 = time.perf_counter()
-        model.advance(steps)
-        rates.append(model.n * steps / (time.perf_counter() - t0))
+        model.advance(steps)  # stops early at an output time or the end: count what ran
+        rates.append(model.n * (model.step - s0) / (time.perf_counter() - t0))
     return statistics.median(rates)
 
 
@@ -120,17 +121,17 @@ def walls_rates(repeats: int) -> dict:
     compiled out), and that tank with its walls given a velocity (sph.wall_velocity on the
     bottom: the wall-velocity path on)."""
     driver.set_threads(1)
-    cav = WCSPHModel(load_scenario(CAVITY, []).scenario)
-    still = tank(2500)
-    doc = {"simulation": {"model": "wcsph", "spacing": SPACING, "t_end": 1.0},
-           "domain": {"size": list(still.scenario.domain.size)},
-           "fluid": [{"region": list(still.scenario.fluid[0].region)}],
-           "sph": {"walls": ["left", "right", "bottom"],
-                   "wall_velocity": {"bottom": [1e-9, 0.0]}}}
-    lid = WCSPHModel(validate_document(doc, "bench").scenario)
-    out = {"n": cav.n, "cavity_1t": round(rate(cav, repeats)),
-           "tank_1t": round(rate(still, repeats)),
-           "tank_wall_velocity_1t": round(rate(lid, repeats))}
+    long = 1e4  # s: no run reaches its end within the timed steps
+    cav = WCSPHModel(load_scenario(CAVITY, [("simulation.t_end", long),
+                                            ("output.interval", long)]).scenario)
+    still = tank(2500, t_end=long)
+    lid = tank(2500, t_end=long, wall_velocity={"bottom": [1e-9, 0.0]})
+    # interleaved, so a change of the machine's load falls on all three alike
+    runs = {"cavity_1t": [], "tank_1t": [], "tank_wall_velocity_1t": []}
+    for _ in range(repeats):
+        for key, m in (("cavity_1t", cav), ("tank_1t", still), ("tank_wall_velocity_1t", lid)):
+            runs[key].append(rate(m, 1))
+    out = {"n": cav.n, **{k: round(statistics.median(v)) for k, v in runs.items()}}
     out["cavity_over_tank"] = round(out["cavity_1t"] / out["tank_1t"], 3)
     out["wall_velocity_over_static"] = round(out["tank_wall_velocity_1t"] / out["tank_1t"], 3)
     return out

@@ -21,10 +21,10 @@ from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.reference import (
     cavity_errors,
     dam_break_column,
-    poiseuille_error,
     front_excess,
     hydrostatic_error,
     hydrostatic_error_max,
+    poiseuille_error,
 )
 from sphcli.numerics.fronts import leading_edge
 from sphcli.numerics.grid import counting_sort, periodic_grid_shape, wrap_positions
