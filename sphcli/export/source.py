@@ -154,8 +154,11 @@ def add_kinematic(m: Member, dx: float, reach: float) -> None:
         m.kinematic = np.asarray(walls, np.float64).reshape(-1, 2)
         m.wall_kinds = np.asarray(kinds, np.int64)
         m.n_walls = m.kinematic.shape[0]
-        if m.n_walls:
-            m.walls_lo, m.walls_hi = m.kinematic.min(0), m.kinematic.max(0)
+        if m.n_walls:  # the bounds still span the file's every wall layer (the solver's box)
+            lo, hi = m.kinematic.min(0), m.kinematic.max(0)
+            if m.walls_lo is not None:
+                lo, hi = np.minimum(lo, m.walls_lo), np.maximum(hi, m.walls_hi)
+            m.walls_lo, m.walls_hi = lo, hi
         return
     if m.n_walls or m.facts is None or m.facts.kinematic_particles is None:
         return

@@ -147,3 +147,35 @@ def test_poiseuille_against_the_start_up_series(tmp_path):
 def test_poiseuille_within_1_percent_at_steady_state(tmp_path):
     t, err, _, _ = poiseuille_run(tmp_path)
     assert err[-1] <= 0.01, err[-1]
+
+
+@pytest.mark.validate
+def test_lagrangebench_ldc_layout_from_a_short_run(tmp_path):
+    """scenarios/datasets/lagrangebench/ldc.toml run for 2 s (51 frames) through sweep and
+    export as its comment says (--skip-frames 10 for the 1248 of the full run): one
+    trajectory cut in time 2:1:1 (19 / 11 / 11 frames), 2,708 particles of types 0 / 1 / 2
+    (2,500 / 152 / the lid's 56) in every split, dt 0.0004 and write_every 100 (a fixed
+    sph.dt lands 100 steps on every frame), bounds [0, 1.12]^2 as LagrangeBench's 2D_LDC."""
+    import json
+
+    import h5py
+
+    src = ROOT / "scenarios" / "datasets" / "lagrangebench" / "ldc.toml"
+    r = CliRunner().invoke(main, ["sweep", str(src), "-o", str(tmp_path / "ldc"), "--threads",
+                                  "1", "--set", "simulation.t_end=2.0"])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(main, ["export", str(tmp_path / "ldc"), "--format", "lagrangebench",
+                                  "--case", "LDC", "--skip-frames", "10", "--name",
+                                  "2D_LDC_2708_10kevery100", "-o", str(tmp_path / "lb")])
+    assert r.exit_code == 0, r.output
+    ds = tmp_path / "lb" / "2D_LDC_2708_10kevery100"
+    meta = json.loads((ds / "metadata.json").read_text())
+    assert meta["write_every"] == 100 and meta["dt"] == pytest.approx(4e-4, rel=1e-9)
+    assert meta["num_particles_max"] == 2708 and meta["particle_type_ids"]["moving_wall"] == 2
+    assert np.allclose(meta["bounds"], [[0.0, 1.12], [0.0, 1.12]], atol=1e-6)
+    for split, frames in (("train", 19), ("valid", 11), ("test", 11)):
+        with h5py.File(ds / f"{split}.h5") as f:
+            assert list(f) == ["00000"]
+            pos, types = f["00000/position"], f["00000/particle_type"][:]
+            assert pos.shape == (frames, 2708, 2)
+            assert np.bincount(types).tolist() == [2500, 152, 56]

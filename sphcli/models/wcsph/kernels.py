@@ -859,7 +859,10 @@ def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start
     for s in range(max_steps):
         dt = clock[1]
         landed = False
-        if t + dt >= t_stop:
+        # land when t_stop is within rounding of a whole step: a fixed dt (sph.dt) then takes
+        # the same number of steps per frame (100 steps of 4e-4 s sum to 0.04 - 7e-18; a
+        # strict test took a 101st step of 7e-18 s)
+        if t + dt * (1.0 + 1e-9) >= t_stop:
             dt = t_stop - t
             landed = True
         n_bad = kick_drift(x, v, a, dt, prm[P_MAX_DISP], flag)
