@@ -24,6 +24,7 @@ from sphcli.models.wcsph.reference import (
     front_excess,
     hydrostatic_error,
     hydrostatic_error_max,
+    poiseuille_error,
     reverse_poiseuille_error,
     taylor_green_amplitude_error,
     taylor_green_error,
@@ -75,7 +76,8 @@ def observables_for(sc: Scenario) -> tuple[str, ...]:
                  "dam_break": ("front_excess", "column_height"),
                  "cavity": ("ghia_u_error", "ghia_v_error"),
                  "taylor_green": ("tgv_error", "tgv_amplitude_error", "tgv_l2"),
-                 "reverse_poiseuille": ("rpf_error",)}[sc.reference.case]
+                 "reverse_poiseuille": ("rpf_error",),
+                 "poiseuille": ("poiseuille_error",)}[sc.reference.case]
     if tank_motion(sc) is not None:
         extra = extra + TANK_OBSERVABLES
     return BASE_OBSERVABLES + extra
@@ -695,4 +697,6 @@ class WCSPHModel(Model):
             obs["tgv_l2"] = taylor_green_l2(self.scenario, x, v, self.time)
         elif ref is not None and ref.case == "reverse_poiseuille":
             obs["rpf_error"] = reverse_poiseuille_error(self.scenario, x, v, self.dx)
+        elif ref is not None and ref.case == "poiseuille":
+            obs["poiseuille_error"] = poiseuille_error(self.scenario, x, v, self.time)
         return Frame(self.step, self.time, x, {k: available[k] for k in fields}, obs)
