@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # One numba cache for tests, CI and runs, inside the build tree (numba compiles per process).
 export NUMBA_CACHE_DIR := $(CURDIR)/build/numba_cache
 
-.PHONY: run test validate bench fuzz regen docs lint clean
+.PHONY: run test validate datasets bench fuzz regen docs lint clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,11 +25,17 @@ test: $(BIN)/.installed  ## the whole test suite (validation runs excluded)
 validate: $(BIN)/.installed  ## long physics validation runs
 	$(BIN)/python -m pytest -q -m validate
 
+TGV_SEEDS ?= 200
+datasets: $(BIN)/.installed  ## LagrangeBench's 2D TGV set: out/datasets/2D_TGV_2500_10kevery100 (TGV_SEEDS=200)
+	$(BIN)/sphcli sweep scenarios/datasets/lagrangebench/tgv.toml --seeds $(TGV_SEEDS) -o out/lb_tgv --jobs 2
+	$(BIN)/sphcli export out/lb_tgv --format lagrangebench --case TGV --name 2D_TGV_2500_10kevery100 -o out/datasets --force
+
 bench: $(BIN)/.installed  ## benchmarks: figures printed and recorded in benchmarks/results/
 	mkdir -p benchmarks/results
 	$(BIN)/sphcli bench -o benchmarks/results/bench_ddr.json
 	$(BIN)/python -m benchmarks.bench_terms --json benchmarks/results/bench_terms.json
 	$(BIN)/python -m benchmarks.bench_wcsph --json benchmarks/results/bench_wcsph.json
+	$(BIN)/python -m benchmarks.bench_periodic --json benchmarks/results/bench_periodic.json
 	$(BIN)/python -m benchmarks.bench_dfsph --json benchmarks/results/bench_dfsph.json
 	$(BIN)/python benchmarks/bench_render.py
 

@@ -8,10 +8,10 @@ import tomllib
 import numpy as np
 import pytest
 
+from sphcli.errors import ScenarioError
 from sphcli.models import validate_document
 from sphcli.models.wcsph.model import WCSPHModel
 from sphcli.numerics.grid import periodic_cells, wrap_positions
-from sphcli.errors import ScenarioError
 from tests import naive
 from tests.unit.test_naive_oracles import TOL, assert_within, id_order, pressure_scale
 
@@ -142,3 +142,31 @@ def test_periodic_scene_errors_name_the_key(sets, key, words):
         validate_document(tomllib.loads(text), "bad.toml", sets)
     msg = str(err.value)
     assert key in msg and words in msg, msg
+
+
+def test_export_statistics_and_bounds_use_the_period():
+    """A particle that crosses a periodic side between frames moved by the minimum image
+    (its velocity statistics are those of the unwrapped track); a periodic axis's bounds are
+    the box, without wall margin, and are not raised to a cell-grid-safe value."""
+    from types import SimpleNamespace
+
+    from sphcli.export.api import _bounds, _shifted
+    from sphcli.export.stats import Statistics, minimum_image
+
+    track = np.array([0.9, 0.95, 0.0, 0.05, 0.1])  # x of one particle, wrapped at 1
+    wrapped = np.stack([track, np.full(5, 0.5)], 1)[:, None, :]
+    unwrapped = np.stack([np.array([0.9, 0.95, 1.0, 1.05, 1.1]), np.full(5, 0.5)], 1)[:, None, :]
+    a, b = Statistics(), Statistics()
+    a.add(wrapped, [1.0, 0.0])
+    b.add(unwrapped)
+    for key, value in a.result().items():
+        np.testing.assert_allclose(value, b.result()[key], atol=1e-12)
+    np.testing.assert_allclose(minimum_image(np.array([[0.96, -0.97]]), [1.0, 2.0]),
+                               [[-0.04, -0.97]], atol=1e-15)
+    facts = SimpleNamespace(wall_margin=0.0, periodic=(True, False))
+    member = SimpleNamespace(facts=facts, domain_size=(1.0, 2.0),
+                             walls_lo=np.array([0.01, -0.05]), walls_hi=np.array([0.99, 2.05]))
+    bounds = _bounds([member], 0.02)
+    assert bounds[0] == [0.0, 1.0] and bounds[1] == pytest.approx([-0.06, 2.06])
+    offset, shifted = _shifted(bounds, 0.029, (True, False))
+    assert offset[0] == 0.0 and shifted[0] == [0.0, 1.0]

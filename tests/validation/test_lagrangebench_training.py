@@ -201,3 +201,26 @@ def test_the_wcsph_recipe_as_shipped_gives_a_dataset_lagrangebench_can_train(tmp
     assert report["exit"] == 0 and report["ok"], (
         f"exported {report['splits']['train']['particles']} particles per training trajectory; "
         f"LagrangeBench failed at {report.get('stage')}: {report.get('error')}")
+
+
+@pytest.fixture(scope="module")
+def tgv(tmp_path_factory) -> Path:
+    """lagrangebench/tgv.toml (periodic in x and y), 1000 steps with a frame every 100 (11
+    frames), 4 seeds, 50 relaxation steps: 2,500 fluid particles, no walls."""
+    r, ds = sweep_and_export(tmp_path_factory.mktemp("tgv"), "lagrangebench/tgv.toml",
+                             "simulation.steps=1000", "sph.relax_steps=50")
+    assert r.exit_code == 0 and ds is not None, f"sphcli export failed:\n{r.output}"
+    return ds
+
+
+def test_lagrangebench_trains_on_the_periodic_tgv_export(tgv):
+    """The metadata says periodic in both axes with the box as bounds, and LagrangeBench
+    trains on it (its periodic displacement wraps by the bounds)."""
+    meta = json.loads((tgv / "metadata.json").read_text())
+    assert meta["periodic_boundary_conditions"] == [True, True]
+    assert meta["bounds"] == [[0.0, 1.0], [0.0, 1.0]]
+    assert meta["dt"] == pytest.approx(0.0004) and meta["write_every"] == 100
+    report, tail = smoke(tgv, "--batch-size", "2")
+    report["has_force"] = True  # no body force: no force.py (assert_trained asks for one)
+    assert_trained(report, tail)
+    assert all(report["splits"][s]["types"] == [0] for s in ("train", "valid", "test"))
