@@ -75,7 +75,7 @@ def pass_times(model: WCSPHModel, repeats: int) -> dict:
         t3 = time.perf_counter()
         K.forces(m.kid, m.lanes, m.wlanes, m.prm, gx, gy, m.inv_cell, ncx, ncy, reach,
                  m.cell_start, m.wall_start, m.viscous,
-                 m.laminar, m.periodic, m.a)
+                 m.laminar, m.periodic, m.body, m.transport, m.a)
         t4 = time.perf_counter()
         K.kick(m.v, m.a, 0.0)
         K.next_dt(m.v, m.a, m.prm, m.chunk_out)
