@@ -432,7 +432,10 @@ class WCSPHSpec(ModelSpec):
             out.append(("sph.delta", "expected sph.density = \"continuity\" with a density "
                         f"diffusion sph.delta > 0 (summation density has none), got "
                         f"density = \"{p.density}\""))
-        if p.dt is not None and "cfl" in p.model_fields_set:
+        # (a resolved scenario - a sweep member's - states every key: only a cfl other
+        # than the default conflicts with a fixed dt)
+        if p.dt is not None and "cfl" in p.model_fields_set \
+                and p.cfl != SPH.model_fields["cfl"].default:
             out.append(("sph.dt", "expected either sph.dt (fixed) or sph.cfl (adaptive), "
                         "not both"))
         if math.hypot(*p.gravity) == 0 and p.max_velocity is None and p.sound_speed is None \
