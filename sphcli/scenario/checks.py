@@ -71,6 +71,43 @@ def foreign_keys(sc: Scenario) -> list[tuple[str, str]]:
     return out
 
 
+def lattice_block_errors(sc: Scenario, model: str) -> list[tuple[str, str]]:
+    """The [[fluid]] blocks of a model that fills them on one lattice of simulation.spacing
+    (wcsph, dfsph): no per-block count or spacing, a region inside the domain that holds a
+    particle, the total within MAX_PARTICLES, the domain's lattice within 4 MAX_PARTICLES
+    sites."""
+    from sphcli.scenario.geometry import lattice_shape
+
+    out: list[tuple[str, str]] = []
+    w, h = sc.domain.size
+    dx = sc.simulation.spacing
+    total = 0
+    for i, b in enumerate(sc.fluid):
+        x0, y0, x1, y1 = b.region
+        for key in ("count", "spacing"):
+            if getattr(b, key) is not None:
+                out.append((f"fluid.{i}.{key}", "expected no per-block count or spacing "
+                            f"with simulation.model = \"{model}\" (simulation.spacing sets "
+                            "the lattice)"))
+        if not (x1 > x0 and y1 > y0):
+            out.append((f"fluid.{i}.region", f"expected x1 > x0 and y1 > y0, got {b.region}"))
+            continue
+        if w > 0 and h > 0 and not (0 <= x0 and x1 <= w and 0 <= y0 and y1 <= h):
+            out.append((f"fluid.{i}.region", f"expected a region inside the domain "
+                        f"[0, 0, {w:g}, {h:g}], got {b.region}"))
+        if dx is not None:
+            nx, ny = lattice_shape(b.region, dx)
+            if nx * ny < 1:
+                out.append((f"fluid.{i}.region", f"expected a region that holds at least "
+                            f"one particle at simulation.spacing = {dx:g}, got {b.region}"))
+            total += nx * ny
+    out += total_errors(total)
+    if dx is not None and w > 0 and h > 0 and (w / dx) * (h / dx) > 4 * MAX_PARTICLES:
+        out.append(("simulation.spacing", f"expected a spacing that gives at most "
+                    f"{4 * MAX_PARTICLES} lattice sites in the domain, got {dx:g}"))
+    return out
+
+
 def total_errors(total: int) -> list[tuple[str, str]]:
     if total > MAX_PARTICLES:
         got = str(total) if total <= MANY else f"more than {MANY:.0e}"

@@ -226,13 +226,15 @@ def test_a_missing_key_of_an_obstacle_is_its_own_path(tmp_path):
      "output.fields: expected each field once, got velocity more than once"),
     (WCSPH.replace("interval = 0.02", "interval = 1e-300"), (),
      "output.interval: expected at most 1e+09 frames (t_end / interval), got 5e+298"),
+    # dt = cfl h / (c0 + |v|max): the wcsph default h is 2 dx for Wendland since 2026-12-18
+    # (0.000566 s at the former 1.3 dx)
     (WCSPH.replace("[output]\ninterval = 0.02\n", ""), ("simulation.t_end=1e300",),
-     "simulation.t_end: expected a run of at most 1e+09 steps (t_end / dt, dt = 0.000566 s "
-     "from sph.cfl), got 1.77e+303 steps (set by --set)"),
+     "simulation.t_end: expected a run of at most 1e+09 steps (t_end / dt, dt = 0.000871 s "
+     "from sph.cfl), got 1.15e+303 steps (set by --set)"),
     (WCSPH.replace("[output]\ninterval = 0.02\n", ""), ("simulation.t_end=1e300",
                                                           "simulation.steps=5"),
-     "simulation.t_end: expected t_end / dt <= 4.61e+18 (dt = 0.000566 s from sph.cfl), got "
-     "1.77e+303 (set by --set)"),
+     "simulation.t_end: expected t_end / dt <= 4.61e+18 (dt = 0.000871 s from sph.cfl), got "
+     "1.15e+303 (set by --set)"),
     (DDR, ("ddr.radius=1e-200",),
      "ddr.radius: expected a value whose kernel parameter (1e-06 r)^2 stays above 0 in "
      "simulation.precision = \"float64\", got 1e-200 ((1e-06 r)^2 underflows to 0) "
@@ -255,7 +257,7 @@ def test_a_missing_key_of_an_obstacle_is_its_own_path(tmp_path):
     (WCSPH, ("domain.size=[1e-300,1e-300]", "fluid.0.region=[0.0,0.0,1e-300,1e-300]",
              "simulation.spacing=1e-301"),
      "simulation.spacing: expected a spacing whose smoothing length h and h^2 are finite "
-     "and above 0 in float64, got 1e-301 (h = 1.3e-301) (set by --set)"),
+     "and above 0 in float64, got 1e-301 (h = 2e-301) (set by --set)"),
     (WCSPH, ("sph.rest_density=1e-160",),
      "sph.rest_density: expected rho0 whose squared densities stay normal in float64 "
      "(1.49e-151 <= rho0 <= 6.7e+153), got 1e-160 (set by --set)"),
@@ -267,7 +269,7 @@ def test_a_missing_key_of_an_obstacle_is_its_own_path(tmp_path):
      "simulation.spacing (its wall band is cut from them), got about inf"),
     (WCSPH + '\n[[obstacles]]\nshape = "circle"\ncenter = [1e300, 1e300]\nradius = 0.5\n', (),
      "obstacles.0: expected an obstacle that reaches into the box and its wall layers "
-     "[-0.4, -0.4, 4.4, 3.4] (its wall particles would lie outside the neighbour grid), got "
+     "[-0.5, -0.5, 4.5, 3.5] (its wall particles would lie outside the neighbour grid), got "
      "one within [1e+300, 1e+300, 1e+300, 1e+300]"),
 ])
 def test_what_crashed_at_run_time_is_refused_by_every_command(tmp_path, text, sets, message):
@@ -357,7 +359,7 @@ def test_a_subnormal_region_given_a_count_is_refused(tmp_path):
     (WCSPH, ("fluid.0.jitter=3.5e38",), "fluid.0.jitter: expected initial speeds that fit "
      "output.precision = \"float32\" (|v| <= 3.4e+38), got |v| up to 4.95e+38"),
     (WCSPH, ("fluid.0.jitter=1e10",), "simulation.t_end: expected a run of at most 1e+09 "
-     "steps (t_end / dt, dt = 2.76e-12 s from sph.cfl), got 1.81e+10 steps"),
+     "steps (t_end / dt, dt = 4.24e-12 s from sph.cfl), got 1.18e+10 steps"),
 ])
 def test_initial_speeds_that_overflow_are_refused(tmp_path, text, sets, message):
     src = write(tmp_path, text)

@@ -31,7 +31,7 @@ from sphcli.models.dfsph.params import DFSPH
 from sphcli.models.walls import wall_particles
 from sphcli.numerics.grid import grid_shape
 from sphcli.numerics.sph_kernels import KERNEL_IDS, lattice_sum
-from sphcli.scenario.checks import total_errors
+from sphcli.scenario.checks import lattice_block_errors
 from sphcli.scenario.geometry import inside_obstacles, lattice_shape
 from sphcli.scenario.limits import (
     FLOAT_MAX,
@@ -220,30 +220,7 @@ class DFSPHSpec(ModelSpec):
             out.append(("dfsph.max_velocity", "expected dfsph.max_velocity with sph.alpha > 0: "
                         "without gravity or an initial velocity there is no speed to scale "
                         "the viscosity by"))
-        total = 0
-        for i, b in enumerate(sc.fluid):
-            x0, y0, x1, y1 = b.region
-            for key in ("count", "spacing"):
-                if getattr(b, key) is not None:
-                    out.append((f"fluid.{i}.{key}", "expected no per-block count or spacing "
-                                "with simulation.model = \"dfsph\" (simulation.spacing sets "
-                                "the lattice)"))
-            if not (x1 > x0 and y1 > y0):
-                out.append((f"fluid.{i}.region", f"expected x1 > x0 and y1 > y0, got {b.region}"))
-                continue
-            if w > 0 and h > 0 and not (0 <= x0 and x1 <= w and 0 <= y0 and y1 <= h):
-                out.append((f"fluid.{i}.region", f"expected a region inside the domain "
-                            f"[0, 0, {w:g}, {h:g}], got {b.region}"))
-            if dx is not None:
-                nx, ny = lattice_shape(b.region, dx)
-                if nx * ny < 1:
-                    out.append((f"fluid.{i}.region", f"expected a region that holds at least "
-                                f"one particle at simulation.spacing = {dx:g}, got {b.region}"))
-                total += nx * ny
-        out += total_errors(total)
-        if dx is not None and w > 0 and h > 0 and (w / dx) * (h / dx) > 4 * MAX_PARTICLES:
-            out.append(("simulation.spacing", f"expected a spacing that gives at most "
-                        f"{4 * MAX_PARTICLES} lattice sites in the domain, got {dx:g}"))
+        out += lattice_block_errors(sc, "dfsph")
         if sc.reference is not None and len(sc.fluid) != 1:
             out.append(("reference", "expected exactly one [[fluid]] block (the reference "
                         "case takes its column from it)"))

@@ -36,7 +36,7 @@ from sphcli.models.wcsph.model import (
 from sphcli.models.wcsph.params import SPH, Reference
 from sphcli.models.wcsph.reference import CAVITY_RE
 from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR, lattice_sum
-from sphcli.scenario.checks import total_errors
+from sphcli.scenario.checks import lattice_block_errors
 from sphcli.scenario.geometry import inside_obstacles, lattice_shape, obstacle_depth
 from sphcli.scenario.limits import (
     FLOAT_MAX,
@@ -550,30 +550,7 @@ class WCSPHSpec(ModelSpec):
                         "without gravity, an initial velocity or a moving wall there is no "
                         "speed to derive it from"))
         out += wall_key_errors(sc)
-        total = 0
-        for i, b in enumerate(sc.fluid):
-            x0, y0, x1, y1 = b.region
-            for key in ("count", "spacing"):
-                if getattr(b, key) is not None:
-                    out.append((f"fluid.{i}.{key}", "expected no per-block count or spacing "
-                                "with simulation.model = \"wcsph\" (simulation.spacing sets "
-                                "the lattice)"))
-            if not (x1 > x0 and y1 > y0):
-                out.append((f"fluid.{i}.region", f"expected x1 > x0 and y1 > y0, got {b.region}"))
-                continue
-            if w > 0 and h > 0 and not (0 <= x0 and x1 <= w and 0 <= y0 and y1 <= h):
-                out.append((f"fluid.{i}.region", f"expected a region inside the domain "
-                            f"[0, 0, {w:g}, {h:g}], got {b.region}"))
-            if dx is not None:
-                nx, ny = lattice_shape(b.region, dx)
-                if nx * ny < 1:
-                    out.append((f"fluid.{i}.region", f"expected a region that holds at least "
-                                f"one particle at simulation.spacing = {dx:g}, got {b.region}"))
-                total += nx * ny
-        out += total_errors(total)
-        if dx is not None and w > 0 and h > 0 and (w / dx) * (h / dx) > 4 * MAX_PARTICLES:
-            out.append(("simulation.spacing", f"expected a spacing that gives at most "
-                        f"{4 * MAX_PARTICLES} lattice sites in the domain, got {dx:g}"))
+        out += lattice_block_errors(sc, "wcsph")
         if sc.reference is not None and len(sc.fluid) != 1:
             out.append(("reference", "expected exactly one [[fluid]] block (the reference "
                         "case takes its column from it)"))
