@@ -45,6 +45,7 @@ def in_id_order(m: WCSPHModel, arr: np.ndarray) -> np.ndarray:
     return arr[inv]
 
 
+@pytest.mark.validate  # compiles the periodic force pass (cold: minutes; issue-17 note)
 def test_transport_velocity_pushes_a_displaced_particle_back():
     """On the lattice a_b = 0 (symmetry); a particle moved 0.3 dx towards its right
     neighbour gets a_b and a pointing back (-x), none along y."""
@@ -62,6 +63,7 @@ def test_transport_velocity_pushes_a_displaced_particle_back():
     assert abs(ab[1]) < 1e-9 * abs(ab[0]) and abs(a[1]) < 1e-9 * abs(a[0])
 
 
+@pytest.mark.validate  # compiles the periodic force pass (cold: minutes; issue-17 note)
 def test_taylor_green_field_is_laid_on_the_particles():
     m = model(tgv_doc(position_noise=0.0, relax_steps=0))
     fr = m.frame(["velocity"])
@@ -87,6 +89,7 @@ def nearest(x: np.ndarray) -> np.ndarray:
     return cKDTree(np.mod(x, 1.0), boxsize=1.0).query(np.mod(x, 1.0), k=2)[0][:, 1]
 
 
+@pytest.mark.validate  # compiles the periodic force pass (cold: minutes; issue-17 note)
 def test_noisy_positions_relax_towards_uniform_and_differ_per_seed():
     """25 x 25 particles, noise of 0.25 dx: the closest pair is far closer than dx; 100 relaxation steps
     (transport velocity) spread them (the smallest neighbour distance grows, its spread
@@ -130,6 +133,7 @@ def test_reverse_poiseuille_profile_is_the_piecewise_parabola():
     assert reverse_poiseuille_error(sc, x, 0.9 * v, dx) == pytest.approx(0.1, rel=1e-3)
 
 
+@pytest.mark.validate  # compiles the periodic force pass (cold: minutes; issue-17 note)
 def test_reduced_taylor_green_decays_at_the_viscous_rate():
     """20 x 20 particles (dx = 0.05), the validation case's set-up otherwise, to t = 0.3:
     the amplitude of the vortex mode within 3 % of U exp(-8 pi^2 nu t) (the full case:

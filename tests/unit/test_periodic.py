@@ -72,6 +72,7 @@ def tiled_oracle(m: WCSPHModel, tiles_x: int, tiles_y: int):
             "p_w": ref["p_w"][walls]}
 
 
+@pytest.mark.validate  # compiles the periodic force pass (cold: minutes; issue-17 note)
 def test_fully_periodic_box_matches_tiled_oracle():
     """Density, pressure and accelerations of a disordered, moving, fully periodic box
     (144 particles, many pairs across the sides and corners) equal the all-pairs sums of
@@ -91,6 +92,7 @@ def test_fully_periodic_box_matches_tiled_oracle():
     assert np.ptp(ref["rho"]) > 1e3 * tol * ref["rho"].max()
 
 
+@pytest.mark.validate  # compiles the periodic force pass (cold: minutes; issue-17 note)
 def test_channel_periodic_in_x_with_walls_matches_tiled_oracle():
     """A channel periodic along x between bottom and top walls: the wall pressure sees the
     fluid across the periodic sides too."""
@@ -145,6 +147,7 @@ def test_periodic_scene_errors_name_the_key(sets, key, words):
     assert key in msg and words in msg, msg
 
 
+@pytest.mark.validate  # compiles the periodic force pass (cold: minutes; issue-17 note)
 def test_export_statistics_and_bounds_use_the_period():
     """A particle that crosses a periodic side between frames moved by the minimum image
     (its velocity statistics are those of the unwrapped track); a periodic axis's bounds are
