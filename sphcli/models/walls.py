@@ -92,3 +92,19 @@ def wall_particles_labelled(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     if not pts:
         return np.zeros((0, 2)), np.zeros(0, np.int64)
     return np.concatenate(pts), np.concatenate(label)
+
+
+def wall_particle_count(sc: Scenario, layers: int) -> int:
+    """How many wall particles `layers` layers give: built and counted when few, else the
+    box sides' count by formula (obstacles left out: a cost estimate's figure)."""
+    dx = sc.simulation.spacing
+    w, h = sc.domain.size
+    if (w + h) / dx * layers < 2e6 and not any(
+            o.shape == "rectangle" and (o.region[2] - o.region[0])
+            * (o.region[3] - o.region[1]) / dx**2 > 4e6 for o in sc.obstacles):
+        return int(wall_particles(sc).shape[0])
+    sides = set(sc.sph.walls)
+    nx, ny = max(1, round(w / dx)), max(1, round(h / dx))
+    row = nx + layers * (("left" in sides) + ("right" in sides))
+    n = layers * row * (("bottom" in sides) + ("top" in sides))
+    return int(n + layers * ny * (("left" in sides) + ("right" in sides)))

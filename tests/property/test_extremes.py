@@ -16,7 +16,9 @@ from tests.helpers import alarm
 
 ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "scenarios" / "thesis.toml"
-TIMEOUT_S = 60
+# a hang guard, not a speed test: the first run of a solver variant compiles it (cold cache:
+# up to a few minutes on a loaded machine)
+TIMEOUT_S = 240
 
 # 120 particles (12 x 10 at spacing 1.55), 40 steps: milliseconds a run.
 DDR = """\

@@ -28,7 +28,7 @@ from sphcli.models.dfsph.model import (
     velocity_scale,
 )
 from sphcli.models.dfsph.params import DFSPH
-from sphcli.models.walls import wall_particles
+from sphcli.models.walls import wall_particle_count
 from sphcli.numerics.grid import grid_shape
 from sphcli.numerics.sph_kernels import KERNEL_IDS, lattice_sum
 from sphcli.scenario.checks import lattice_block_errors
@@ -259,18 +259,7 @@ class DFSPHSpec(ModelSpec):
 
     def wall_count(self, sc: Scenario) -> int:
         """Wall particles (built when few, else counted by formula)."""
-        dx = sc.simulation.spacing
-        w, h = sc.domain.size
-        layers = geometry(sc)[3]
-        if (w + h) / dx * layers < 2e6 and not any(
-                o.shape == "rectangle" and (o.region[2] - o.region[0])
-                * (o.region[3] - o.region[1]) / dx**2 > 4e6 for o in sc.obstacles):
-            return int(wall_particles(sc).shape[0])
-        sides = set(sc.sph.walls)
-        nx, ny = max(1, round(w / dx)), max(1, round(h / dx))
-        row = nx + layers * (("left" in sides) + ("right" in sides))
-        n = layers * row * (("bottom" in sides) + ("top" in sides))
-        return int(n + layers * ny * (("left" in sides) + ("right" in sides)))
+        return wall_particle_count(sc, geometry(sc)[3])
 
     def reach(self, sc: Scenario) -> float:
         return geometry(sc)[1]

@@ -18,7 +18,12 @@ from sphcli.models.base import (
     ModelSpec,
     StabilityFacts,
 )
-from sphcli.models.walls import SIDES, wall_layers, wall_particles, wall_particles_labelled
+from sphcli.models.walls import (
+    SIDES,
+    wall_layers,
+    wall_particle_count,
+    wall_particles_labelled,
+)
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.model import (
     MAX_CHUNKS,
@@ -610,19 +615,7 @@ class WCSPHSpec(ModelSpec):
 
     def wall_count(self, sc: Scenario) -> int:
         """Wall particles (built when few, else counted by formula)."""
-        dx = sc.simulation.spacing
-        w, h = sc.domain.size
-        layers = wall_layers(sc)
-        if (w + h) / dx * layers < 2e6 and not any(
-                o.shape == "rectangle" and (o.region[2] - o.region[0])
-                * (o.region[3] - o.region[1]) / dx**2 > 4e6 for o in sc.obstacles):
-            return int(wall_particles(sc).shape[0])
-        sides = set(sc.sph.walls)
-        nx, ny = max(1, round(w / dx)), max(1, round(h / dx))
-        row = nx + layers * (("left" in sides) + ("right" in sides))
-        n = layers * row * (("bottom" in sides) + ("top" in sides))
-        n += layers * ny * (("left" in sides) + ("right" in sides))
-        return int(n)
+        return wall_particle_count(sc, wall_layers(sc))
 
     def reach(self, sc: Scenario) -> float:
         return geometry(sc)[1]
