@@ -250,8 +250,10 @@ def commands(bad: Path, good: Path, scene: Path, work: Path) -> dict:
         "compare (second)": (["compare", good, bad, "--exact"], bad, []),
         "resume": (["resume", resume_copy, "--threads", 1, "-q", "--no-xdmf"], resume_copy,
                    []),
-        "export": (["export", work / "sweep", "--format", "gns", "-o", work / "ds"],
-                   work / "sweep", [work / "ds"]),
+        # (a usable member is exported: one member is split in time; its frames, 10 steps
+        # apart, are sparser than the export allows by default)
+        "export": (["export", work / "sweep", "--format", "gns", "-o", work / "ds",
+                    "--allow-sparse-frames"], work / "sweep", [work / "ds"]),
         "run --from": (["run", scene, "--from", bad, "--steps", STEPS + 40, "-o",
                         work / "from.h5", "--threads", 1, "-q", "--no-xdmf"], bad,
                        [work / "from.h5"]),
