@@ -20,7 +20,7 @@ run: $(BIN)/.installed  ## run the default scenario (thesis reference) and say w
 	@echo "trajectory: out/thesis.h5 (ParaView: out/thesis.xdmf; inspect: $(BIN)/sphcli inspect out/thesis.h5)"
 
 test: $(BIN)/.installed  ## the whole test suite (validation runs excluded)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=25
 
 validate: $(BIN)/.installed  ## long physics validation runs
 	$(BIN)/python -m pytest -q -m validate
