@@ -18,7 +18,7 @@ def test_vtu_series_holds_every_frame_field_and_the_walls(cli, tmp_path):
     r = cli("export", out, "--format", "vtu", "-o", tmp_path / "vtu")
     assert r.exit_code == 0, r.output
     assert r.output.startswith(f"wrote vtu series {tmp_path / 'vtu' / 'd.pvd'}: 6 frames, "
-                               "200 particles + 318 wall particles, ")
+                               "200 particles + 432 wall particles, ")  # 4 layers at h = 2 dx
     pvd = ET.parse(tmp_path / "vtu" / "d.pvd").getroot()
     sets = pvd.findall("./Collection/DataSet")
     with Trajectory(out) as tr:
