@@ -41,7 +41,7 @@ bench: $(BIN)/.installed  ## benchmarks: figures printed and recorded in benchma
 
 FUZZ_MINUTES ?= 10
 fuzz: $(BIN)/.installed  ## random fuzzing of every input for FUZZ_MINUTES; failures saved in tests/corpus/
-	$(BIN)/python -m tests.property.fuzz --minutes $(FUZZ_MINUTES)
+	SPHCLI_FUZZ_ALL=1 $(BIN)/python -m tests.property.fuzz --minutes $(FUZZ_MINUTES)
 
 regen: $(BIN)/.installed  ## rewrite the regression snapshots ON PURPOSE (say why in the commit)
 	$(BIN)/python -m tests.snapshots.regen

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from pathlib import Path
 
@@ -12,9 +13,20 @@ from hypothesis import strategies as st
 from tests.property.fuzz_targets import encode_text
 
 ROOT = Path(__file__).resolve().parents[2]
-SHIPPED = {p.relative_to(ROOT / "scenarios").as_posix(): tomllib.loads(p.read_text())
+# Scenes whose solver variant (periodic boundaries with the transport velocity, moving or
+# no-slip walls) takes minutes to compile on a cold numba cache: the bounded fuzz of
+# `make test` leaves them out (a cold fresh-clone run spent over 4 min compiling one), the
+# long random `make fuzz` (SPHCLI_FUZZ_ALL=1) draws from every shipped scenario.
+COSTLY_TO_COMPILE = {"validation/taylor_green.toml", "validation/reverse_poiseuille.toml",
+                     "validation/cavity.toml", "validation/sloshing.toml",
+                     "validation/poiseuille.toml", "datasets/lagrangebench/tgv.toml",
+                     "datasets/lagrangebench/ldc.toml", "datasets/lagrangebench/dam.toml"}
+FUZZ_ALL = os.environ.get("SPHCLI_FUZZ_ALL") == "1"
+SHIPPED = {name: tomllib.loads(p.read_text())
            for p in sorted((ROOT / "scenarios").rglob("*.toml"))
-           if "sweeps" not in p.parts}
+           if "sweeps" not in p.parts
+           and ((name := p.relative_to(ROOT / "scenarios").as_posix()) not in COSTLY_TO_COMPILE
+                or FUZZ_ALL)}
 
 # every numeric or listed key of the shipped scenarios, as --set paths
 def _paths(doc, prefix=""):
