@@ -32,7 +32,11 @@ def wcsph_doc(width, height, dx, t_end=10.0, steps=None, interval=1.0, fluid=0.2
     doc = {"simulation": {"model": "wcsph", "spacing": dx, "t_end": t_end},
            "domain": {"size": [width, height]},
            "fluid": [{"region": [0.0, 0.0, fluid, fluid]}],
-           "output": {"interval": interval}}
+           "output": {"interval": interval},
+           # the terms these estimates were measured with (the defaults until 2026-12-18:
+           # summation density, h = 1.3 dx; at h = 2 dx the strip's fluid is no longer a
+           # fiftieth of a step)
+           "sph": {"density": "summation", "h_factor": 1.3}}
     if steps is not None:
         doc["simulation"]["steps"] = steps
     return doc

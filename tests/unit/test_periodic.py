@@ -30,6 +30,7 @@ sound_speed = 15.0
 alpha = 0.5
 negative_pressure = "allow"
 density = "summation"  # the oracle sums the density (the default, continuity, integrates it)
+h_factor = 1.3  # as these tests were written (the Wendland default became 2.0)
 walls = []
 """
 
