@@ -8,21 +8,11 @@ import pytest
 from click.testing import CliRunner
 
 from sphcli.cli import main
-from sphcli.io.reader import Trajectory
 from sphcli.models import load_scenario
 from sphcli.models.wcsph.reference import GHIA_RE100_U, GHIA_RE100_V, interpolate_velocity
+from tests.validation.test_validate_wcsph import run_case
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def run_case(name: str, tmp_path, sets=()) -> tuple[Trajectory, str]:
-    out = tmp_path / f"{name}.h5"
-    extra = [a for s in sets for a in ("--set", s)]
-    r = CliRunner().invoke(main, ["run", str(ROOT / "scenarios/validation" / f"{name}.toml"),
-                                  "-o", str(out), "--threads", "1"] + extra)
-    assert r.exit_code == 0, r.output
-    print(r.output)
-    return Trajectory(out), r.output
 
 
 @pytest.mark.validate
