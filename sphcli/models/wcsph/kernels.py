@@ -29,9 +29,11 @@ and for walls `wallv` (walls carry a velocity), `noslip` (no-slip laminar walls)
 Every pass gathers per particle over the neighbours in a fixed scan order, so the result
 does not depend on the thread count. Wall particles are sorted once (a moving tank: every
 step, place_walls).
-Scalar parameters arrive in `prm` (index names below). The kernel id `kid` is an int64
-constant of a run, tested outside the chunk loops (_kernel_sum, _force_span): each branch
-calls the loop with the id as a compile-time constant, so each loop holds one kernel.
+Scalar parameters arrive in `prm` (index names below). The kernel id `kid` is a
+compile-time constant: every entry point asks numba for `literally(kid)`, so each compiled
+specialisation holds one kernel's arithmetic (the tests on kid are pruned), its chunk loops
+vectorise, and a scene compiles only the kernel it uses. (Before, each span routine
+branched to four copies of its loop: a cold compile of the default step took ~4x longer.)
 
 The pair sums are lane-structured (lanes.py): positions, velocities, densities and
 p / rho^2 are read from padded structure-of-arrays copies (`lanes`, `wlanes`).
@@ -44,7 +46,7 @@ support circle was slower still (2026-12-13, benchmarks/bench_wcsph.py).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 
 from sphcli.numerics.grid import (
     cell_of,
@@ -66,10 +68,7 @@ from sphcli.numerics.lanes import (
     lane_total,
 )
 from sphcli.numerics.sph_kernels import (
-    CUBIC,
     GAUSSIAN,
-    POLY6_SPIKY,
-    WENDLAND,
     kernel_slope_over_r,
     kernel_value,
 )
@@ -145,23 +144,9 @@ def kick(v, a, dt):
         v[i, 1] += half * a[i, 1]
 
 
+
 @njit(cache=True, inline="always")
 def _kernel_sum(kid, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc):
-    """_kernel_sum_of with the kernel id as a compile-time constant in each branch, so that
-    every chunk loop holds one kernel's arithmetic (with the id's test inside, the cubic and
-    spiky loops were not vectorised: forces 4.6x slower)."""
-    if kid == WENDLAND:
-        _kernel_sum_of(WENDLAND, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc)
-    elif kid == CUBIC:
-        _kernel_sum_of(CUBIC, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc)
-    elif kid == GAUSSIAN:
-        _kernel_sum_of(GAUSSIAN, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc)
-    else:
-        _kernel_sum_of(POLY6_SPIKY, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc)
-
-
-@njit(cache=True, inline="always")
-def _kernel_sum_of(kid, px, py, j_first, j_last, xi, yi, inv_h, sigma, acc):
     """acc[k] += W_ij for the lane-k candidates of one span (lanes.py); branch-free
     (W is 0 beyond the support). The Gaussian's exp() has no vector form here: padded lanes
     would cost an exp each, so it sums the span's candidates one by one into acc[0]."""
@@ -214,6 +199,7 @@ def density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall
     and p / rho^2 (hoisted out of the force loop); rho and p / rho^2 also go to `lanes`.
     `periodic` (None: compiled out) = [per_x, per_y, L_x, L_y]: minimum-image pairs across
     the periodic sides (grid.wrapped_row / wrapped_spans)."""
+    literally(kid)  # one kernel per specialisation (module docstring)
     inv_h = prm[P_INV_H]
     sigma = prm[P_SIGMA]
     mass = prm[P_MASS]
@@ -292,6 +278,7 @@ def wall_pressure(kid, xw, x, v, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy
     u_w = 2 v_w - sum_f v_f W_wf / sum_f W_wf (Adami 2012 eq. 22-23; v_w prescribed, rows
     W_VX/W_VY) into rows W_UX/W_UY (u_w = v_w with no fluid in reach). Minimum image
     across the periodic sides unless `periodic` is None."""
+    literally(kid)  # one kernel per specialisation (module docstring)
     inv_h = prm[P_INV_H]
     sigma = prm[P_SIGMA]
     support2 = prm[P_SUPPORT2]
@@ -345,37 +332,14 @@ def wall_pressure(kid, xw, x, v, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy
         wlanes[W_POR2, w] = p / (r * r)
 
 
-@njit(cache=True, inline="always")
-def _force_span(kid, pj, ptv, j_first, j_last, pi, coef, viscous, laminar, transport, moving,
-                wallv, noslip, acc_x, acc_y, acc_bx, acc_by):
-    """_force_span_of with the kernel id as a compile-time constant (see _kernel_sum).
-    pj = the candidates' rows (x, y, vx, vy, ux, uy, rho, p / rho^2), u the velocity in the
-    laminar term (fluid: u = v; walls: the no-slip velocity), ptv their transport-velocity
-    rows, pi = (x, y, vx, vy, rho, p / rho^2, 1/rho^2, d_x, d_y) of particle i, coef = (1/h,
-    sigma_d, eta^2, visc_coef, nu) (tuples: CPython passes a call of more than 30 arguments
-    as *args, which numba cannot inline). acc rows: x, y (and with `transport` the
-    background sums x, y)."""
-    if kid == WENDLAND:
-        _force_span_of(WENDLAND, pj, ptv, j_first, j_last, pi, coef, viscous, laminar,
-                       transport, moving, wallv, noslip, acc_x, acc_y, acc_bx, acc_by)
-    elif kid == CUBIC:
-        _force_span_of(CUBIC, pj, ptv, j_first, j_last, pi, coef, viscous, laminar,
-                       transport, moving, wallv, noslip, acc_x, acc_y, acc_bx, acc_by)
-    elif kid == GAUSSIAN:
-        _force_span_of(GAUSSIAN, pj, ptv, j_first, j_last, pi, coef, viscous, laminar,
-                       transport, moving, wallv, noslip, acc_x, acc_y, acc_bx, acc_by)
-    else:
-        _force_span_of(POLY6_SPIKY, pj, ptv, j_first, j_last, pi, coef, viscous, laminar,
-                       transport, moving, wallv, noslip, acc_x, acc_y, acc_bx, acc_by)
-
 
 @njit(cache=True, inline="always")
-def _force_span_of(kid, pj, ptv, j_first, j_last, pi, coef, viscous, laminar, transport,
-                   moving, wallv, noslip, acc_x, acc_y, acc_bx, acc_by):
+def _force_span(kid, pj, ptv, j_first, j_last, pi, coef, viscous, laminar, transport,
+                moving, wallv, noslip, acc_x, acc_y, acc_bx, acc_by):
     """acc[k] += f_ij (_pair_force) for the lane-k candidates of one span (lanes.py),
     branch-free: the kernel factor is 0 beyond the support and the pair vector is 0 for the
     particle itself. `moving` is False for walls (v_j = 0 unless `wallv`). The Gaussian
-    sums one by one into lane 0 (see _kernel_sum_of)."""
+    sums one by one into lane 0 (see _kernel_sum)."""
     if kid == GAUSSIAN:
         for j in range(j_first, j_last):
             fx, fy, bx, by = _pair_force(kid, pj, ptv, j, pi, coef, viscous, laminar,
@@ -478,6 +442,7 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
     image across the periodic sides unless `periodic` is None; b the body-force regions,
     None: none); with `transport` (an (n, 2) array, else None) also the background-pressure
     acceleration transport_i = -p_b m sum_j b_ij."""
+    literally(kid)  # one kernel per specialisation (module docstring)
     coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_ETA2], 2.0 * prm[P_ALPHA] * prm[P_C0] * prm[P_H],
             prm[P_NU])
     mass = prm[P_MASS]
@@ -578,7 +543,7 @@ def transport_lanes(lanes, n, wlanes, n_walls, order, transport, tmp, dt):
 
 
 @njit(cache=True, inline="always")
-def _drho_span(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, diffusion,
+def _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, diffusion,
                renorm, moving, wallv, acc):
     """acc[k] += F / rho_j (rho_i v_ij.x_ij - dcoef (2 (rho_j - rho_i)
     + (<grad rho>_i + <grad rho>_j).x_ij)) for the lane-k candidates of one span; the
@@ -609,33 +574,17 @@ def _drho_span(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
             acc[k] += f * s / prho[jk] if k < m else 0.0
 
 
-@njit(cache=True, inline="always")
-def _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, diffusion,
-              renorm, moving, wallv, acc):
-    """_drho_span with the kernel id as a compile-time constant (see _kernel_sum)."""
-    if kid == WENDLAND:
-        _drho_span(WENDLAND, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
-                   diffusion, renorm, moving, wallv, acc)
-    elif kid == CUBIC:
-        _drho_span(CUBIC, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
-                   diffusion, renorm, moving, wallv, acc)
-    elif kid == GAUSSIAN:
-        _drho_span(GAUSSIAN, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
-                   diffusion, renorm, moving, wallv, acc)
-    else:
-        _drho_span(POLY6_SPIKY, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef,
-                   diffusion, renorm, moving, wallv, acc)
-
 
 @njit(cache=True, parallel=True)
 def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                        wall_start, diffusion, renorm, wallv, periodic, dt, rho, drho, press,
                        p_over_rho2):
     """drho_i/dt = m sum_j F / rho_j (rho_i v_ij.x_ij - delta h c0 psi-term) over fluid and
-    wall j (_drho_span; Monaghan 1992 eq. 2.9 with the delta-SPH diffusion), from the
+    wall j (_drho_sum; Monaghan 1992 eq. 2.9 with the delta-SPH diffusion), from the
     step's drifted positions and half-step velocities and the densities in lanes (rho_n);
     then rho_n+1 = rho_n + dt drho (the density drifts like the position: a leapfrog for
     the (v, rho) pair), its Tait pressure and p / rho^2, also into `lanes`."""
+    literally(kid)  # one kernel per specialisation (module docstring)
     coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_DELTA] * prm[P_H] * prm[P_C0])
     mass = prm[P_MASS]
     rho0 = prm[P_RHO0]
@@ -707,7 +656,7 @@ def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_
 
 
 @njit(cache=True, inline="always")
-def _renorm_span(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d, acc):
+def _renorm_sum(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d, acc):
     """Lane sums of one span for the renormalised density gradient (renormalised_gradient):
     acc[0..4][k] += F/rho_j (dx dx, dx dy, dy dy, (rho_j - rho_i) dx, (rho_j - rho_i) dy)."""
     for j0 in range(j_first, j_last, LANES):
@@ -727,20 +676,6 @@ def _renorm_span(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma
             acc[4, k] += w * d * dy
 
 
-@njit(cache=True, inline="always")
-def _renorm_sum(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d, acc):
-    if kid == WENDLAND:
-        _renorm_span(WENDLAND, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d,
-                     acc)
-    elif kid == CUBIC:
-        _renorm_span(CUBIC, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d, acc)
-    elif kid == GAUSSIAN:
-        _renorm_span(GAUSSIAN, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d,
-                     acc)
-    else:
-        _renorm_span(POLY6_SPIKY, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h,
-                     sigma_d, acc)
-
 
 @njit(cache=True, parallel=True)
 def renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start, periodic):
@@ -748,6 +683,7 @@ def renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start
     grad_i W_ij V_j)^-1, V_j = m / rho_j, over fluid j (Antuono et al. 2010 eq. 9; exact
     for a linear density field), into lanes rows L_GX, L_GY; 0 where det L_i^-1 <
     MIN_RENORM_DET (too few neighbours)."""
+    literally(kid)  # one kernel per specialisation (module docstring)
     inv_h = prm[P_INV_H]
     sigma_d = prm[P_SIGMA_D]
     mass = prm[P_MASS]
@@ -920,6 +856,7 @@ def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_st
     time t), then the density (summation; or with `continuity` rho += dt drho/dt,
     delta-SPH diffusion and the renormalised gradient as given), the wall pressure and the
     forces at time t."""
+    literally(kid)  # one kernel per specialisation (module docstring)
     ncx = grid_i[0]
     ncy = grid_i[1]
     reach = grid_i[2]
@@ -961,6 +898,7 @@ def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start
     clock = [t, dt_next, limiter, dt_last] (float64) is read and updated. Returns
     (steps done, landed on t_stop, number of flagged particles); on a non-zero count the
     state is left as it diverged and `flag` marks the particles."""
+    literally(kid)  # one kernel per specialisation (module docstring)
     t = clock[0]
     for s in range(max_steps):
         dt = clock[1]
