@@ -552,8 +552,9 @@ def _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, 
     with `wallv`. The Gaussian sums one by one into lane 0."""
     xi, yi, vxi, vyi, rho_i, gxi, gyi = pi
     inv_h, sigma_d, dcoef = coef
-    one_by_one = kid == GAUSSIAN
-    width = 1 if one_by_one else LANES
+    width = LANES
+    if kid == GAUSSIAN:  # pruned at compile time (kid is a literal): width stays a constant
+        width = 1
     for j0 in range(j_first, j_last, width):
         m = j_last - j0
         ju = np.uint64(j0)
