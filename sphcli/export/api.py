@@ -561,7 +561,10 @@ def _metadata(fmt, case, ref: Member, splits, frames, bounds, n_max, dx, moments
             "write_every": ref.write_every,
             "t_end": t_end,
             "viscosity": ref.facts.viscosity,
-            "g_ext_magnitude": float(math.hypot(*gravity)),
+            # LagrangeBench's magnitude of the external force: gravity's, or else the largest
+            # body-force region's (its 2D_RPF has 1.0)
+            "g_ext_magnitude": float(math.hypot(*gravity)) or max(
+                (float(math.hypot(*acc)) for _, acc in ref.facts.body_regions), default=0.0),
             **lengths,
             **counts,
             "num_particles_max": n_max,

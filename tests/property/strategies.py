@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parents[2]
 COSTLY_TO_COMPILE = {"validation/taylor_green.toml", "validation/reverse_poiseuille.toml",
                      "validation/cavity.toml", "validation/sloshing.toml",
                      "validation/poiseuille.toml", "datasets/lagrangebench/tgv.toml",
-                     "datasets/lagrangebench/ldc.toml", "datasets/lagrangebench/dam.toml"}
+                     "datasets/lagrangebench/ldc.toml", "datasets/lagrangebench/dam.toml",
+                     "datasets/lagrangebench/rpf.toml"}
 FUZZ_ALL = os.environ.get("SPHCLI_FUZZ_ALL") == "1"
 SHIPPED = {name: tomllib.loads(p.read_text())
            for p in sorted((ROOT / "scenarios").rglob("*.toml"))

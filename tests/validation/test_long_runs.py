@@ -33,10 +33,11 @@ from tests.helpers import SCENARIOS, invoke
 
 UNSTABLE_BY_DESIGN = {"thesis_exact.toml"}
 # The LagrangeBench dataset generators' default length is the published trajectory itself
-# (LDC 850 s of flow, about 1.5 h at one thread; DAM 12 s, about 0.5 h), so 10x is 5-15 h:
-# left out of this check, said here and in docs/validation.md. Their physics at 10x is that
-# of validation/cavity.toml, dam_break.toml and taylor_green.toml, which are checked.
-TOO_LONG_AT_10X = {"ldc.toml", "dam.toml"}
+# (LDC 850 s of flow, about 1.5 h at one thread; DAM 12 s, about 0.5 h; RPF 2050 s, 4.1e6
+# steps, some 3-4 h), so 10x is 5-40 h: left out of this check, said here and in
+# docs/validation.md. Their physics at 10x is that of validation/cavity.toml,
+# dam_break.toml, taylor_green.toml and reverse_poiseuille.toml, which are checked.
+TOO_LONG_AT_10X = {"ldc.toml", "dam.toml", "rpf.toml"}
 SHIPPED = sorted(p for p in SCENARIOS.rglob("*.toml")
                  if "sweeps" not in p.parts and p.name not in UNSTABLE_BY_DESIGN
                  and not ("lagrangebench" in p.parts and p.name in TOO_LONG_AT_10X))

@@ -70,3 +70,49 @@ def test_reverse_poiseuille_flow(tmp_path):
           f"at t = 5: {err[np.argmin(np.abs(t - 5))]:.4f}")
     assert "rpf_error" in output
     assert err[-1] <= 0.05
+
+
+@pytest.mark.validate
+def test_lagrangebench_rpf_layout_from_a_short_run(tmp_path):
+    """scenarios/datasets/lagrangebench/rpf.toml run for 3,000 steps (31 frames, 50
+    relaxation steps) through sweep and export as its comment says (--skip-frames 10 for the
+    998 of the full run): one trajectory cut in time 2:1:1 as LagrangeBench's gen_dataset.py
+    (21 frames: valid and test ceil(21 / 4) = 6, train 9), 3,200 fluid particles (type 0) in
+    every split, dt 0.0005 and write_every 100, periodic in x and y with the box [0, 1] x
+    [0, 2] as bounds, the connectivity radius 1.45 dx = 0.0362 (LagrangeBench's 0.036), and
+    a force.py with the two body-force regions."""
+    import json
+
+    import h5py
+    from click.testing import CliRunner
+
+    from sphcli.cli import main
+
+    src = ROOT / "scenarios" / "datasets" / "lagrangebench" / "rpf.toml"
+    r = CliRunner().invoke(main, ["sweep", str(src), "-o", str(tmp_path / "rpf"), "--threads",
+                                  "1", "--set", "simulation.steps=3000", "--set",
+                                  "sph.relax_steps=50"])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(main, ["export", str(tmp_path / "rpf"), "--format", "lagrangebench",
+                                  "--case", "RPF", "--skip-frames", "10", "--name",
+                                  "2D_RPF_3200_20kevery100", "-o", str(tmp_path / "lb")])
+    assert r.exit_code == 0, r.output
+    ds = tmp_path / "lb" / "2D_RPF_3200_20kevery100"
+    meta = json.loads((ds / "metadata.json").read_text())
+    assert meta["case"] == "RPF"
+    assert meta["write_every"] == 100 and meta["dt"] == pytest.approx(5e-4, rel=1e-9)
+    assert meta["num_particles_max"] == 3200
+    assert meta["periodic_boundary_conditions"] == [True, True]
+    assert np.allclose(meta["bounds"], [[0.0, 1.0], [0.0, 2.0]], atol=1e-9)
+    assert meta["default_connectivity_radius"] == pytest.approx(0.0362)  # 1.45 dx, 3 digits
+    assert meta["g_ext_magnitude"] == 1.0  # the body force's, as LagrangeBench's 2D_RPF
+    assert meta["sequence_length_train"] == 8 and meta["sequence_length_test"] == 5
+    force = (ds / "force.py").read_text()
+    assert "force_fn" in force and "REGIONS" in force
+    for split, frames in (("train", 9), ("valid", 6), ("test", 6)):
+        with h5py.File(ds / f"{split}.h5") as f:
+            assert list(f) == ["00000"]
+            pos, types = f["00000/position"], f["00000/particle_type"][:]
+            assert pos.shape == (frames, 3200, 2)
+            assert np.bincount(types).tolist() == [3200]
+            assert pos[:].min() >= 0.0 and pos[:, :, 0].max() < 1.0 and pos[:, :, 1].max() < 2.0
