@@ -138,3 +138,21 @@ def lattice_sum(kid: int, h: float, dx: float) -> float:
     gx, gy = np.meshgrid(k, k)
     return float(W(kid, np.hypot(gx, gy), h).sum())
 
+
+
+def laminar_lattice_factor(kid: int, h: float, dx: float, eta2: float) -> float:
+    """The Morris, Fox & Zhu 1997 laminar term's sum on an infinite square lattice over the
+    exact Laplacian, for u = y^2 (Laplacian 2) at a particle of the lattice:
+        sum_j V 2 F_ij r_ij^2 / (r_ij^2 + eta2) (u_i - u_j) / 2,   F = (dW/dr) / r,
+    V = 1 / lattice_sum (the volume the mass normalisation gives, m / rho0), eta2 the
+    regularisation (the model's 0.01 h^2). A steady viscous flow whose Laplacian this scales
+    (plane Poiseuille) runs 1 / factor - 1 fast."""
+    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / dx)) + 1
+    k = np.arange(-reach, reach + 1) * dx
+    gx, gy = (a.ravel() for a in np.meshgrid(k, k))
+    r = np.hypot(gx, gy)
+    inside = r > 0.0
+    f = dW(kid, r[inside], h) / r[inside]
+    r2 = r[inside] ** 2
+    lap = np.sum(2.0 * f * r2 / (r2 + eta2) * -(gy[inside] ** 2)) / lattice_sum(kid, h, dx)
+    return float(lap / 2.0)

@@ -152,3 +152,18 @@ def test_poiseuille_reference_needs_its_set_up():
     assert r.output == (f"error: {path}: sph.gravity: expected a body force along x only "
                         f"([F, 0], F != 0) for reference.case = \"poiseuille\", got [0.0, "
                         f"-1.0] (set by --set)\n")
+
+
+def test_poiseuille_scene_declares_a_kernel_whose_lattice_laplacian_is_exact():
+    """The laminar term's lattice sum over the exact Laplacian (laminar_lattice_factor):
+    Wendland at h = 2 dx is 0.984 (the steady Poiseuille flow ran 1.7 % fast with it), the
+    cubic spline at h = 1.3 dx that poiseuille.toml declares is within 0.05 % of 1."""
+    import tomllib
+
+    from sphcli.numerics.sph_kernels import KERNEL_IDS, laminar_lattice_factor
+
+    sph = tomllib.loads((ROOT / "scenarios" / "validation" / "poiseuille.toml").read_text())["sph"]
+    h = sph["h_factor"]
+    assert abs(laminar_lattice_factor(KERNEL_IDS[sph["kernel"]], h, 1.0, 0.01 * h * h) - 1) < 5e-4
+    wendland = laminar_lattice_factor(KERNEL_IDS["wendland"], 2.0, 1.0, 0.04)
+    assert wendland == pytest.approx(0.9837, abs=2e-4)

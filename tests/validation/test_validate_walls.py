@@ -73,30 +73,6 @@ def test_sloshing_ten_times_its_length(tmp_path):
     assert np.abs(mean_x - 0.5 - d).max() < 0.05
 
 
-def morris_lattice_factor(h_factor: float) -> float:
-    """The Morris laminar term's lattice sum for u = y^2 on the square lattice (Wendland,
-    eta^2 = 0.01 h^2) over the exact Laplacian 2: the steady Poiseuille speed runs
-    1 / factor - 1 fast by it."""
-    from sphcli.numerics.sph_kernels import (
-        KERNEL_IDS,
-        kernel_slope_over_r,
-        lattice_sum,
-        normalisation,
-    )
-
-    kid = KERNEL_IDS["wendland"]
-    h = h_factor
-    _, sd = normalisation(kid, h)
-    m = 1.0 / lattice_sum(kid, h, 1.0)
-    g = np.arange(-8, 9, dtype=float)
-    x, y = (a.ravel() for a in np.meshgrid(g, g))
-    r2 = x * x + y * y
-    keep = r2 > 0
-    f = np.array([kernel_slope_over_r(kid, np.sqrt(q), 1 / h, sd) for q in r2[keep]])
-    lap = np.sum(m * 2 * f * r2[keep] / (r2[keep] + 0.01 * h * h) * -(y[keep] ** 2))
-    return float(lap / 2)
-
-
 def poiseuille_run(tmp_path):
     tr, _ = run_case("poiseuille", tmp_path)
     with tr:
@@ -111,32 +87,24 @@ def poiseuille_run(tmp_path):
 
 @pytest.mark.validate
 def test_poiseuille_against_the_start_up_series(tmp_path):
-    """Morris, Fox & Zhu 1997's plane Poiseuille flow (dx = L / 40, h = 2 dx, periodic in x,
-    no-slip plates) to t = 1 s (= L^2 / nu): poiseuille_error (the largest deviation of a
-    particle row's mean u from the series solution, / u_max) printed at several times;
-    measured 0.28 / 0.43 / 1.2 / 1.6 / 1.7 % at t = 0.025 / 0.1 / 0.25 / 0.5 / 1 s. The
-    steady excess is the Morris term's lattice deficit (morris_lattice_factor): the
-    centre-line speed runs 1 / factor - 1 = 1.65 % fast at h = 2 dx, and the run matches that
-    within 0.3 % of u_max, so the no-slip walls add almost nothing; a regression guard at
-    2.5 %. The 1 % target is the strict xfail below."""
+    """Morris, Fox & Zhu 1997's plane Poiseuille flow (dx = L / 40, the cubic spline at
+    h = 1.3 dx, periodic in x, no-slip plates) to t = 1 s (= L^2 / nu): poiseuille_error (the
+    largest deviation of a particle row's mean u from the series solution, / u_max) printed
+    at several times; measured 0.12 / 0.17 / 0.20 / 0.21 / 0.21 % at t = 0.025 / 0.1 / 0.25 /
+    0.5 / 1 s (2026-12-18; Wendland at h = 2 dx gave 1.7 % at t = 1 s). Target: within 1 % at
+    steady state. The centre-line speed runs 0.11 % fast; the kernel's lattice Laplacian
+    factor (0.9999) predicts 0.01 %, so the walls and the row means add about 0.1 %."""
+    from sphcli.numerics.sph_kernels import KERNEL_IDS, laminar_lattice_factor
+
     t, err, leaks, v = poiseuille_run(tmp_path)
     assert t[-1] == pytest.approx(1.0)
     assert np.all(leaks == 0)
-    assert err[-1] <= 0.025, err[-1]
+    assert err[-1] <= 0.01, err[-1]
+    assert err.max() <= 0.01, err.max()
     excess = v[:, 0].max() / 1.25e-5 - 1.0
-    predicted = 1.0 / morris_lattice_factor(2.0) - 1.0
+    predicted = 1.0 / laminar_lattice_factor(KERNEL_IDS["cubic"], 1.3, 1.0, 0.01 * 1.3**2) - 1
     print(f"centre-line excess {excess:.4f}, the lattice factor predicts {predicted:.4f}")
     assert abs(excess - predicted) < 0.003
-
-
-@pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason="issue 17: steady Poiseuille profile within 1 % of "
-                   "u_max; measured 1.7 % at h = 2 dx (5.1 % at h = 1.3 dx), the Morris "
-                   "term's lattice deficit (0.984 of the exact Laplacian); strict, so the "
-                   "test reports when a correction meets it")
-def test_poiseuille_within_1_percent_at_steady_state(tmp_path):
-    t, err, _, _ = poiseuille_run(tmp_path)
-    assert err[-1] <= 0.01, err[-1]
 
 
 @pytest.mark.validate
