@@ -61,15 +61,22 @@ def test_taylor_green_without_transport_velocity(tmp_path):
 @pytest.mark.validate
 def test_reverse_poiseuille_flow(tmp_path):
     """The LagrangeBench case (1 x 2 periodic, F = +-1, nu = 0.1, dx = 0.025, 3,200
-    particles) to t = 10 s: the row-mean x velocity against the steady piecewise parabola,
-    rpf_error = max over rows |u_row - u_exact| / max u_exact."""
+    particles, the cubic spline at h = 1.3 dx, transport velocity) to t = 10 s: the row-mean
+    x velocity against the steady piecewise parabola, rpf_error = max over rows
+    |u_row - u_exact| / max u_exact. Measured 2026-12-18: 0.38-1.03 % over the frames from
+    t = 7 s (the slowest start-up mode is down to 1e-3 there), 1.03 % at t = 10 s; with
+    Wendland at 1.3 dx 4.9 % (its laminar lattice factor 0.953 predicts the flow 4.96 %
+    fast). Bound 2 %."""
     tr, output = run_case("reverse_poiseuille", tmp_path)
     with tr:
         t, err = tr.observable("rpf_error")
-    print(f"reverse Poiseuille: rpf_error at t = {t[-1]:g}: {err[-1]:.4f}; "
-          f"at t = 5: {err[np.argmin(np.abs(t - 5))]:.4f}")
+    steady = t >= 7.0 - 1e-9
+    print(f"reverse Poiseuille: rpf_error at t = {t[-1]:g}: {err[-1]:.4f}; over t >= 7: "
+          f"{err[steady].min():.4f}-{err[steady].max():.4f}; at t = 5: "
+          f"{err[np.argmin(np.abs(t - 5))]:.4f}")
     assert "rpf_error" in output
-    assert err[-1] <= 0.05
+    assert t[-1] == pytest.approx(10.0)
+    assert err[steady].max() <= 0.02, err[steady].max()
 
 
 @pytest.mark.validate
