@@ -83,7 +83,8 @@ def test_reverse_poiseuille_flow(tmp_path):
 def test_lagrangebench_rpf_layout_from_a_short_run(tmp_path):
     """scenarios/datasets/lagrangebench/rpf.toml run for 3,000 steps (31 frames, 50
     relaxation steps) through sweep and export as its comment says (--skip-frames 10 for the
-    998 of the full run): one trajectory cut in time 2:1:1 as LagrangeBench's gen_dataset.py
+    998 of the full run; --allow-sparse-frames: the published frame spacing lets the fluid
+    move about one connectivity radius per frame): one trajectory cut in time 2:1:1 as LagrangeBench's gen_dataset.py
     (21 frames: valid and test ceil(21 / 4) = 6, train 9), 3,200 fluid particles (type 0) in
     every split, dt 0.0005 and write_every 100, periodic in x and y with the box [0, 1] x
     [0, 2] as bounds, the connectivity radius 1.45 dx = 0.0362 (LagrangeBench's 0.036), and
@@ -101,7 +102,7 @@ def test_lagrangebench_rpf_layout_from_a_short_run(tmp_path):
                                   "sph.relax_steps=50"])
     assert r.exit_code == 0, r.output
     r = CliRunner().invoke(main, ["export", str(tmp_path / "rpf"), "--format", "lagrangebench",
-                                  "--case", "RPF", "--skip-frames", "10", "--name",
+                                  "--case", "RPF", "--skip-frames", "10", "--allow-sparse-frames", "--name",
                                   "2D_RPF_3200_20kevery100", "-o", str(tmp_path / "lb")])
     assert r.exit_code == 0, r.output
     ds = tmp_path / "lb" / "2D_RPF_3200_20kevery100"
