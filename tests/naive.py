@@ -339,3 +339,41 @@ def wcsph_time_step(v, a, *, h, c0, cfl, alpha, dt_fixed=None):
         if opt[0] < best[0]:
             best = opt
     return best
+
+
+def wcsph_shift(x, rho, xw, rho_w, *, kernel, h, mass, dx, d_coef, tensile, cap,
+                lambda_surface=0.4, lambda_interior=0.75):
+    """Particle shifting of docs/models/wcsph.md "Particle shifting", all pairs: fluid x,
+    rho; walls xw, rho_w; D = d_coef. Returns (shift after the free-surface rule and the cap,
+    the raw shift, <grad rho>, lambda)."""
+    x = np.asarray(x, np.float64)
+    xw = np.asarray(xw, np.float64).reshape(-1, 2)
+    w, dw, support = sph_kernel(kernel, h)
+    n = len(x)
+    xj = np.concatenate([x, xw])
+    vol = mass / np.concatenate([rho, rho_w])
+    x_ij = x[:, None, :] - xj[None, :, :]
+    r = np.sqrt((x_ij ** 2).sum(-1))
+    safe = np.where(r > 0, r, 1.0)
+    f = np.where(r > 0, dw(r) / safe, 0.0)  # dW/dr / r
+    grad = (vol[None, :] * f)[:, :, None] * x_ij  # V_j grad_i W_ij
+    tens = 1.0 + tensile * (w(r) / w(np.array(dx))) ** 4
+    raw = -d_coef * (tens[:, :, None] * grad).sum(1)
+    b = -(grad[:, :, :, None] * x_ij[:, :, None, :]).sum(1)  # sum_j V_j x_ji (x) grad_i W_ij
+    lam = np.array([np.linalg.eigvalsh(0.5 * (m + m.T))[0] for m in b])
+    gf = grad[:, :n]
+    grad_rho = ((rho[None, :] - rho[:, None])[:, :, None] * gf).sum(1)
+    near_f = r[:, :n] < support
+    walls = (r[:, n:] < support).sum(1)
+    out = raw.copy()
+    for i in range(n):
+        low = lam[near_f[i]].min()
+        g_lam = ((lam - lam[i])[:, None] * gf[i]).sum(0)
+        if lam[i] < lambda_surface or (low <= lambda_interior and walls[i] > 0):
+            out[i] = 0.0
+        elif low <= lambda_interior and g_lam @ g_lam > 0:
+            out[i] = raw[i] - (raw[i] @ g_lam) / (g_lam @ g_lam) * g_lam
+        size = np.hypot(*out[i])
+        if size > cap:
+            out[i] *= cap / size
+    return out, raw, grad_rho, lam

@@ -18,6 +18,7 @@ from sphcli.models.base import Model
 from sphcli.models.state import check_state
 from sphcli.models.walls import SIDES, wall_layers, wall_particles_labelled
 from sphcli.models.wcsph import kernels as K
+from sphcli.models.wcsph import shifting as S
 from sphcli.models.wcsph.reference import (
     cavity_errors,
     dam_break_column,
@@ -36,6 +37,7 @@ from sphcli.numerics.lanes import padded_rows
 from sphcli.numerics.sph_kernels import (
     KERNEL_IDS,
     SUPPORT_FACTOR,
+    W,
     lattice_sum,
     normalisation,
 )
@@ -374,6 +376,15 @@ class WCSPHModel(Model):
         self.body = body_regions(sc, self.offset)
         self.transport = np.zeros((self.n, 2)) if p.transport_velocity else None
         self.prm = self.parameter_vector()
+        # particle shifting (shifting.py): None = compiled out; else (delta r, grad rho,
+        # lambda, walls in reach) scratch and its parameters
+        self.shift = None
+        if p.shifting != "none":
+            self.shift = (np.zeros((self.n, 2)), np.zeros((self.n, 2)), np.zeros(self.n),
+                          np.zeros(self.n))
+            self.sprm = S.shift_parameters(p.shifting_coefficient, self.h, self.v_max,
+                                           float(W(self.kid, np.array([dx]), self.h)[0]), dx,
+                                           p.shifting_tensile)
         if rho_start is not None:
             self.rho[:] = rho_start
         self.clock = np.zeros(4)  # t, dt_next, limiter, dt_last
@@ -492,6 +503,26 @@ class WCSPHModel(Model):
 
     def advance(self, n_steps: int) -> Divergence | None:
         """Advance up to n_steps, stopping at the next output time or t_end."""
+        if self.shift is not None:
+            return self._advance_shifted(n_steps)
+        return self._advance(n_steps)
+
+    def _advance_shifted(self, n_steps: int) -> Divergence | None:
+        """One step at a time, each followed by the particle shift (shifting.py)."""
+        for _ in range(n_steps):
+            bad = self._advance(1)
+            if bad is not None:
+                return bad
+            rho = self.rho if self.continuity is not None else None
+            S.shift_particles(self.kid, self.x, rho, self.lanes,
+                              self.wlanes, self.prm, self.sprm, float(self.clock[3]),
+                              self.inv_cell, self.grid_i, self.cell_start, self.wall_start,
+                              self.periodic, *self.shift)
+            if self._frame_due or self.done():
+                break
+        return None
+
+    def _advance(self, n_steps: int) -> Divergence | None:
         done, landed, n_bad = K.advance(
             self.kid, self.x, self.v, self.a, self.ids, self.xw, self.prm, self.grid_i,
             self.inv_cell, self.cell_start, self.wall_start, self.x_tmp, self.v_tmp,
