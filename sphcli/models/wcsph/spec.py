@@ -542,6 +542,13 @@ class WCSPHSpec(ModelSpec):
             out.append(("sph.delta", "expected sph.density = \"continuity\" with a density "
                         f"diffusion sph.delta > 0 (summation density has none), got "
                         f"density = \"{p.density}\""))
+        # the shifting's coefficients without shifting (at their defaults: a resolved
+        # scenario writes every key)
+        if p.shifting == "none":
+            for key in ("shifting_coefficient", "shifting_tensile"):
+                if getattr(p, key) != SPH.model_fields[key].default:
+                    out.append((f"sph.{key}", "expected sph.shifting = \"fickian\" with "
+                                f"sph.{key} set, got shifting = \"none\""))
         # a resolved scenario (a sweep member's, every output's /parameters) writes every
         # key, sph.cfl at its default too: only a cfl of another value contradicts sph.dt
         if (p.dt is not None and "cfl" in p.model_fields_set
@@ -686,7 +693,7 @@ class WCSPHSpec(ModelSpec):
                tuple(sc.sph.walls), sc.sph.density, sc.sph.delta > 0, sc.sph.delta_form,
                sc.sph.viscosity > 0, tuple(sc.domain.periodic), sc.sph.wall_slip,
                wall_speed(sc) > 0, tank_pad(sc)[0] != tank_pad(sc)[1] or wall_speed(sc) > 0,
-               bool(sc.sph.body_force), sc.sph.transport_velocity)
+               bool(sc.sph.body_force), sc.sph.transport_velocity, sc.sph.shifting)
         _, support, pad, _ = geometry(sc)
         _, grid, _ = box_grid(sc, support, n + n_walls, cells_per_support(sc.sph.kernel))
         _, ncx, ncy, _ = grid if grid is not None else (0, 1, 1, 1)
