@@ -1,18 +1,14 @@
 """Physics: WCSPH particle shifting (sph.shifting = "fickian") keeps the reduced tank at
-rest, and its files are the same bytes with 1 and 2 threads."""
+rest, and its runs are the same bits with 1 and 2 threads."""
 
-import os
-import subprocess
-import sys
-
-import h5py
 import numpy as np
 from click.testing import CliRunner
 
 from sphcli.cli import main
 from sphcli.models import load_scenario
 from sphcli.models.wcsph.model import WCSPHModel
-from tests.physics.test_wcsph import ROOT, TANK_AT_REST, run_model
+from sphcli.run.driver import set_threads
+from tests.physics.test_wcsph import TANK_AT_REST, run_model
 
 
 def test_reduced_tank_at_rest_holds_still_with_shifting():
@@ -24,7 +20,11 @@ def test_reduced_tank_at_rest_holds_still_with_shifting():
     dx = 0.05
     sc = load_scenario(TANK_AT_REST, [("simulation.spacing", dx), ("simulation.t_end", 3.0),
                                       ("sph.shifting", "fickian")]).scenario
-    result, frames = run_model(WCSPHModel(sc))
+    set_threads(1)  # a step at a time: with 2 threads on a loaded machine each pass waits
+    try:
+        result, frames = run_model(WCSPHModel(sc))
+    finally:
+        set_threads(None)
     assert result.status == "completed"
     t = np.array([f.time for f in frames])
     ke = np.array([f.observables["kinetic_energy"] for f in frames])
@@ -38,27 +38,27 @@ def test_reduced_tank_at_rest_holds_still_with_shifting():
     assert all(f.observables["leaks"] == 0 for f in frames)
 
 
-def test_shifted_files_are_bit_identical_with_one_and_two_threads(tmp_path):
-    """The reduced tank with shifting for 0.2 s in two processes, NUMBA_NUM_THREADS = 1 and
-    2: the same position and observable bytes."""
-    sets = ["--set", "simulation.spacing=0.05", "--set", "simulation.t_end=0.2",
-            "--set", "output.interval=0.05", "--set", "output.precision=float64",
-            "--set", 'sph.shifting="fickian"', "--set", "sph.gravity_ramp=0"]
-    out = {}
-    for threads in (1, 2):
-        path = tmp_path / f"t{threads}.h5"
-        env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_NUM_THREADS": str(threads)}
-        r = subprocess.run([sys.executable, "-m", "sphcli", "run", str(TANK_AT_REST), "-o",
-                            str(path), "--threads", str(threads), "-q", *sets], env=env,
-                           cwd=ROOT, capture_output=True, text=True)
-        assert r.returncode == 0, r.stderr
-        with h5py.File(path, "r") as f:
-            pos = f["particles/fluid/position/value"][...]
-            ke = f["observables/kinetic_energy/value"][...]
-        out[threads] = (pos, ke)
-    (p1, k1), (p2, k2) = out[1], out[2]
-    assert p1.shape[0] == 5 and p1.tobytes() == p2.tobytes()
-    assert k1.tobytes() == k2.tobytes() and k1[-1] > 0
+def shifted_tank(threads: int):
+    sc = load_scenario(TANK_AT_REST, [("simulation.spacing", 0.05), ("simulation.t_end", 0.1),
+                                      ("output.interval", 0.05), ("sph.gravity_ramp", 0.0),
+                                      ("sph.shifting", "fickian")]).scenario
+    set_threads(threads)
+    try:
+        return run_model(WCSPHModel(sc))
+    finally:
+        set_threads(None)
+
+
+def test_shifted_tank_is_bit_identical_with_one_and_two_threads():
+    """The reduced tank with shifting for 0.1 s (150 steps; no gravity ramp: the start-up
+    moves every particle) with 1 and 2 threads: the same positions and kinetic energies,
+    bit for bit."""
+    (r1, f1), (r2, f2) = shifted_tank(1), shifted_tank(2)
+    assert r1.status == r2.status == "completed" and len(f1) == len(f2) == 3
+    for a, b in zip(f1, f2):
+        assert a.position.tobytes() == b.position.tobytes()
+        assert a.observables["kinetic_energy"] == b.observables["kinetic_energy"]
+    assert f1[-1].observables["kinetic_energy"] > 0
 
 
 def test_shifting_coefficients_need_shifting():

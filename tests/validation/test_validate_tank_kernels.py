@@ -1,0 +1,41 @@
+"""Full-size tank at rest for every kernel (`make validate`): issue 16 point 2 asks the
+WCSPH defaults to hold scenarios/validation/tank_at_rest.toml (dx 0.02, 10 s) with every
+kernel, each at its default h (params.H_FACTOR). Wendland (h = 2 dx) holds it
+(test_validate_wcsph.test_tank_at_rest_holds_still_with_the_defaults); the others do not
+yet, so they are strict xfails carrying the measured figures (docs/validation.md, "Particle
+shifting and the tank at rest"): a physics change that makes one pass turns its xfail into
+a failure, to be promoted. Particle shifting (sph.shifting = "fickian") did not make any of
+them hold still either; the cubic with shifting is kept as a strict xfail beside them."""
+
+import pytest
+
+from tests.validation.test_validate_wcsph import check_tank_at_rest
+
+KERNELS = [
+    pytest.param("cubic", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured 2026-12-18 at h = 1.3 dx: KE 1.95x, drift 1.48 dx (target < 0.2), row "
+        "0.52 %: the square lattice reorganises"))),
+    pytest.param("gaussian", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured at dx 0.04 only (the Gaussian costs about 6x Wendland; a 10 s run at dx "
+        "0.02 did not fit): h = 1.3 dx, KE 1.82x, drift 0.87 dx, row 0.42 %; with "
+        "shifting 2.54x, 0.77 dx, 0.37 %"))),
+    pytest.param("poly6_spiky", marks=pytest.mark.xfail(strict=True, reason=(
+        "POLY6_REASON"))),
+]
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_tank_at_rest_with_each_kernel_at_its_default_h(tmp_path, kernel):
+    """tank_at_rest.toml with --set sph.kernel=KERNEL (its default h), the targets of
+    check_tank_at_rest: kinetic energy at most 2x its running minimum from 2 s, drift below
+    0.2 dx from 2 s to 10 s, per-row error of the last frame at most 1 %, 0 leaks."""
+    check_tank_at_rest(tmp_path, (f'sph.kernel="{kernel}"',))
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason=(
+    "measured 2026-12-18: cubic at h = 1.3 dx with sph.shifting = \"fickian\": KE 1.89x, "
+    "drift 1.90 dx (1.48 without shifting), row 0.45 %"))
+def test_tank_at_rest_cubic_with_shifting(tmp_path):
+    check_tank_at_rest(tmp_path, ('sph.kernel="cubic"', 'sph.shifting="fickian"'))
