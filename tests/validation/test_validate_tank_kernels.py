@@ -20,7 +20,9 @@ KERNELS = [
         "0.02 did not fit): h = 1.3 dx, KE 1.82x, drift 0.87 dx, row 0.42 %; with "
         "shifting 2.54x, 0.77 dx, 0.37 %"))),
     pytest.param("poly6_spiky", marks=pytest.mark.xfail(strict=True, reason=(
-        "POLY6_REASON"))),
+        "measured 2026-12-18 at its default h = 1.3 dx: KE 3.75x, drift 3.35 dx, row 5.2 % "
+        "(its lattice gradient moment -0.947 makes the profile about 5 % too steep); at "
+        "2.4 dx: 1.30x, 0.90 dx, 0.80 %"))),
 ]
 
 

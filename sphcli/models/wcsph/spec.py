@@ -67,8 +67,10 @@ KERNEL_FACTOR = {"gaussian": 3.3}
 # the optional terms' cost on top, as measured 2026-12-17 (2e4 resting tank, Wendland
 # 1.3 dx, 1 thread, particle-steps/s against summation density's 1.94e6: continuity 1.68e6,
 # with Molteni delta 1.47e6, with Antuono delta 0.98e6; laminar viscosity 1.42e6)
+# shifting (2026-12-18, 1 thread, loaded machine): the cubic tank at dx 0.04 1.31e5 vs
+# 2.21e5 particle-steps/s, the dam break at dx 0.04 1.24e5 vs 2.47e5
 TERM_FACTOR = {"continuity": 1.16, "molteni": 1.32, "antuono": 2.0, "laminar": 1.36,
-               "transport": 1.15}
+               "transport": 1.15, "shifting": 1.8}
 
 
 def term_factor(p: SPH) -> float:
@@ -80,6 +82,8 @@ def term_factor(p: SPH) -> float:
         f *= TERM_FACTOR["laminar"]
     if p.transport_velocity:
         f *= TERM_FACTOR["transport"]
+    if p.shifting != "none":
+        f *= TERM_FACTOR["shifting"]
     return f
 DENSITY_RANGE = 0.05  # live colour range of density: rho0 (1 -+ this)
 
