@@ -67,8 +67,10 @@ KERNEL_FACTOR = {"gaussian": 3.3}
 # the optional terms' cost on top, as measured 2026-12-17 (2e4 resting tank, Wendland
 # 1.3 dx, 1 thread, particle-steps/s against summation density's 1.94e6: continuity 1.68e6,
 # with Molteni delta 1.47e6, with Antuono delta 0.98e6; laminar viscosity 1.42e6)
+# shifting (2026-12-18, 1 thread, loaded machine): the cubic tank at dx 0.04 1.31e5 vs
+# 2.21e5 particle-steps/s, the dam break at dx 0.04 1.24e5 vs 2.47e5
 TERM_FACTOR = {"continuity": 1.16, "molteni": 1.32, "antuono": 2.0, "laminar": 1.36,
-               "transport": 1.15}
+               "transport": 1.15, "shifting": 1.8}
 
 
 def term_factor(p: SPH) -> float:
@@ -80,6 +82,8 @@ def term_factor(p: SPH) -> float:
         f *= TERM_FACTOR["laminar"]
     if p.transport_velocity:
         f *= TERM_FACTOR["transport"]
+    if p.shifting != "none":
+        f *= TERM_FACTOR["shifting"]
     return f
 DENSITY_RANGE = 0.05  # live colour range of density: rho0 (1 -+ this)
 
@@ -542,6 +546,13 @@ class WCSPHSpec(ModelSpec):
             out.append(("sph.delta", "expected sph.density = \"continuity\" with a density "
                         f"diffusion sph.delta > 0 (summation density has none), got "
                         f"density = \"{p.density}\""))
+        # the shifting's coefficients without shifting (at their defaults: a resolved
+        # scenario writes every key)
+        if p.shifting == "none":
+            for key in ("shifting_coefficient", "shifting_tensile"):
+                if getattr(p, key) != SPH.model_fields[key].default:
+                    out.append((f"sph.{key}", "expected sph.shifting = \"fickian\" with "
+                                f"sph.{key} set, got shifting = \"none\""))
         # a resolved scenario (a sweep member's, every output's /parameters) writes every
         # key, sph.cfl at its default too: only a cfl of another value contradicts sph.dt
         if (p.dt is not None and "cfl" in p.model_fields_set
@@ -686,7 +697,7 @@ class WCSPHSpec(ModelSpec):
                tuple(sc.sph.walls), sc.sph.density, sc.sph.delta > 0, sc.sph.delta_form,
                sc.sph.viscosity > 0, tuple(sc.domain.periodic), sc.sph.wall_slip,
                wall_speed(sc) > 0, tank_pad(sc)[0] != tank_pad(sc)[1] or wall_speed(sc) > 0,
-               bool(sc.sph.body_force), sc.sph.transport_velocity)
+               bool(sc.sph.body_force), sc.sph.transport_velocity, sc.sph.shifting)
         _, support, pad, _ = geometry(sc)
         _, grid, _ = box_grid(sc, support, n + n_walls, cells_per_support(sc.sph.kernel))
         _, ncx, ncy, _ = grid if grid is not None else (0, 1, 1, 1)
