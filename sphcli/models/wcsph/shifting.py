@@ -40,7 +40,7 @@ shifts are applied: the result does not depend on the thread count.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 
 from sphcli.models.wcsph.kernels import (
     L_RHO,
@@ -58,10 +58,6 @@ from sphcli.models.wcsph.kernels import (
 from sphcli.numerics.grid import cell_of, row_span, wrap_positions, wrapped_row, wrapped_spans
 from sphcli.numerics.lanes import BLOCK, LANES, lane_total
 from sphcli.numerics.sph_kernels import (
-    CUBIC,
-    GAUSSIAN,
-    POLY6_SPIKY,
-    WENDLAND,
     kernel_slope_over_r,
     kernel_value,
 )
@@ -92,7 +88,7 @@ def shift_parameters(coefficient: float, h: float, speed: float, w_dx: float,
 
 
 @njit(cache=True, inline="always")
-def _shift_span(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, fluid, inv_h, sigma,
+def _shift_sum(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, fluid, inv_h, sigma,
                 sigma_d, inv_wdx, tensile, acc):
     """Lane sums of one span: acc[B11, B12, B22] += -V_j F x_ij x_ij^T (= V_j x_ji (x)
     grad_i W_ij), acc[GX, GY] += V_j (1 + R (W/W(dx))^n) F x_ij, and for `fluid` spans
@@ -125,23 +121,6 @@ def _shift_span(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, fluid, inv_h,
                 acc[A_WALL, k] += 1.0 if k < m and q > 0.0 else 0.0
 
 
-@njit(cache=True, inline="always")
-def _shift_sum(kid, px, py, prho, j0, j1, xi, yi, rho_i, fluid, inv_h, sigma, sigma_d,
-               inv_wdx, tensile, acc):
-    """_shift_span with the kernel id a compile-time constant in each branch."""
-    if kid == WENDLAND:
-        _shift_span(WENDLAND, px, py, prho, j0, j1, xi, yi, rho_i, fluid, inv_h, sigma,
-                    sigma_d, inv_wdx, tensile, acc)
-    elif kid == CUBIC:
-        _shift_span(CUBIC, px, py, prho, j0, j1, xi, yi, rho_i, fluid, inv_h, sigma, sigma_d,
-                    inv_wdx, tensile, acc)
-    elif kid == GAUSSIAN:
-        _shift_span(GAUSSIAN, px, py, prho, j0, j1, xi, yi, rho_i, fluid, inv_h, sigma,
-                    sigma_d, inv_wdx, tensile, acc)
-    else:
-        _shift_span(POLY6_SPIKY, px, py, prho, j0, j1, xi, yi, rho_i, fluid, inv_h, sigma,
-                    sigma_d, inv_wdx, tensile, acc)
-
 
 @njit(cache=True, inline="always")
 def _smaller_eigenvalue(b11, b12, b22):
@@ -160,6 +139,7 @@ def shift_vectors(kid, lanes, wlanes, prm, sprm, dt, inv_cell, ncx, ncy, reach, 
     into `walls` (n), from the sorted state
     in `lanes` (positions, density) and the walls in `wlanes` (positions, density).
     `periodic` (None: compiled out) as kernels.density."""
+    literally(kid)  # one kernel per specialisation (kernels.py's docstring)
     inv_h = prm[P_INV_H]
     sigma = prm[P_SIGMA]
     sigma_d = prm[P_SIGMA_D]
@@ -243,6 +223,7 @@ def surface_treatment(kid, lanes, prm, sprm, inv_cell, ncx, ncy, reach, cell_sta
     the normal along <grad lambda>_i = sum_j (lambda_j - lambda_i) V_j grad_i W_ij (fluid
     j; Sun 2017); 0 in that neighbourhood when a wall particle is within the support too
     (the contact line); then the cap."""
+    literally(kid)  # one kernel per specialisation (kernels.py's docstring)
     inv_h = prm[P_INV_H]
     sigma_d = prm[P_SIGMA_D]
     support2 = prm[P_SUPPORT2]
@@ -313,6 +294,7 @@ def shift_particles(kid, x, rho, lanes, wlanes, prm, sprm, dt, inv_cell, grid_i,
                     wall_start, periodic, shift, grad_rho, lam, walls):
     """One shifting step after a time step of length dt: the state in `x` is the sorted one
     the step left in `lanes` (kernels.accelerations), so the cell grid is current."""
+    literally(kid)  # one kernel per specialisation (kernels.py's docstring)
     ncx = grid_i[0]
     ncy = grid_i[1]
     reach = grid_i[2]
