@@ -20,7 +20,9 @@ from sphcli.run.driver import run, set_threads
 ROOT = Path(__file__).resolve().parents[2]
 DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
 TANK = ROOT / "scenarios" / "validation" / "dfsph_tank.toml"
-DFSPH = [("simulation.model", "dfsph")]
+# h = 1.3 dx as validated (dfsph_tank.toml and the make-validate dam break); at the Wendland
+# default h = 2 dx the dam break leaks (docs/models/dfsph.md)
+DFSPH = [("simulation.model", "dfsph"), ("sph.h_factor", 1.3)]
 
 
 def run_model(m: DFSPHModel):
@@ -239,3 +241,47 @@ def test_checkpoint_restore_continues_bit_for_bit():
     steps(c, 40)
     for name in ("x", "v", "ids", "beta_d", "beta_v", "rho", "afac", "clock", "stats"):
         assert getattr(a, name).tobytes() == getattr(c, name).tobytes(), name
+
+
+@pytest.mark.parametrize("h_factor", [1.3, 2.0])
+def test_jacobi_bound_matches_the_lattice_operator(h_factor):
+    """jacobi_spectral_radius (the Fourier symbol) against the largest eigenvalue of D^-1 L
+    built pair by pair on a periodic 16 x 16 lattice (L: beta -> the kick -> the rate, D its
+    diagonal), and the divergence solve's relaxation within omega lambda_max < 2 (plain
+    Jacobi at omega = 1 and h = 2 dx, lambda_max = 5.7, blew up the tank in 7 steps)."""
+    from sphcli.models.dfsph.model import jacobi_spectral_radius, parameter_vector
+    from sphcli.numerics.sph_kernels import (
+        KERNEL_IDS, SUPPORT_FACTOR, kernel_slope_over_r, normalisation)
+
+    kid, n = KERNEL_IDS["wendland"], 16
+    h = h_factor
+    _, sigma_d = normalisation(kid, h)
+    k = int(np.ceil(SUPPORT_FACTOR[kid] * h))
+    offs = [(a, b) for a in range(-k, k + 1) for b in range(-k, k + 1)
+            if 0 < np.hypot(a, b) < SUPPORT_FACTOR[kid] * h]
+    g = {o: kernel_slope_over_r(kid, float(np.hypot(*o)), 1.0 / h, sigma_d) * np.array(o)
+         for o in offs}  # grad_i W_ij for x_i - x_j = o
+
+    def idx(i, j):
+        return (i % n) * n + (j % n)
+
+    kick = np.zeros((2 * n * n, n * n))  # v = kick @ beta (per unit dt m)
+    rate = np.zeros((n * n, 2 * n * n))  # Drho/Dt = rate @ v (per unit m)
+    for i in range(n):
+        for j in range(n):
+            p = idx(i, j)
+            for o in offs:
+                q = idx(i - o[0], j - o[1])
+                for c in range(2):
+                    kick[2 * p + c, p] -= g[o][c]
+                    kick[2 * p + c, q] -= g[o][c]
+                    rate[p, 2 * p + c] += g[o][c]
+                    rate[p, 2 * q + c] -= g[o][c]
+    lop = -rate @ kick
+    diag = sum(float(v @ v) for v in g.values())
+    lam = np.max(np.linalg.eigvalsh(0.5 * (lop + lop.T))) / diag
+    assert np.allclose(lop, lop.T)
+    assert jacobi_spectral_radius(kid, h, 1.0) == pytest.approx(lam, rel=0.03)
+    sc = load_scenario(TANK, DFSPH[:1] + [("sph.h_factor", h_factor)]).scenario
+    prm = parameter_vector(sc, kid, h_factor * 0.02, 1.0)
+    assert prm[K.P_OMEGA_V] * jacobi_spectral_radius(kid, h_factor * 0.02, 0.02) < 2.0

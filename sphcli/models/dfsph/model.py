@@ -19,7 +19,13 @@ from sphcli.models.state import check_state
 from sphcli.models.walls import wall_layers, wall_particles
 from sphcli.numerics.fronts import leading_edge
 from sphcli.numerics.grid import counting_sort, grid_shape
-from sphcli.numerics.sph_kernels import KERNEL_IDS, SUPPORT_FACTOR, lattice_sum, normalisation
+from sphcli.numerics.sph_kernels import (
+    KERNEL_IDS,
+    SUPPORT_FACTOR,
+    kernel_slope_over_r,
+    lattice_sum,
+    normalisation,
+)
 from sphcli.scenario.geometry import inside_obstacles, obstacle_depth
 from sphcli.scenario.limits import frame_value_problem
 from sphcli.scenario.schema import Scenario
@@ -31,7 +37,7 @@ CELLS_PER_PARTICLE = 16
 # warm-start fraction of the previous pressure (SPlisHSPlasH's 0.5; the full pressure made
 # the tank oscillate), residuals clamped at 0 (1: signed, projected Jacobi; 2: signed where
 # rho >= 0.99 rho0), the divergence solve's relaxation (its momentum is 0)
-WARM_D, SIGNED_D, WARM_V, SIGNED_V, OMEGA_V = 0.5, 0, 0.5, 0, 1.0
+WARM_D, SIGNED_D, WARM_V, SIGNED_V, OMEGA_V, OMEGA_V_BOUND = 0.5, 0, 0.5, 0, 1.0, 1.9
 # pair-list slots per particle to start with: the lattice's pairs within the support
 # (fluid and walls) times this; a longer list is made when a particle has more
 PAIR_SLACK = 1.5
@@ -106,6 +112,29 @@ def lattice_pairs(support: float, dx: float) -> int:
     return int(np.count_nonzero(r2 < support * support)) - 1
 
 
+def jacobi_spectral_radius(kid: int, h: float, dx: float, samples: int = 41) -> float:
+    """lambda_max of D^-1 L on the infinite square lattice: the largest amplification of
+    the solves' operator (beta -> kick -> rate) over its own diagonal. In Fourier space
+    L(k) = m^2 |s(k)|^2, s(k) = sum_j grad W_ij sin(k . x_ij), D = m^2 sum_j |grad W_ij|^2;
+    Jacobi with relaxation omega is stable for omega lambda_max < 2 (2 (1 + mu) with
+    heavy-ball momentum mu). Wendland C2: 2.6 at h = 1.3 dx, 5.7 at h = 2 dx."""
+    _, sigma_d = normalisation(kid, h)
+    support = SUPPORT_FACTOR[kid] * h
+    k = int(math.ceil(support / dx))
+    i = np.arange(-k, k + 1) * dx
+    ox, oy = (a.ravel() for a in np.meshgrid(i, i))
+    r = np.hypot(ox, oy)
+    keep = (r > 0) & (r < support)
+    ox, oy, r = ox[keep], oy[keep], r[keep]
+    f = np.array([kernel_slope_over_r(kid, float(q), 1.0 / h, sigma_d) for q in r])
+    gx, gy = f * ox, f * oy
+    diag = float(np.sum(gx * gx + gy * gy))
+    ks = np.linspace(0.0, math.pi / dx, samples)
+    kx, ky = (a.ravel() for a in np.meshgrid(ks, ks))
+    sn = np.sin(np.outer(kx, ox) + np.outer(ky, oy))
+    return float(np.max((sn @ gx) ** 2 + (sn @ gy) ** 2) / diag)
+
+
 def parameter_vector(sc: Scenario, kid: int, h: float, mass: float) -> np.ndarray:
     """Every number the kernels take (kernels.P_*)."""
     p, d = sc.sph, sc.dfsph
@@ -135,7 +164,10 @@ def parameter_vector(sc: Scenario, kid: int, h: float, mass: float) -> np.ndarra
     prm[K.P_SIGNED] = SIGNED_D
     prm[K.P_SIGNED_V] = SIGNED_V
     prm[K.P_OMEGA] = d.relaxation
-    prm[K.P_OMEGA_V] = OMEGA_V
+    # the divergence solve (plain Jacobi, no momentum) within its stability bound
+    # omega lambda_max < 2 (jacobi_spectral_radius; 1.9: a margin for the disordered fluid)
+    prm[K.P_OMEGA_V] = min(OMEGA_V, OMEGA_V_BOUND / jacobi_spectral_radius(
+        kid, h, sc.simulation.spacing))
     prm[K.P_MU] = d.momentum
     prm[K.P_MIN_PAIRS] = MIN_PAIRS
     prm[K.P_SUPPORT] = SUPPORT_FACTOR[kid] * h
@@ -146,23 +178,29 @@ def parameter_vector(sc: Scenario, kid: int, h: float, mass: float) -> np.ndarra
 
 def row_pressure_error(sc: Scenario, x: np.ndarray, press: np.ndarray, margin: float) -> float:
     """max over rows of height dx of |mean_row (p_i - rho0 |g| (H - y_i))| / (rho0 |g| H),
-    for the particles more than `margin` (one support) from the side walls, the floor and
-    the surface H (the first block's top). Rows, not thick layers: a checkerboard between
-    neighbouring rows is not averaged away (issue 16)."""
+    over the rows [k dx, (k + 1) dx) that lie wholly more than `margin` (one support) from
+    the floor and the surface H (the first block's top), for the particles more than
+    `margin` from the side walls. Rows, not thick layers: a checkerboard between
+    neighbouring rows is not averaged away (issue 16). Whole rows: a cut at y = margin
+    inside a row (h = 1.3 dx: support 2.6 dx) kept a bin of the 1-3 particles that had
+    drifted across it, whose mean was the measure's largest (11.6 % in a tank whose whole
+    rows were within 4.4 %); when margin is a whole number of dx (h = 2 dx) the rows are
+    those of the cut y > margin."""
     p = sc.sph
     dx = sc.simulation.spacing
     w, _ = sc.domain.size
     top = sc.fluid[0].region[3]
     g = math.hypot(*p.gravity)
     scale = p.rest_density * g * top
-    inner = ((x[:, 0] > margin) & (x[:, 0] < w - margin) & (x[:, 1] > margin)
-             & (x[:, 1] < top - margin))
+    row = np.floor(x[:, 1] / dx).astype(np.int64)
+    first = math.ceil(margin / dx - 1e-9)
+    last = math.floor((top - margin) / dx + 1e-9) - 1
+    inner = (x[:, 0] > margin) & (x[:, 0] < w - margin) & (row >= first) & (row <= last)
     if not np.any(inner) or scale == 0:
         return float("nan")
     y = x[inner, 1]
     err = press[inner] - p.rest_density * g * (top - y)
-    row = np.floor(y / dx).astype(np.int64)
-    row -= row.min()
+    row = row[inner] - first
     counts = np.bincount(row)
     sums = np.bincount(row, weights=err)
     means = sums[counts > 0] / counts[counts > 0]
