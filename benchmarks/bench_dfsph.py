@@ -96,11 +96,16 @@ def breakdown(m) -> dict:
     return out
 
 
-def one(model: str, spacing: float, t_end: float, tolerance: float | None = None) -> dict:
+def one(model: str, spacing: float, t_end: float, tolerance: float | None = None,
+        h_factor: float | None = None, cfl: float | None = None) -> dict:
     sets = [("simulation.model", model), ("simulation.spacing", spacing),
             ("simulation.t_end", t_end), ("output.fields", ["density"])]
     if tolerance is not None:
         sets.append(("dfsph.tolerance", tolerance))
+    if h_factor is not None:
+        sets.append(("sph.h_factor", h_factor))
+    if cfl is not None:
+        sets.append(("dfsph.cfl", cfl))
     sc = load_scenario(DAM, sets).scenario
     warm = load_scenario(DAM, sets + [("simulation.steps", 1)]).scenario
     driver.run(warm, [], model=build_model(warm))  # compile
@@ -109,7 +114,7 @@ def one(model: str, spacing: float, t_end: float, tolerance: float | None = None
     t0 = time.perf_counter()
     res = driver.run(sc, [st], model=m)
     wall = time.perf_counter() - t0
-    out = {"model": model, "tolerance": tolerance, "status": res.status, "particles": m.n, "steps": m.step,
+    out = {"model": model, "tolerance": tolerance, "cfl": cfl, "h_factor": sc.sph.h_factor, "status": res.status, "particles": m.n, "steps": m.step,
            "simulated_s": m.time, "wall_s": wall, "wall_per_simulated_s": wall / m.time,
            "mean_dt_s": m.time / max(1, m.step),
            "compression_mean_over_frames": statistics.fmean(st.mean),
@@ -133,23 +138,29 @@ def main() -> dict:
     ap.add_argument("--spacing", type=float, default=0.02)
     ap.add_argument("--t-end", type=float, default=1.0)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--tolerances", default="0.0005,0.0001",
+    ap.add_argument("--tolerances", default="0.0001,0.0005",
                     help="dfsph.tolerance values, each run as its own dfsph configuration "
-                         "(the first is the default)")
+                         "(the first is the default); TOL@CFL also sets dfsph.cfl")
+    ap.add_argument("--dfsph-h-factor", type=float, default=1.3,
+                    help="sph.h_factor of the dfsph runs (wcsph runs at its default, Wendland "
+                         "2.0): dfsph at h = 2 dx diverges in the dam break (docs/models/dfsph.md)")
     a = ap.parse_args()
     driver.set_threads(1)
-    tols = [float(t) for t in a.tolerances.split(",")]
-    configs = [("wcsph", "wcsph", None)] + [(f"dfsph tolerance {t:g}", "dfsph", t)
-                                            for t in tols]
-    runs = {name: [] for name, _, _ in configs}
+    configs = [("wcsph", "wcsph", None, None)]
+    for item in a.tolerances.split(","):
+        tol, _, cfl = item.partition("@")
+        name = f"dfsph tolerance {float(tol):g}" + (f" cfl {float(cfl):g}" if cfl else "")
+        configs.append((name, "dfsph", float(tol), float(cfl) if cfl else None))
+    runs = {name: [] for name, *_ in configs}
     for _ in range(a.repeats):  # alternating, so a change in the machine's load hits all
-        for name, model, tol in configs:
-            runs[name].append(one(model, a.spacing, a.t_end, tol))
+        for name, model, tol, cfl in configs:
+            runs[name].append(one(model, a.spacing, a.t_end, tol,
+                                  a.dfsph_h_factor if model == "dfsph" else None, cfl))
     best = {m: sorted(r, key=lambda x: x["wall_per_simulated_s"])[len(r) // 2]
             for m, r in runs.items()}
     w = best["wcsph"]
     summary = {}
-    for name, model, _ in configs[1:]:
+    for name, *_ in configs[1:]:
         d = best[name]
         summary[name] = {
             "speedup_wall_per_simulated_s": w["wall_per_simulated_s"]
@@ -161,10 +172,12 @@ def main() -> dict:
             / max(1e-300, d["compression_max_particle"])}
     report = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(),
               "machine": platform.node(), "threads": 1, "spacing": a.spacing,
-              "t_end": a.t_end, "statistic": f"median of {a.repeats} runs by wall time",
+              "t_end": a.t_end, "dfsph_h_factor": a.dfsph_h_factor, "statistic": f"median of {a.repeats} runs by wall time",
               "runs": runs, "summary": summary}
     for m in runs:
         r = best[m]
+        if r["status"] != "completed":
+            print(f"{m}: {r['status']} at t = {r['simulated_s']:.3g} s")
         extra = (f", {r['density_iterations_per_step']:.2f} density + "
                  f"{r['divergence_iterations_per_step']:.2f} divergence iterations/step"
                  if "density_iterations_per_step" in r else "")
@@ -173,7 +186,7 @@ def main() -> dict:
               f"s, compression mean {r['compression_mean_over_frames']:.3g} (worst frame "
               f"{r['compression_mean_worst_frame']:.3g}), max particle "
               f"{r['compression_max_particle']:.3g}{extra}")
-    for name, _, _ in configs[1:]:
+    for name, *_ in configs[1:]:
         b = best[name]["breakdown"]
         sm = summary[name]
         print(f"{name}: step {1e3 * b['step_measured_s']:.2f} ms: neighbourhood "

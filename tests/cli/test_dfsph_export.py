@@ -25,7 +25,7 @@ def test_dfsph_sweep_exports_a_lagrangebench_dataset_naming_the_solver(cli, tmp_
     (ds,) = (tmp_path / "ds").iterdir()
     meta = json.loads((ds / "metadata.json").read_text())
     assert meta["solver"].startswith("sphcli dfsph: divergence-free SPH")
-    assert "tolerance 0.0005" in meta["solver"] and meta["dx"] == pytest.approx(0.05)
+    assert "tolerance 0.0001" in meta["solver"] and meta["dx"] == pytest.approx(0.05)
     assert "sphcli dfsph" in (ds / "README.md").read_text()
     with h5py.File(ds / "train.h5", "r") as f:
         (traj,) = f.keys()

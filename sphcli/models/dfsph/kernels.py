@@ -24,8 +24,11 @@ count give the same numbers) updates, for the residual e_i,
     1 / A_i' = m^2 ((G_f + 2 G_w) . (G_f + G_w) + sum_f |grad W_ij|^2)
 (Bender & Koschier 2017 eq. 9/11, alpha_i / rho_i there, with the mirrored walls: A_i is
 the exact inverse of particle i's own response), with
-    density:     e_i = (rho_i + dt Drho_i/Dt - rho0) / rho0
+    density:     e_i = (gamma (rho_i - rho0) + dt Drho_i/Dt) / rho0
     divergence:  e_i = dt Drho_i/Dt / rho0
+(gamma = dfsph.density_correction: 1 is Bender & Koschier's rho*_i = rho0, evaluated as
+rho_i + dt Drho_i/Dt - rho0; gamma < 1 removes that fraction of the density error per step,
+Asai et al. 2012's relaxed density invariance),
 clamped at 0 (pressure only grows within a solve; the default) or signed (projected Jacobi
 for the complementarity p_i >= 0, e_i <= 0, p_i e_i = 0; measured, not the default).
 omega is the relaxation (`dfsph.relaxation`; Ihmsen et al. 2014 use 0.5 for the same
@@ -55,8 +58,8 @@ P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_MASS, P_RHO0, P_ALPHA, P_C = 0, 1, 2, 3, 4, 
 P_ETA2, P_GX, P_GY, P_CFL, P_DX, P_DT_MAX, P_DT_FIXED, P_TOL = 8, 9, 10, 11, 12, 13, 14, 15
 P_TOL_V, P_MAX_IT, P_MIN_IT, P_WARM, P_DIV_ON, P_MAX_DISP = 16, 17, 18, 19, 20, 21
 P_WARM_V, P_SIGNED, P_OMEGA, P_SIGNED_V, P_OMEGA_V, P_SUPPORT = 22, 23, 24, 25, 26, 27
-P_MU, P_MIN_PAIRS = 28, 29
-N_PARAMS = 30
+P_MU, P_MIN_PAIRS, P_GAMMA = 28, 29, 30
+N_PARAMS = 31
 
 LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_CAP, LIMIT_FIXED = 0, 1, 2, 3, 4
 OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
@@ -248,6 +251,7 @@ def _update(v, prm, nbr, gxs, gys, n_fluid, gw, with_rate, rho, drho, afac, beta
     rho0 = prm[P_RHO0]
     inv = 1.0 / rho0
     scale = omega * rho0 / (dt * dt)
+    gamma = prm[P_GAMMA]
     for blk in prange(block_err.shape[0]):
         s = 0.0
         for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
@@ -260,7 +264,8 @@ def _update(v, prm, nbr, gxs, gys, n_fluid, gw, with_rate, rho, drho, afac, beta
                     r += (vxi - v[j, 0]) * gxs[i, k] + (vyi - v[j, 1]) * gys[i, k]
                 drho[i] = mass * r
             if density_mode:
-                e = (rho[i] + dt * drho[i] - rho0) * inv
+                e = (rho[i] + dt * drho[i] - rho0) * inv if gamma == 1.0 else \
+                    (gamma * (rho[i] - rho0) + dt * drho[i]) * inv
             else:
                 e = dt * drho[i] * inv
             b = beta[i]
