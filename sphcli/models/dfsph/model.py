@@ -161,6 +161,7 @@ def parameter_vector(sc: Scenario, kid: int, h: float, mass: float) -> np.ndarra
     prm[K.P_MIN_IT] = d.min_iterations
     prm[K.P_WARM] = WARM_D if d.warm_start else 0.0
     prm[K.P_WARM_V] = WARM_V if d.warm_start else 0.0
+    prm[K.P_GAMMA] = d.density_correction
     prm[K.P_SIGNED] = SIGNED_D
     prm[K.P_SIGNED_V] = SIGNED_V
     prm[K.P_OMEGA] = d.relaxation
