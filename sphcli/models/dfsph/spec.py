@@ -48,13 +48,14 @@ FIELDS = ("velocity", "density", "pressure")
 # the [sph] keys that mean the same here as in wcsph (the rest of [sph] is wcsph's alone)
 SHARED_SPH = ("kernel", "h_factor", "rest_density", "alpha", "gravity", "walls")
 # Rate table (1 thread): seconds per fluid particle and step = T0 + T1 x neighbours. From
-# benchmarks/bench_dfsph.py's breakdown (2026-12-17, dam break dx 0.02, 5000 particles, 19.1
-# pairs per particle, each part the median of 50 calls): neighbourhood 2.14 ms, non-pressure
-# accelerations 0.40 ms, one solver iteration 0.48 ms, 4.6 + 1.0 iterations plus 2 warm-start
-# kicks per step: 5.7 ms a step, 1.15e-6 s per particle-step, split as wcsph's table into a
-# per-particle and a per-pair part. (The run itself measured 17.9 ms a step on a 2-core
-# machine at load 8-10, frames included.)
-RATE_T0, RATE_T1 = 2.0e-7, 5.0e-8
+# benchmarks/bench_dfsph.py's breakdown (2026-12-18, dam break dx 0.02, h = 1.3 dx, 5000
+# particles, 19.1 pairs per particle, tolerance 1e-4, each part the median of 50 calls):
+# neighbourhood 2.2 ms, non-pressure accelerations 0.4 ms, one solver iteration 0.37 ms,
+# 13.0 + 1.0 iterations plus 2 warm-start kicks per step: 8.5 ms a step, 1.7e-6 s per
+# particle-step, split as wcsph's table into a per-particle and a per-pair part (2026-12-17
+# at tolerance 5e-4 and 4.6 + 1.0 iterations: 1.15e-6). (The run itself measured 37 ms a
+# step on a 2-core machine at load 10-14, frames included.)
+RATE_T0, RATE_T1 = 3.0e-7, 7.3e-8
 PASSES_PER_STEP = 1.0
 DENSITY_RANGE = 0.02
 
