@@ -156,3 +156,21 @@ def laminar_lattice_factor(kid: int, h: float, dx: float, eta2: float) -> float:
     r2 = r[inside] ** 2
     lap = np.sum(2.0 * f * r2 / (r2 + eta2) * -(gy[inside] ** 2)) / lattice_sum(kid, h, dx)
     return float(lap / 2.0)
+
+
+def laminar_mode_factor(kid: int, h: float, dx: float, eta2: float, kx: float,
+                        ky: float) -> float:
+    """The same sum for the Fourier mode u = cos(kx x) cos(ky y) at a lattice particle where
+    u = 1, over the exact Laplacian -(kx^2 + ky^2): the decay rate of that viscous mode is
+    factor x the exact one (the Taylor-Green mode: kx = ky = 2 pi / L; laminar_lattice_factor
+    is its k -> 0 limit)."""
+    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / dx)) + 1
+    k = np.arange(-reach, reach + 1) * dx
+    gx, gy = (a.ravel() for a in np.meshgrid(k, k))
+    r = np.hypot(gx, gy)
+    inside = r > 0.0
+    f = dW(kid, r[inside], h) / r[inside]
+    r2 = r[inside] ** 2
+    du = 1.0 - np.cos(kx * gx[inside]) * np.cos(ky * gy[inside])
+    lap = np.sum(2.0 * f * r2 / (r2 + eta2) * du) / lattice_sum(kid, h, dx)
+    return float(lap / -(kx * kx + ky * ky))

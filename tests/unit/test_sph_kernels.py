@@ -94,3 +94,21 @@ def test_tait_equation_of_state():
     assert tait(1.0001 * rho0, rho0, b, gamma, False) == pytest.approx(c0 * c0 * 0.1, rel=1e-3)
     assert tait(0.99 * rho0, rho0, b, gamma, False) < 0
     assert tait(0.99 * rho0, rho0, b, gamma, True) == 0.0
+
+
+def test_laminar_mode_factor():
+    """The Morris term on a lattice Fourier mode: its long-wave limit is the u = y^2 factor,
+    and for the Taylor-Green mode of the 50 x 50 validation scene (Wendland, h = 2 dx) the
+    viscous decay rate is 2.5 % slow (the +2.0 % amplitude at t = 1, docs/validation.md);
+    refining dx at fixed h / dx brings it to the long-wave factor (0.984), not to 1."""
+    w = SK.WENDLAND
+    dx = 0.02
+    h = 2.0 * dx
+    eta2 = 0.01 * h * h
+    k = 2.0 * math.pi
+    assert SK.laminar_mode_factor(w, h, dx, eta2, 1e-3, 0.0) == pytest.approx(
+        SK.laminar_lattice_factor(w, h, dx, eta2), rel=1e-6)
+    tgv = SK.laminar_mode_factor(w, h, dx, eta2, k, k)
+    assert 0.974 < tgv < 0.976
+    fine = SK.laminar_mode_factor(w, h / 16, dx / 16, eta2 / 256, k, k)
+    assert fine == pytest.approx(SK.laminar_lattice_factor(w, h, dx, eta2), abs=1e-4)

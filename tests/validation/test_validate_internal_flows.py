@@ -47,6 +47,22 @@ def test_taylor_green_vortex(tmp_path):
 
 
 @pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason="the issue's target, max speed within 2 % of "
+                   "U exp(-8 pi^2 t / Re) to t = 1, is not met: 4.1 % measured 2026-12-18 "
+                   "(about +2 % of it is the viscous term's resolution at h = 2 dx, "
+                   "docs/validation.md)")
+def test_taylor_green_max_speed_target(tmp_path):
+    """The issue's measure and target: max |tgv_error| (the largest particle speed against
+    U exp(-8 pi^2 t / Re)) <= 2 % over the frames to t = 1, the relaxed noisy start."""
+    tr, _ = run_case("taylor_green", tmp_path)
+    with tr:
+        t, err, amp, l2 = tgv_measures(tr)
+    print(summary("transport velocity (target)", t, err, amp, l2, 1.0))
+    assert t[-1] == pytest.approx(1.0)
+    assert np.abs(err).max() <= 0.02, np.abs(err).max()
+
+
+@pytest.mark.validate
 def test_taylor_green_without_transport_velocity(tmp_path):
     """Plain WCSPH, the same relaxed start, to t = 1: what the transport velocity buys.
     The assertion is only that it is worse on the rms field error (measured values are
