@@ -31,7 +31,8 @@ def test_taylor_green_vortex(tmp_path):
     """Re = 100, 50 x 50, h = 2 dx, relaxed noisy start, transport velocity, to t = 5.
     Measured 2026-12-17: to t = 1 the mode amplitude within 1.56 % of U exp(-8 pi^2 t / Re),
     the field's rms error 2.8 %, the largest particle speed 4.1 % (noise biases it up); to
-    t = 5 the amplitude 9.4 % high (the vortex decays about 2 % too slowly), the max speed
+    t = 5 the amplitude 9.4 % high (the vortex decays 2.5 % too slowly: the viscous term's
+    lattice factor 0.9751 on this mode, laminar_mode_factor), the max speed
     38 % (the vortex is down to 2 % of U, the particle noise is not)."""
     tr, output = run_case("taylor_green", tmp_path, ["simulation.t_end=5.0"])
     with tr:
