@@ -31,7 +31,8 @@ def test_taylor_green_vortex(tmp_path):
     """Re = 100, 50 x 50, h = 2 dx, relaxed noisy start, transport velocity, to t = 5.
     Measured 2026-12-17: to t = 1 the mode amplitude within 1.56 % of U exp(-8 pi^2 t / Re),
     the field's rms error 2.8 %, the largest particle speed 4.1 % (noise biases it up); to
-    t = 5 the amplitude 9.4 % high (the vortex decays about 2 % too slowly), the max speed
+    t = 5 the amplitude 9.4 % high (the vortex decays 2.5 % too slowly: the viscous term's
+    lattice factor 0.9751 on this mode, laminar_mode_factor), the max speed
     38 % (the vortex is down to 2 % of U, the particle noise is not)."""
     tr, output = run_case("taylor_green", tmp_path, ["simulation.t_end=5.0"])
     with tr:
@@ -44,6 +45,22 @@ def test_taylor_green_vortex(tmp_path):
     assert l2[keep].max() <= 0.05
     assert np.abs(err[keep]).max() <= 0.05
     assert np.abs(amp).max() <= 0.12
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason="the issue's target, max speed within 2 % of "
+                   "U exp(-8 pi^2 t / Re) to t = 1, is not met: 4.1 % measured 2026-12-18 "
+                   "(about +2 % of it is the viscous term's resolution at h = 2 dx, "
+                   "docs/validation.md)")
+def test_taylor_green_max_speed_target(tmp_path):
+    """The issue's measure and target: max |tgv_error| (the largest particle speed against
+    U exp(-8 pi^2 t / Re)) <= 2 % over the frames to t = 1, the relaxed noisy start."""
+    tr, _ = run_case("taylor_green", tmp_path)
+    with tr:
+        t, err, amp, l2 = tgv_measures(tr)
+    print(summary("transport velocity (target)", t, err, amp, l2, 1.0))
+    assert t[-1] == pytest.approx(1.0)
+    assert np.abs(err).max() <= 0.02, np.abs(err).max()
 
 
 @pytest.mark.validate
