@@ -251,7 +251,11 @@ def test_jacobi_bound_matches_the_lattice_operator(h_factor):
     Jacobi at omega = 1 and h = 2 dx, lambda_max = 5.7, blew up the tank in 7 steps)."""
     from sphcli.models.dfsph.model import jacobi_spectral_radius, parameter_vector
     from sphcli.numerics.sph_kernels import (
-        KERNEL_IDS, SUPPORT_FACTOR, kernel_slope_over_r, normalisation)
+        KERNEL_IDS,
+        SUPPORT_FACTOR,
+        kernel_slope_over_r,
+        normalisation,
+    )
 
     kid, n = KERNEL_IDS["wendland"], 16
     h = h_factor
