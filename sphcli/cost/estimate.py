@@ -334,14 +334,16 @@ def checkpoint_bytes(sc: Scenario, n: int, n_walls: int) -> float:
     return 2.0 * (per_p * n + per_w * n_walls + fixed)
 
 
-def peak_memory(sc: Scenario, n: int, n_walls: int, model_bytes: float) -> float:
+def peak_memory(sc: Scenario, n: int, n_walls: int, model_bytes: float,
+                frame_bytes: float = 0.0) -> float:
     """The run's peak resident memory: the model arrays, RSS_BASELINE, a frame's float64
     copies with their fixed share and the writer's copies of the frame, and the wall
-    particles while they are built (the constants' measurements: docs/cost.md)."""
+    particles while they are built (the constants' measurements: docs/cost.md); frame_bytes
+    per particle: what the model's frame holds besides (CostFacts.frame_bytes)."""
     vectors = {"velocity", "displacement"}
     frame_values = 2 + sum(2 if f in vectors else 1 for f in sc.output.fields)
     out_bytes = _output_values(sc) * np.dtype(sc.output.precision).itemsize
-    per_particle = FRAME_FIXED + 8 * frame_values + WRITER_COPIES * out_bytes
+    per_particle = FRAME_FIXED + 8 * frame_values + WRITER_COPIES * out_bytes + frame_bytes
     return RSS_BASELINE + model_bytes + n * per_particle + n_walls * WALL_TRANSIENT
 
 
@@ -381,7 +383,7 @@ def estimate(sc: Scenario, threads: int | None = None) -> Estimate:
     memory = model_memory(sc, n, n_walls)
     return Estimate(model=sc.simulation.model, n=n, n_walls=n_walls, neighbours=nbr,
                     spacing=blocks[0].spacing, reach=reach, memory_bytes=memory,
-                    peak_bytes=peak_memory(sc, n, n_walls, memory), steps=facts.steps,
+                    peak_bytes=peak_memory(sc, n, n_walls, memory, facts.frame_bytes), steps=facts.steps,
                     substeps=facts.substeps, seconds_1=seconds_1, threads=threads,
                     frames=facts.frames, values_per_particle=values, disk_bytes=disk,
                     disk_bytes_compressed=comp, dt=facts.dt, reach_name=facts.reach_name,

@@ -133,6 +133,8 @@ class CostFacts:
     extra_bytes: float = 0.0          # other arrays sized by the scene, not by particles
     step_seconds: float = 0.0         # work of one sub-step besides the fluid particles'
                                       # (wall particles, grid cells), s at 1 thread
+    frame_bytes: float = 0.0          # bytes per particle a frame holds at its peak beyond
+                                      # its float64 field copies (observables' gathers)
 
 
 @dataclass(frozen=True)

@@ -91,7 +91,7 @@ def test_dry_run_prints_the_estimate_and_runs_nothing(tmp_path):
     assert lines[1] == "  particles: 100000 (model ddr), 200 steps x 4 sub-steps"
     assert lines[2] == "  neighbours per particle: 41.1 (lattice spacing 1.55, radius 6)"
     assert lines[3] == ("  memory: 20.9 MB (209 bytes per particle, model arrays besides "
-                        "output); peak about 250 MB resident (with the interpreter and "
+                        "output); peak about 259 MB resident (with the interpreter and "
                         "libraries, frame and writer copies)")
     assert lines[4].startswith("  time: ") and "at 1 thread" in lines[4]
     assert lines[5] == ("  disk: 21 frames x 100000 particles x 6 values = 50.4 MB "
@@ -141,7 +141,7 @@ def test_guard_memory_limit():
     assert guard_problem(est, ram=1e12) is None
     assert guard_problem(est, ram=1e8) == (
         "estimated cost too high (1000000 particles x 1e+06 neighbours x 100 steps x 1 "
-        "sub-steps: peak memory 560 MB > 80% of 100 MB RAM); pass --no-guard to run it anyway")
+        "sub-steps: peak memory 656 MB > 80% of 100 MB RAM); pass --no-guard to run it anyway")
 
 
 def test_no_guard_lets_a_refused_scenario_through_to_the_run(tmp_path):

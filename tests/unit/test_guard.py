@@ -136,6 +136,10 @@ def test_peak_memory_is_the_measured_peak_rss(tmp_path):
     tiny = pool_document(100)
     tiny["simulation"].update(steps=2, output_every=1)
     walls = wcsph_doc(1000.0, 0.4, 0.01, steps=2)
+    # compile both variants first: a process that compiles holds ~20-50 MB more (LLVM), and
+    # whether a case compiles would depend on what ran before it
+    _rss_case(tmp_path, "warm_ddr", tiny)
+    _rss_case(tmp_path, "warm_wcsph", wcsph_doc(2.0, 0.4, 0.01, steps=2))
     est0, rss0 = _rss_case(tmp_path, "tiny", tiny)
     for name, doc in (("pool", pool), ("walls", walls)):
         est, rss = _rss_case(tmp_path, name, doc)

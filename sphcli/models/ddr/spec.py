@@ -54,6 +54,11 @@ FIELDS = ("velocity", "density", "near_density", "pressure", "near_pressure", "d
 # (benchmarks/bench_terms.py: 1.134 / 1.015).
 RATE_T0, RATE_T1 = 2.0e-7, 3.64e-9
 VISCOSITY_FACTOR = 1.12
+# A frame's energy observable (model.energy) gathers the state again in id order, as float64
+# (x, v, D, both densities) beside the frame's own copies: the frame's peak, measured with
+# tracemalloc on the 4e5-particle pool (velocity, density; 2026-12-18), is 200 B per particle
+# over the model's arrays, of which the estimate's frame terms count 104.
+FRAME_ENERGY_BYTES = 96.0
 CALIBRATION_N = 91  # 7 x 13: a count that no fixed array dimension of the model equals
 LEAK_DEPTH = 0.5       # x r past a wall / inside an obstacle
 LEAK_FRACTION = 0.01   # of the particles, at any frame
@@ -426,7 +431,8 @@ class DDRSpec(ModelSpec):
                          steps=steps, substeps=sim.substeps,
                          frames=steps // every + 1 + (1 if steps % every else 0), dt=None,
                          open_lattice=False, reach_name="radius", calibration=doc,
-                         calibration_key=key, grid_bytes=8.0 * (ncx * ncy + 1))
+                         calibration_key=key, grid_bytes=8.0 * (ncx * ncy + 1),
+                         frame_bytes=FRAME_ENERGY_BYTES)
 
     def field_range(self, sc: Scenario, field: str) -> tuple[float, float]:
         p = sc.ddr
