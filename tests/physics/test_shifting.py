@@ -2,6 +2,7 @@
 rest, and its runs are the same bits with 1 and 2 threads."""
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from sphcli.cli import main
@@ -11,6 +12,7 @@ from sphcli.run.driver import set_threads
 from tests.physics.test_wcsph import TANK_AT_REST, run_model
 
 
+@pytest.mark.validate  # 3 s of a step-at-a-time run: 170 s in a cold CI run (make validate)
 def test_reduced_tank_at_rest_holds_still_with_shifting():
     """tank_at_rest.toml with sph.shifting = "fickian" at dx = 0.05 (400 particles) for 3 s:
     the same bounds as without shifting (kinetic energy at most 2x its running minimum from
