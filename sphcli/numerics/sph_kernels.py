@@ -139,6 +139,19 @@ def lattice_sum(kid: int, h: float, dx: float) -> float:
     return float(W(kid, np.hypot(gx, gy), h).sum())
 
 
+def _laminar_weights(kid: int, h: float, dx: float, eta2: float):
+    """The lattice neighbours' offsets (gx, gy) from a particle (itself left out) and the
+    laminar term's weights V 2 F r^2 / (r^2 + eta2) (laminar_lattice_factor)."""
+    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / dx)) + 1
+    k = np.arange(-reach, reach + 1) * dx
+    gx, gy = (a.ravel() for a in np.meshgrid(k, k))
+    r = np.hypot(gx, gy)
+    inside = r > 0.0
+    gx, gy, r = gx[inside], gy[inside], r[inside]
+    r2 = r * r
+    weight = 2.0 * dW(kid, r, h) / r * r2 / (r2 + eta2) / lattice_sum(kid, h, dx)
+    return gx, gy, weight
+
 
 def laminar_lattice_factor(kid: int, h: float, dx: float, eta2: float) -> float:
     """The Morris, Fox & Zhu 1997 laminar term's sum on an infinite square lattice over the
@@ -147,15 +160,8 @@ def laminar_lattice_factor(kid: int, h: float, dx: float, eta2: float) -> float:
     V = 1 / lattice_sum (the volume the mass normalisation gives, m / rho0), eta2 the
     regularisation (the model's 0.01 h^2). A steady viscous flow whose Laplacian this scales
     (plane Poiseuille) runs 1 / factor - 1 fast."""
-    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / dx)) + 1
-    k = np.arange(-reach, reach + 1) * dx
-    gx, gy = (a.ravel() for a in np.meshgrid(k, k))
-    r = np.hypot(gx, gy)
-    inside = r > 0.0
-    f = dW(kid, r[inside], h) / r[inside]
-    r2 = r[inside] ** 2
-    lap = np.sum(2.0 * f * r2 / (r2 + eta2) * -(gy[inside] ** 2)) / lattice_sum(kid, h, dx)
-    return float(lap / 2.0)
+    _, gy, weight = _laminar_weights(kid, h, dx, eta2)
+    return float(np.sum(weight * -(gy ** 2)) / 2.0)
 
 
 def laminar_mode_factor(kid: int, h: float, dx: float, eta2: float, kx: float,
@@ -164,13 +170,6 @@ def laminar_mode_factor(kid: int, h: float, dx: float, eta2: float, kx: float,
     u = 1, over the exact Laplacian -(kx^2 + ky^2): the decay rate of that viscous mode is
     factor x the exact one (the Taylor-Green mode: kx = ky = 2 pi / L; laminar_lattice_factor
     is its k -> 0 limit)."""
-    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / dx)) + 1
-    k = np.arange(-reach, reach + 1) * dx
-    gx, gy = (a.ravel() for a in np.meshgrid(k, k))
-    r = np.hypot(gx, gy)
-    inside = r > 0.0
-    f = dW(kid, r[inside], h) / r[inside]
-    r2 = r[inside] ** 2
-    du = 1.0 - np.cos(kx * gx[inside]) * np.cos(ky * gy[inside])
-    lap = np.sum(2.0 * f * r2 / (r2 + eta2) * du) / lattice_sum(kid, h, dx)
-    return float(lap / -(kx * kx + ky * ky))
+    gx, gy, weight = _laminar_weights(kid, h, dx, eta2)
+    du = 1.0 - np.cos(kx * gx) * np.cos(ky * gy)
+    return float(np.sum(weight * du) / -(kx * kx + ky * ky))
