@@ -1,7 +1,6 @@
 """Physics: WCSPH particle shifting (sph.shifting = "fickian") keeps the reduced tank at
 rest, and its runs are the same bits with 1 and 2 threads."""
 
-import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -9,7 +8,7 @@ from sphcli.cli import main
 from sphcli.models import load_scenario
 from sphcli.models.wcsph.model import WCSPHModel
 from sphcli.run.driver import set_threads
-from tests.physics.test_wcsph import TANK_AT_REST, run_model
+from tests.physics.test_wcsph import TANK_AT_REST, assert_tank_holds_still, run_model
 
 
 @pytest.mark.validate  # 3 s of a step-at-a-time run: 170 s in a cold CI run (make validate)
@@ -28,16 +27,7 @@ def test_reduced_tank_at_rest_holds_still_with_shifting():
     finally:
         set_threads(None)
     assert result.status == "completed"
-    t = np.array([f.time for f in frames])
-    ke = np.array([f.observables["kinetic_energy"] for f in frames])
-    after = t >= 2.0 - 1e-9
-    assert np.max(ke[after] / np.minimum.accumulate(ke[after])) <= 2.0
-    x2 = frames[int(np.argmin(np.abs(t - 2.0)))].position
-    drift = np.max(np.hypot(*(frames[-1].position - x2).T)) / dx
-    assert drift < 0.2, drift
-    row = frames[-1].observables["hydrostatic_error"]
-    assert row < 0.01, row
-    assert all(f.observables["leaks"] == 0 for f in frames)
+    assert_tank_holds_still(frames, dx)
 
 
 def shifted_tank(threads: int):

@@ -335,6 +335,15 @@ def test_reduced_tank_at_rest_holds_still():
     m = WCSPHModel(sc)
     result, frames = run_model(m)
     assert result.status == "completed"
+    row = assert_tank_holds_still(frames, dx)
+    part = frames[-1].observables["hydrostatic_error_max"]
+    assert row <= part < 0.01, part
+
+
+def assert_tank_holds_still(frames, dx: float) -> float:
+    """The reduced tank's bounds from t = 2 s: kinetic energy at most 2x its running
+    minimum, drift below 0.2 dx to the end, per-row pressure error below 1 % at the end, no
+    leaks. Returns the per-row error."""
     t = np.array([f.time for f in frames])
     ke = np.array([f.observables["kinetic_energy"] for f in frames])
     after = t >= 2.0 - 1e-9
@@ -343,10 +352,9 @@ def test_reduced_tank_at_rest_holds_still():
     drift = np.max(np.hypot(*(frames[-1].position - x2).T)) / dx
     assert drift < 0.2, drift
     row = frames[-1].observables["hydrostatic_error"]
-    part = frames[-1].observables["hydrostatic_error_max"]
     assert row < 0.01, row
-    assert row <= part < 0.01, part
     assert all(f.observables["leaks"] == 0 for f in frames)
+    return row
 
 
 def test_summation_tank_drifts_where_the_defaults_do_not():
