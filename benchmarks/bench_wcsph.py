@@ -66,15 +66,15 @@ def pass_times(model: WCSPHModel, repeats: int) -> dict:
                      m.x_tmp, m.v_tmp, m.ids_tmp)
         t1 = time.perf_counter()
         K.fill_lanes(m.x, m.v, m.lanes)
-        K.density(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach, m.cell_start,
+        K.density_call(m.kid, m.lanes, m.wlanes, m.prm, m.inv_cell, ncx, ncy, reach, m.cell_start,
                   m.wall_start, m.rho, m.press, m.p_over_rho2, m.periodic)
         t2 = time.perf_counter()
         gx, gy = m.prm[K.P_GX], m.prm[K.P_GY]
-        K.wall_pressure(m.kid, m.xw, m.x, m.v, m.rho, m.press, m.prm, gx, gy, m.inv_cell, ncx,
+        K.wall_pressure_call(m.kid, m.xw, m.x, m.v, m.rho, m.press, m.prm, gx, gy, m.inv_cell, ncx,
                         ncy, reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2, m.wlanes,
                         m.noslip, m.periodic)
         t3 = time.perf_counter()
-        K.forces(m.kid, m.lanes, m.wlanes, m.prm, gx, gy, m.inv_cell, ncx, ncy, reach,
+        K.forces_call(m.kid, m.lanes, m.wlanes, m.prm, gx, gy, m.inv_cell, ncx, ncy, reach,
                  m.cell_start, m.wall_start, m.viscous,
                  m.laminar, m.wallv, m.noslip, m.periodic, m.body, m.transport, m.a)
         t4 = time.perf_counter()

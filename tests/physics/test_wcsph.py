@@ -390,7 +390,7 @@ def test_wall_density_is_finite_under_tension():
     b = m.prm[K.P_B]
     press = np.full(m.n, -3.0 * b)
     ncx, ncy, reach = (int(v) for v in m.grid_i)
-    K.wall_pressure(m.kid, m.xw, m.x, m.v, m.rho, press, m.prm, 0.0, 0.0, m.inv_cell, ncx,
+    K.wall_pressure_call(m.kid, m.xw, m.x, m.v, m.rho, press, m.prm, 0.0, 0.0, m.inv_cell, ncx,
                     ncy, reach, m.cell_start, m.wall_rho, m.wall_p_over_rho2, m.wlanes, None,
                     None)
     assert np.all(np.isfinite(m.wall_rho)) and np.all(np.isfinite(m.wall_p_over_rho2))

@@ -67,6 +67,7 @@ from sphcli.numerics.lanes import (
     fill_lanes,
     lane_total,
 )
+from sphcli.numerics.literal_call import LiteralCall
 from sphcli.numerics.sph_kernels import (
     GAUSSIAN,
     kernel_slope_over_r,
@@ -930,3 +931,13 @@ def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start
         if landed:
             return s + 1, True, 0
     return max_steps, False, 0
+
+
+# Entry points called from Python: the kernel id typed as a literal once per signature, not
+# numba's front end on every call (sphcli/numerics/literal_call.py). Jitted callers call the
+# dispatchers above.
+density_call = LiteralCall(density)
+wall_pressure_call = LiteralCall(wall_pressure)
+forces_call = LiteralCall(forces)
+accelerations_call = LiteralCall(accelerations)
+advance_call = LiteralCall(advance)

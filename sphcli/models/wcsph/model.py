@@ -445,7 +445,7 @@ class WCSPHModel(Model):
 
     def _accelerations(self, t: float) -> None:
         """a (and drho/dt) at time t of the current state (continuity: rho kept, dt = 0)."""
-        K.accelerations(self.kid, self.x, self.v, self.ids, self.xw, self.prm, self.grid_i,
+        K.accelerations_call(self.kid, self.x, self.v, self.ids, self.xw, self.prm, self.grid_i,
                         self.inv_cell, self.cell_start, self.wall_start, self.x_tmp, self.v_tmp,
                         self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes,
                         self.rho, self.drho, self.rho_tmp, self.press, self.p_over_rho2,
@@ -514,7 +514,7 @@ class WCSPHModel(Model):
             if bad is not None:
                 return bad
             rho = self.rho if self.continuity is not None else None
-            S.shift_particles(self.kid, self.x, rho, self.lanes,
+            S.shift_particles_call(self.kid, self.x, rho, self.lanes,
                               self.wlanes, self.prm, self.sprm, float(self.clock[3]),
                               self.inv_cell, self.grid_i, self.cell_start, self.wall_start,
                               self.periodic, *self.shift)
@@ -523,7 +523,7 @@ class WCSPHModel(Model):
         return None
 
     def _advance(self, n_steps: int) -> Divergence | None:
-        done, landed, n_bad = K.advance(
+        done, landed, n_bad = K.advance_call(
             self.kid, self.x, self.v, self.a, self.ids, self.xw, self.prm, self.grid_i,
             self.inv_cell, self.cell_start, self.wall_start, self.x_tmp, self.v_tmp,
             self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes, self.rho,
@@ -630,7 +630,7 @@ class WCSPHModel(Model):
         K.fill_lanes(self.x, self.v, self.lanes)
         prm = self.prm.copy()
         prm[K.P_CLAMP] = 0.0
-        K.density(self.kid, self.lanes, self.wlanes, prm, self.inv_cell, ncx, ncy, reach,
+        K.density_call(self.kid, self.lanes, self.wlanes, prm, self.inv_cell, ncx, ncy, reach,
                   self.cell_start, self.wall_start, self.rho, self.press, self.p_over_rho2,
                   self.periodic)
         np.maximum(self.rho, self.scenario.sph.rest_density, out=self.rho)

@@ -57,6 +57,7 @@ from sphcli.models.wcsph.kernels import (
 )
 from sphcli.numerics.grid import cell_of, row_span, wrap_positions, wrapped_row, wrapped_spans
 from sphcli.numerics.lanes import BLOCK, LANES, lane_total
+from sphcli.numerics.literal_call import LiteralCall
 from sphcli.numerics.sph_kernels import (
     kernel_slope_over_r,
     kernel_value,
@@ -305,3 +306,7 @@ def shift_particles(kid, x, rho, lanes, wlanes, prm, sprm, dt, inv_cell, grid_i,
     apply_shift(x, rho, shift, grad_rho)
     if periodic is not None:
         wrap_positions(x, periodic)
+
+
+# called from Python: the kernel id typed as a literal once per signature (literal_call.py)
+shift_particles_call = LiteralCall(shift_particles)
