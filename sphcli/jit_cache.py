@@ -9,35 +9,38 @@ is never changed."""
 from __future__ import annotations
 
 import os
-import tempfile
-from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parent
+# os.path only at import: the CLI installs its interrupt handlers right after this package
+# is imported (sphcli/cli/__init__.py), and pathlib + tempfile cost 20-45 ms (-X importtime)
+PACKAGE = os.path.dirname(os.path.realpath(__file__))
 
 
-def _writable(folder: Path) -> bool:
+def _writable(folder) -> bool:
     """Whether a file can be created in `folder` (created if missing)."""
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".sphcli-probe-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
+        os.makedirs(folder, exist_ok=True)
+        probe = os.path.join(folder, f".sphcli-probe-{os.getpid()}")
+        with open(probe, "wb"):
+            pass
+        os.unlink(probe)
         return True
     except OSError:
         return False
 
 
-def cache_dir(env: dict, package: Path = PACKAGE) -> str | None:
+def cache_dir(env: dict, package=PACKAGE) -> str | None:
     """The NUMBA_CACHE_DIR to set for `env`, or None to leave numba's own choice."""
     if env.get("NUMBA_CACHE_DIR"):
         return None
-    if _writable(package / "__pycache__"):
+    if _writable(os.path.join(package, "__pycache__")):
         return None
-    home = env.get("XDG_CACHE_HOME") or (str(Path(env["HOME"]) / ".cache")
+    import tempfile  # only when neither the environment nor the package decides
+
+    home = env.get("XDG_CACHE_HOME") or (os.path.join(env["HOME"], ".cache")
                                           if env.get("HOME") else "")
-    candidates = [Path(home) / "sphcli" / "numba"] if home else []
+    candidates = [os.path.join(home, "sphcli", "numba")] if home else []
     uid = os.getuid() if hasattr(os, "getuid") else "user"
-    candidates.append(Path(tempfile.gettempdir()) / f"sphcli-numba-{uid}")
+    candidates.append(os.path.join(tempfile.gettempdir(), f"sphcli-numba-{uid}"))
     for c in candidates:
         if _writable(c):
             return str(c)

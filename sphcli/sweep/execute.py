@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from sphcli.cost.estimate import available_cores
-from sphcli.errors import InputError
+from sphcli.errors import InputError, OutputError
 
 
 @dataclass(frozen=True)
@@ -319,7 +319,11 @@ def run_sweep(members, out_dir, *, source: str = "", description: str = "", jobs
 
     if jobs < 1:
         raise InputError(f"--jobs {jobs}: expected at least 1")
-    check_out_dir(Path(out_dir))
+    try:
+        check_out_dir(Path(out_dir))
+    except InputError:
+        _refuse_if_claimed(Path(out_dir) / SWEEP_CLAIM)
+        raise
     try:
         claim = claim_output(Path(out_dir) / SWEEP_CLAIM)
     except OutputInUse:
@@ -329,6 +333,22 @@ def run_sweep(members, out_dir, *, source: str = "", description: str = "", jobs
                             jobs=jobs, threads=threads, dask=dask, should_stop=should_stop,
                             on_start=on_start, on_result=on_result, note=note,
                             contact_sheet=contact_sheet, run=run)
+
+
+def _refuse_if_claimed(claim_path) -> None:
+    """OutputInUse if a live process holds the sweep folder's claim: a sweep that owns the
+    folder may not have written its manifest yet, and the folder's contents (runs/, no
+    manifest.json) would otherwise refuse the second sweep with the wrong reason."""
+    from sphcli.io.h5md import IN_USE, OutputInUse, claim_name, claim_output
+
+    if not claim_name(claim_path).exists():
+        return
+    try:
+        claim_output(claim_path, mkdir=False).release()
+    except OutputInUse:
+        raise OutputInUse(f"{claim_path.parent}: {IN_USE}") from None
+    except OutputError:
+        pass
 
 
 def _run_claimed(members, out_dir, *, source, description, jobs, threads, dask, should_stop,

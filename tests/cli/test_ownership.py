@@ -216,6 +216,23 @@ def test_two_renders_at_once(work):
 
 # --- the claim itself (in-process) ----------------------------------------------------------
 
+def test_a_sweep_folder_claimed_before_its_manifest_is_in_use_not_foreign(tmp_path):
+    """The window the race above can hit: the owner has claimed the folder and made runs/
+    but not yet written manifest.json. A second sweep is refused as "in use" (exit 2), not
+    as a foreign folder; once the claim is gone the folder is foreign again."""
+    src = write_tiny(tmp_path)
+    folder = tmp_path / "sw"
+    (folder / "runs").mkdir(parents=True)
+    claim = claim_output(folder / "sweep")
+    r = invoke("sweep", src, "--vary", "simulation.seed=1,2", "-o", folder, "-q",
+               catch_exceptions=True)
+    assert (r.exit_code, r.output) == (2, f"error: {folder}: {IN_USE}\n")
+    claim.release()
+    r = invoke("sweep", src, "--vary", "simulation.seed=1,2", "-o", folder, "-q",
+               catch_exceptions=True)
+    assert r.exit_code == 2 and "holds no manifest.json" in r.output, r.output
+
+
 def test_a_live_claim_refuses_even_in_one_process_and_release_removes_it(tmp_path):
     out = tmp_path / "x.h5"
     claim = claim_output(out)

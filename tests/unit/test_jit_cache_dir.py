@@ -23,13 +23,14 @@ def test_a_read_only_package_caches_in_the_users_cache_or_the_temp_folder(tmp_pa
     package.mkdir()
     real = jit_cache._writable
     monkeypatch.setattr(jit_cache, "_writable",
-                        lambda folder: False if package in folder.parents else real(folder))
+                        lambda folder: False if package in Path(folder).parents else real(folder))
     home = tmp_path / "home"
     assert jit_cache.cache_dir({"HOME": str(home)}, package) == str(home / ".cache" / "sphcli"
                                                                     / "numba")
     monkeypatch.setattr(jit_cache, "_writable",
-                        lambda folder: False if (package in folder.parents
-                                                 or home in folder.parents) else real(folder))
+                        lambda folder: False if (package in Path(folder).parents
+                                                 or home in Path(folder).parents)
+                        else real(folder))
     got = jit_cache.cache_dir({"HOME": str(home)}, package)
     assert got == str(Path(tempfile.gettempdir()) / f"sphcli-numba-{os.getuid()}")
 
