@@ -141,6 +141,12 @@ def test_sigkill_mid_run_then_cut_repair_and_resume(scene, tmp_path):
     ref = tmp_path / "ref.h5"
     r = cli("run", scene, "-o", ref, "-q", "--no-xdmf", *steps)
     assert r.exit_code == 0, r.output
+    # the cut must fall after the skeleton (a file of 0 steps; cuts inside it are bad input,
+    # test_cuts_before_the_skeleton_ends_are_bad_input): each kill waits until the file is
+    # past skeleton / 0.85 (on a loaded machine a kill 0.05 s in had written less)
+    bare = tmp_path / "bare.h5"
+    assert cli("run", scene, "-o", bare, "-q", "--no-xdmf", "--steps", 0).exit_code == 0
+    past_skeleton = bare.stat().st_size / 0.85 * 1.05
     rng = np.random.default_rng(20)
     mid_run = 0
     for trial, delay in enumerate(rng.uniform(0.05, 0.4, 2)):
@@ -149,7 +155,8 @@ def test_sigkill_mid_run_then_cut_repair_and_resume(scene, tmp_path):
                                  str(out), "-q", "--no-xdmf", *steps],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         deadline = time.time() + 120
-        while not out.exists() and time.time() < deadline and proc.poll() is None:
+        while (not out.exists() or out.stat().st_size < past_skeleton) \
+                and time.time() < deadline and proc.poll() is None:
             time.sleep(0.005)
         time.sleep(delay)
         proc.send_signal(signal.SIGKILL)
