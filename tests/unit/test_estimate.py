@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 import tomllib
 from pathlib import Path
 
@@ -113,11 +114,16 @@ def test_dry_run_of_a_wcsph_case():
 def test_time_estimate_is_the_right_order_of_magnitude(tmp_path):
     sc = load_scenario(THESIS, [("simulation.steps", 300)]).scenario
     driver.set_threads(1)
+    cpu0 = time.process_time()
     res = driver.run(sc, [])
-    measured = res.extra["step_time"]
+    cpu = time.process_time() - cpu0
+    # the stepping's wall time, or the whole run's CPU time when that is less: on a shared
+    # machine at load 15 the wall time was 5x the estimate, the one thread's CPU time is
+    # not slowed by the others (it includes set-up, so it is only ever the larger one alone)
+    measured = min(res.extra["step_time"], cpu)
     est = estimate(sc, 1).seconds
     # a busy shared machine slows the run, never the estimate: more room on that side
-    assert measured / 5 < est < measured * 3, (est, measured)
+    assert measured / 5 < est < measured * 3, (est, measured, res.extra["step_time"], cpu)
 
 
 def test_guard_refuses_everyone_everyones_neighbour_at_a_million(tmp_path):
