@@ -19,8 +19,11 @@ run: $(BIN)/.installed  ## run the default scenario (thesis reference) and say w
 	$(BIN)/sphcli run scenarios/thesis.toml -o out/thesis.h5 --force
 	@echo "trajectory: out/thesis.h5 (ParaView: out/thesis.xdmf; inspect: $(BIN)/sphcli inspect out/thesis.h5)"
 
+# two pytest workers, whole files each (a file's tests share what its first test compiled);
+# TEST_WORKERS=0 runs the suite in one process
+TEST_WORKERS ?= 2
 test: $(BIN)/.installed  ## the whole test suite (validation runs excluded)
-	$(BIN)/python -m pytest -q --durations=25
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=25
 
 validate: $(BIN)/.installed  ## long physics validation runs
 	$(BIN)/python -m pytest -q -m validate
