@@ -169,18 +169,53 @@ def sound_speed(sc: Scenario) -> tuple[float, float]:
     return c0, v_max
 
 
+def hexagonal_lattice(region, dx: float) -> tuple[np.ndarray, float, float]:
+    """A triangular (hexagonal close-packed) lattice filling `region` with about dx^2 per
+    site: rows b apart (the first and last b/2 from the bottom and top), sites a apart
+    along a row, every other row offset by a/2; a0 = dx sqrt(2 / sqrt 3) (equilateral,
+    a0 b0 = dx^2) rounded to fill the block. A row cannot sit dx/2 from both sides as on
+    the square lattice: each row is g = dx/2 - a/4 from one side and g + a/2 from the
+    other, alternately, so the mean gap is the square lattice's dx/2 (with gaps a/2 and a
+    the tank at rest circulated up the side walls: drift 11 dx at dx 0.04, measured).
+    (sites, a, b)."""
+    x0, y0, x1, y1 = region
+    a0 = dx * math.sqrt(2.0 / math.sqrt(3.0))
+    nx = max(int(round((x1 - x0 - dx) / a0)) + 1, 2)
+    ny = max(int(round((y1 - y0) / (0.5 * math.sqrt(3.0) * a0))), 1)
+    a, b = (x1 - x0 - dx) / (nx - 1), (y1 - y0) / ny
+    j, i = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
+    px = x0 + 0.5 * dx - 0.25 * a + (i + 0.5 * (j % 2)) * a
+    py = y0 + (j + 0.5) * b
+    return np.stack([px.ravel(), py.ravel()], 1), a, b
+
+
+def hexagonal_lattice_sum(kid: int, h: float, a: float, b: float) -> float:
+    """sum_j W(|x_i - x_j|) over the infinite lattice of hexagonal_lattice (self included):
+    m = rho0 / this gives rho = rho0 in its interior (as lattice_sum for the square one)."""
+    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / min(a, b))) + 2
+    j, i = np.meshgrid(np.arange(-reach, reach + 1), np.arange(-reach, reach + 1),
+                       indexing="ij")
+    ox, oy = (i + 0.5 * (j % 2)) * a, j * b
+    return float(W(kid, np.hypot(ox, oy).ravel(), h).sum())
+
+
 def fluid_particles(sc: Scenario, rng: np.random.Generator, with_blocks: bool = False):
-    """Square lattices of spacing dx filling each block from its lower-left corner, minus
-    the points within dx/2 of an obstacle; velocities = block velocity (+ jitter); with
-    `with_blocks` also each particle's block index."""
+    """Square lattices of spacing dx filling each block from its lower-left corner (with
+    sph.lattice = "hexagonal" the triangular lattice of hexagonal_lattice), minus the points
+    within dx/2 of an obstacle; velocities = block velocity (+ jitter); with `with_blocks`
+    also each particle's block index."""
     dx = sc.simulation.spacing
     pos, vel, blocks = [], [], []
     for k, b in enumerate(sc.fluid):
         x0, y0, x1, y1 = b.region
-        nx = int(math.floor((x1 - x0) / dx + 1e-9))
-        ny = int(math.floor((y1 - y0) / dx + 1e-9))
-        gx, gy = np.meshgrid(x0 + (np.arange(nx) + 0.5) * dx, y0 + (np.arange(ny) + 0.5) * dx)
-        p = np.stack([gx.ravel(), gy.ravel()], 1)
+        if sc.sph.lattice == "hexagonal":
+            p = hexagonal_lattice(b.region, dx)[0]
+        else:
+            nx = int(math.floor((x1 - x0) / dx + 1e-9))
+            ny = int(math.floor((y1 - y0) / dx + 1e-9))
+            gx, gy = np.meshgrid(x0 + (np.arange(nx) + 0.5) * dx,
+                                 y0 + (np.arange(ny) + 0.5) * dx)
+            p = np.stack([gx.ravel(), gy.ravel()], 1)
         jitter = b.jitter or 0.0
         v = np.tile(np.asarray(b.velocity, float), (len(p), 1))
         if jitter > 0:
@@ -194,6 +229,16 @@ def fluid_particles(sc: Scenario, rng: np.random.Generator, with_blocks: bool = 
     if with_blocks:
         return x[keep], v[keep], np.concatenate(blocks)[keep]
     return x[keep], v[keep]
+
+
+def particle_lattice_sum(sc: Scenario, kid: int, h: float) -> float:
+    """The initial lattice's kernel sum (the mass m = rho0 / this): the square lattice's,
+    or the hexagonal one's of the first block (its a, b; other blocks differ by rounding)."""
+    dx = sc.simulation.spacing
+    if sc.sph.lattice == "hexagonal" and sc.fluid:
+        _, a, b = hexagonal_lattice(sc.fluid[0].region, dx)
+        return hexagonal_lattice_sum(kid, h, a, b)
+    return lattice_sum(kid, h, dx)
 
 
 def parameter_vector(sc: Scenario, kid: int, h: float, support: float, mass: float,
@@ -307,7 +352,7 @@ class WCSPHModel(Model):
         xw, side = wall_particles_labelled(sc)
         self.n = x.shape[0]
         self.n_walls = xw.shape[0]
-        self.mass = p.rest_density / lattice_sum(self.kid, self.h, dx)
+        self.mass = p.rest_density / particle_lattice_sum(sc, self.kid, self.h)
         # internal coordinates: shifted so the padded box starts at 0 (the grid's origin)
         self.offset, grid, self.periodic = box_grid(sc, self.support, self.n + self.n_walls,
                                                     grid_cells_per_support)
