@@ -3,9 +3,11 @@ WCSPH defaults to hold scenarios/validation/tank_at_rest.toml (dx 0.02, 10 s) wi
 kernel, each at its default h (params.H_FACTOR). Wendland (h = 2 dx) holds it
 (test_validate_wcsph.test_tank_at_rest_holds_still_with_the_defaults); the others do not
 yet, so they are strict xfails carrying the measured figures (docs/validation.md, "Particle
-shifting and the tank at rest"): a physics change that makes one pass turns its xfail into
-a failure, to be promoted. Particle shifting (sph.shifting = "fickian") did not make any of
-them hold still either; the cubic with shifting is kept as a strict xfail beside them."""
+shifting and the tank at rest" and "The start lattice and the tank at rest"): a physics
+change that makes one pass turns its xfail into a failure, to be promoted. Neither particle
+shifting (sph.shifting = "fickian") nor another start (sph.lattice = "hexagonal", a relaxed
+noisy start) made any of them hold still; the cubic with shifting and the hexagonal starts
+are kept as strict xfails beside them."""
 
 import pytest
 
@@ -14,15 +16,17 @@ from tests.validation.test_validate_wcsph import check_tank_at_rest
 KERNELS = [
     pytest.param("cubic", marks=pytest.mark.xfail(strict=True, reason=(
         "measured 2026-12-18 at h = 1.3 dx: KE 1.95x, drift 1.48 dx (target < 0.2), row "
-        "0.52 %: the square lattice reorganises"))),
+        "0.52 %: a slow circulation of mirror-symmetric cells (dx 0.04: 2.83x, 0.855 dx; "
+        "from the hexagonal lattice 4.19x, 0.698 dx; relaxed start 1.95x, 2.96 dx)"))),
     pytest.param("gaussian", marks=pytest.mark.xfail(strict=True, reason=(
         "measured at dx 0.04 only (the Gaussian costs about 6x Wendland; a 10 s run at dx "
         "0.02 did not fit): h = 1.3 dx, KE 1.82x, drift 0.87 dx, row 0.42 %; with "
-        "shifting 2.54x, 0.77 dx, 0.37 %"))),
+        "shifting 2.54x, 0.77 dx, 0.37 %; from the hexagonal lattice 1.06x, 1.24 dx, 0.28 %"))),
     pytest.param("poly6_spiky", marks=pytest.mark.xfail(strict=True, reason=(
         "measured 2026-12-18 at its default h = 1.3 dx: KE 3.75x, drift 3.35 dx, row 5.2 % "
         "(its lattice gradient moment -0.947 makes the profile about 5 % too steep); at "
-        "2.4 dx: 1.30x, 0.90 dx, 0.80 %"))),
+        "2.4 dx: 1.30x, 0.90 dx, 0.80 %; hexagonal start (rows a/2 and a from the side "
+        "walls, dx 0.04): 5.81x, 3.92 dx, 2.55 %"))),
 ]
 
 

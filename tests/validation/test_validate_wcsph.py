@@ -81,7 +81,8 @@ def dam_break_front(tmp_path):
 @pytest.mark.xfail(strict=True, reason="issue 16 point 2, not yet met: the leading edge's mean "
                    "deviation from Martin & Moyce (both columns, T in [1, 3], no shift) is "
                    "7.8 % at dx = 0.02 with the 2026-12-18 defaults (7.3 % with the old ones; "
-                   "target 5 %); strict, so the test reports when a physics change meets it")
+                   "target 5 %), 10.9 % at dx = 0.01 (measured 2026-12-18); strict, so the "
+                   "test reports when a physics change meets it")
 def test_dam_break_front_within_5_percent_of_martin_moyce(tmp_path):
     """The issue's accuracy target at dx = 0.02: the leading edge within 5 % mean of
     Martin & Moyce 1952 (both column sizes pooled) over T in [1, 3], with no time shift."""
