@@ -45,3 +45,19 @@ def test_tank_at_rest_with_each_kernel_at_its_default_h(tmp_path, kernel):
     "drift 1.90 dx (1.48 without shifting), row 0.45 %"))
 def test_tank_at_rest_cubic_with_shifting(tmp_path):
     check_tank_at_rest(tmp_path, ('sph.kernel="cubic"', 'sph.shifting="fickian"'))
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("kernel", [
+    pytest.param("wendland", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured 2026-12-18, h = 2 dx, sph.lattice = \"hexagonal\": KE 1.38x, drift "
+        "1.58 dx (1.83x, 0.144 dx from the square lattice), row 0.39 %"))),
+    pytest.param("cubic", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured 2026-12-18, h = 1.3 dx, sph.lattice = \"hexagonal\": KE 1.31x, drift "
+        "1.56 dx (1.95x, 1.48 dx from the square lattice), row 0.66 %"))),
+])
+def test_tank_at_rest_from_the_hexagonal_lattice(tmp_path, kernel):
+    """The same targets from the triangular start lattice (walls unchanged): it holds
+    neither Wendland nor the cubic (docs/validation.md, "The start lattice and the tank at
+    rest")."""
+    check_tank_at_rest(tmp_path, (f'sph.kernel="{kernel}"', 'sph.lattice="hexagonal"'))
