@@ -25,8 +25,8 @@ KERNELS = [
     pytest.param("poly6_spiky", marks=pytest.mark.xfail(strict=True, reason=(
         "measured 2026-12-18 at its default h = 1.3 dx: KE 3.75x, drift 3.35 dx, row 5.2 % "
         "(its lattice gradient moment -0.947 makes the profile about 5 % too steep); at "
-        "2.4 dx: 1.30x, 0.90 dx, 0.80 %; hexagonal start (rows a/2 and a from the side "
-        "walls, dx 0.04): 5.81x, 3.92 dx, 2.55 %"))),
+        "2.4 dx: 1.30x, 0.90 dx, 0.80 %; dx 0.04 from the square / hexagonal lattice: "
+        "1.03x / 2.97x, 0.172 / 0.417 dx, 4.22 / 4.29 %"))),
 ]
 
 
