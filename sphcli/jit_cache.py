@@ -51,3 +51,45 @@ def configure() -> None:
     folder = cache_dir(dict(os.environ))
     if folder is not None:
         os.environ["NUMBA_CACHE_DIR"] = folder
+
+
+def make_numba_cache_process_safe() -> None:
+    """Serialise numba's on-disk cache between processes (numba issues #4807 and #10128,
+    open). A save reads the function's index, picks the first free data-file number, writes
+    the index, then the data: two processes compiling different specialisations of one
+    function at once pick the same number, and the index that survives can point at the
+    other signature's machine code (a segfault, seen in a two-worker test run); a load
+    between the index and data writes reads a stale data file. Here each save holds an
+    exclusive flock on `<index>.lock` and each load a shared one. Where the file system has
+    no locks, numba's own behaviour is kept. Idempotent; call before the first compile."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: numba's own behaviour
+        return
+    from numba.core import caching
+
+    index_file = caching.IndexDataCacheFile
+    if getattr(index_file, "_sphcli_locked", False):
+        return
+
+    def locked(method, mode):
+        def call(self, *args):
+            try:
+                fd = os.open(self._index_path + ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError:  # a read-only cache: nothing is written, nothing races
+                return method(self, *args)
+            try:
+                try:
+                    fcntl.flock(fd, mode)
+                except OSError:  # no locks on this file system
+                    pass
+                return method(self, *args)
+            finally:
+                os.close(fd)  # closing releases the lock
+        call.__name__ = method.__name__
+        call.__doc__ = method.__doc__
+        return call
+
+    index_file.save = locked(index_file.save, fcntl.LOCK_EX)
+    index_file.load = locked(index_file.load, fcntl.LOCK_SH)
+    index_file._sphcli_locked = True

@@ -21,6 +21,10 @@ import math
 import numpy as np
 from numba import njit
 
+from sphcli.jit_cache import make_numba_cache_process_safe
+
+make_numba_cache_process_safe()  # before any kernel loads or saves (jit_cache.py)
+
 
 @njit(cache=True)
 def _quarter_integral(u, r):
