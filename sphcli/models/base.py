@@ -274,6 +274,12 @@ class ModelSpec(ABC):
     periodic: ClassVar[bool] = False
 
     # --- scenario ----------------------------------------------------------------------
+    def resolve_defaults(self, sc: Scenario) -> None:
+        """Fill in, in place, the defaults of keys the scenario left out whose value for
+        this model differs from the table's default (a key shared with another model).
+        Called once per validation, before the checks; a value set here is written into
+        the resolved scenario, so it reloads as the same run."""
+
     def check(self, sc: Scenario) -> list[Problem]:
         """Semantic checks of the model's own keys and of the fluid blocks (all at once)."""
         return []

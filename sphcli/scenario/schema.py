@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, ClassVar, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Vec2 = Annotated[list[Finite], Field(min_length=2, max_length=2)]
@@ -124,3 +124,12 @@ class Scenario(_Strict):
     model's checks (the registry)."""
 
     catalog: ClassVar[Any] = None
+
+    @model_validator(mode="after")
+    def _model_defaults(self):
+        """Defaults that depend on the scenario's model (ModelSpec.resolve_defaults, e.g. a
+        shared key whose default differs between two models), filled in at validation, so
+        every check, the run and the resolved scenario written out see the same value."""
+        if self.catalog is not None:
+            self.catalog.spec(self.simulation.model).resolve_defaults(self)
+        return self

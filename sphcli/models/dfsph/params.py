@@ -13,6 +13,13 @@ from pydantic import Field
 from sphcli.scenario.schema import F, Finite, Strict
 
 
+# The smoothing length h / dx when the scene gives no sph.h_factor, for every kernel (the
+# table's own default is wcsph's, Wendland 2 dx, which dfsph does not hold: at dx 0.02 the
+# dam break leaked 4 particles and the tank's wall rows ran away; docs/models/dfsph.md,
+# "Smoothing length"). 1.3 dx is what every dfsph figure was measured at.
+H_FACTOR = 1.3
+
+
 class DFSPH(Strict):
     """Divergence-free SPH (model = "dfsph"; Bender & Koschier 2015, 2017): a constant-density
     solve and a divergence-free solve per step, a time step from the flow speed."""

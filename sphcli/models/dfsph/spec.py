@@ -27,7 +27,7 @@ from sphcli.models.dfsph.model import (
     parameter_vector,
     velocity_scale,
 )
-from sphcli.models.dfsph.params import DFSPH
+from sphcli.models.dfsph.params import DFSPH, H_FACTOR
 from sphcli.models.walls import wall_particle_count
 from sphcli.numerics.grid import grid_shape
 from sphcli.numerics.sph_kernels import KERNEL_IDS, lattice_sum
@@ -185,6 +185,13 @@ class DFSPHSpec(ModelSpec):
              "dfsph.cfl": Knob("min", float, "cfl")}
 
     # --- scenario ----------------------------------------------------------------------
+    def resolve_defaults(self, sc: Scenario) -> None:
+        """sph.h_factor not given: dfsph's own (params.H_FACTOR, 1.3 for every kernel), not
+        the [sph] table's (wcsph's kernel default, Wendland 2 dx). Set in place (the table
+        is frozen) and not marked as given; the resolved scenario writes it."""
+        if "h_factor" not in sc.sph.model_fields_set:
+            object.__setattr__(sc.sph, "h_factor", H_FACTOR)
+
     def check(self, sc: Scenario) -> list[tuple[str, str]]:
         out: list[tuple[str, str]] = []
         sim = sc.simulation

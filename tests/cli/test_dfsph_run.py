@@ -1,0 +1,49 @@
+"""`--set simulation.model=dfsph` on a wcsph scene without sph.h_factor (issue 18): dfsph
+resolves its own default smoothing length (1.3 dx), not the [sph] table's Wendland 2 dx,
+which leaked here (2 particles by t = 1 s at dx 0.04, wall penetration 0.027 m; 1.3 dx: none).
+The resolved scenario written into the file and into a sweep member says so, and the run is
+the one with h_factor = 1.3 given, bit for bit."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from sphcli.io.reader import Trajectory
+from tests.helpers import invoke_caught as invoke
+
+ROOT = Path(__file__).resolve().parents[2]
+DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
+SMALL = ["--set", "simulation.model=dfsph", "--set", "simulation.spacing=0.04", "--set",
+         "simulation.t_end=1.0", "--threads", 1, "--force"]
+
+
+def test_dfsph_on_the_wcsph_dam_break_takes_its_own_h_and_does_not_leak(tmp_path):
+    out = tmp_path / "db.h5"
+    r = invoke("run", DAM, *SMALL, "-o", out)
+    assert r.exit_code == 0, r.output
+    with Trajectory(out) as tr:
+        doc = tomllib.loads(tr.scenario_toml)
+        leaks = tr.observable("leaks")[1]
+        depth = tr.observable("wall_penetration")[1]
+    assert doc["sph"]["h_factor"] == 1.3
+    assert float(np.max(leaks)) == 0
+    assert float(np.max(depth)) == 0.0
+    given = tmp_path / "given.h5"
+    r = invoke("run", DAM, *SMALL, "--set", "sph.h_factor=1.3", "-o", given)
+    assert r.exit_code == 0, r.output
+    r = invoke("compare", out, given, "--exact")
+    assert r.exit_code == 0, r.output
+
+
+def test_a_sweep_member_writes_dfsph_s_h_and_wcsph_keeps_its_own(tmp_path):
+    r = invoke("sweep", DAM, "--vary", "simulation.model=wcsph,dfsph", "--prepare", "-o",
+               tmp_path / "s")
+    assert r.exit_code == 0, r.output
+    h = {}
+    for p in (tmp_path / "s" / "scenarios").glob("*.toml"):
+        doc = tomllib.loads(p.read_text())
+        h[doc["simulation"]["model"]] = doc["sph"]["h_factor"]
+    assert h == {"wcsph": 2.0, "dfsph": 1.3}
