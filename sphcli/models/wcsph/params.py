@@ -65,7 +65,7 @@ class SPH(_Strict):
         return self
 
     kernel: Literal["wendland", "cubic", "gaussian", "poly6_spiky"] = F("wendland", "Smoothing kernel: Wendland C2, cubic spline (Monaghan 1992), Gaussian truncated at 3h and renormalised, or poly6 density with spiky gradient (Mueller 2003). Support 2h (Gaussian 3h).")
-    h_factor: Finite = F(2.0, "Smoothing length h = h_factor * simulation.spacing. Not given: the kernel's, wendland 2.0 (holds a tank at rest), cubic, gaussian and poly6_spiky 1.3 (no h measured held it; docs/validation.md).", "-", gt=0.5, le=4)
+    h_factor: Finite = F(2.0, "Smoothing length h = h_factor * simulation.spacing. Not given: the model's default; wcsph: the kernel's, wendland 2.0 (holds a tank at rest), cubic, gaussian and poly6_spiky 1.3 (no h measured held it; docs/validation.md); a model whose page documents another default resolves its own.", "-", gt=0.5, le=4)
     rest_density: Finite = F(1000.0, "Rest density rho0 (masses per metre of depth: m = rho0 / sum_j W on the initial lattice).", "kg/m^3", gt=0)
     gamma: Finite = F(7.0, "Tait exponent: p = rho0 c0^2 / gamma ((rho/rho0)^gamma - 1).", "-", ge=1)
     max_velocity: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Expected maximum flow speed; none = sqrt(2 |g| H), H = the highest fluid top above the floor.", "m/s")
