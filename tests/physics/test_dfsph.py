@@ -20,8 +20,8 @@ from sphcli.run.driver import run, set_threads
 ROOT = Path(__file__).resolve().parents[2]
 DAM = ROOT / "scenarios" / "validation" / "dam_break.toml"
 TANK = ROOT / "scenarios" / "validation" / "dfsph_tank.toml"
-# h = 1.3 dx as validated (dfsph's own default since 2026-12-18, given here explicitly); at wcsph's Wendland
-# default h = 2 dx the dam break leaks (docs/models/dfsph.md)
+# h = 1.3 dx as validated (dfsph's own default since 2026-12-18, given here explicitly); at
+# wcsph's Wendland default h = 2 dx the dam break leaks (docs/models/dfsph.md)
 DFSPH = [("simulation.model", "dfsph"), ("sph.h_factor", 1.3)]
 
 
