@@ -8,9 +8,10 @@ figure (they fail loudly once met, so the mark must then go).
 The leading edge is the surge_front observable, the largest x of the connected bulk
 (sphcli/numerics/fronts.py, as wcsph's), compared by sphcli/studies/experiments.py.
 
-Both runs at h = 1.3 dx (dfsph_tank.toml sets it; the dam break is given it): at the Wendland
-default h = 2 dx the dam break at dx 0.02 leaks (4 particles by t = 0.5 s) and the tank's wall
-rows run away (docs/models/dfsph.md)."""
+Both runs at h = 1.3 dx (dfsph_tank.toml sets it; the dam break, which gives no h_factor,
+takes dfsph's default, so this is `--set simulation.model=dfsph` on the file): at wcsph's
+Wendland default h = 2 dx the dam break at dx 0.02 leaks (4 particles by t = 0.5 s) and the
+tank's wall rows run away (docs/models/dfsph.md)."""
 
 from __future__ import annotations
 
@@ -54,7 +55,9 @@ def frames_of(path, sets):
 
 @pytest.fixture(scope="module")
 def dam():
-    return frames_of(DAM, [("output.fields", ["density"]), ("sph.h_factor", 1.3)])
+    sc, frames = frames_of(DAM, [("output.fields", ["density"])])
+    assert sc.sph.h_factor == 1.3  # dfsph's own default, the file gives none
+    return sc, frames
 
 
 @pytest.fixture(scope="module")
