@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from sphcli.io.reader import Trajectory
+from sphcli.sweep.expand import expand, spec_from_scenario
 from tests.helpers import invoke_caught as invoke
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -38,12 +39,13 @@ def test_dfsph_on_the_wcsph_dam_break_takes_its_own_h_and_does_not_leak(tmp_path
     assert r.exit_code == 0, r.output
 
 
-def test_a_sweep_member_writes_dfsph_s_h_and_wcsph_keeps_its_own(tmp_path):
-    r = invoke("sweep", DAM, "--vary", "simulation.model=wcsph,dfsph", "--prepare", "-o",
-               tmp_path / "s")
-    assert r.exit_code == 0, r.output
+def test_a_sweep_member_writes_dfsph_s_h_and_wcsph_keeps_its_own():
+    """The members' resolved scenarios, as `sphcli sweep` writes them (the expansion alone:
+    `sweep --prepare` also estimates the cost, which compiled a wcsph calibration scene,
+    150 s of a cold cache)."""
+    spec = spec_from_scenario(DAM, varies=[("simulation.model", ["wcsph", "dfsph"])])
     h = {}
-    for p in (tmp_path / "s" / "scenarios").glob("*.toml"):
-        doc = tomllib.loads(p.read_text())
+    for member in expand(spec):
+        doc = tomllib.loads(member.toml)
         h[doc["simulation"]["model"]] = doc["sph"]["h_factor"]
     assert h == {"wcsph": 2.0, "dfsph": 1.3}
