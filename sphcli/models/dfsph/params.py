@@ -12,7 +12,6 @@ from pydantic import Field
 
 from sphcli.scenario.schema import F, Finite, Strict
 
-
 # The smoothing length h / dx when the scene gives no sph.h_factor, for every kernel (the
 # table's own default is wcsph's, Wendland 2 dx, which dfsph does not hold: at dx 0.02 the
 # dam break leaked 4 particles and the tank's wall rows ran away; docs/models/dfsph.md,
