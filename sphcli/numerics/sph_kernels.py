@@ -11,6 +11,10 @@ Every kernel is written with q = r / h and a support radius `support_factor * h`
 - poly6 / spiky (Mueller, Charypar, Gross 2003) with radius R = 2 h:
   W = 4 / (pi R^8) (R^2 - r^2)^3 for density; the pressure gradient uses the spiky kernel,
   dW/dr = -30 / (pi R^5) (R - r)^2 (the 2D constant; 3D is -45 / (pi R^6)).
+- quintic spline (Morris 1996; Morris, Fox & Zhu 1997), support 3h: sigma = 7 / (478 pi h^2),
+  W = sigma ((3 - q)+^5 - 6 (2 - q)+^5 + 15 (1 - q)+^5), (s)+ = max(s, 0);
+  dW/dr = -5 sigma ((3 - q)+^4 - 6 (2 - q)+^4 + 15 (1 - q)+^4) / h. The kernel of Adami,
+  Hu & Adams 2013 (at h = dx), PySPH and JAX-SPH.
 
 `kernel_value(kid, r, inv_h, sigma)` and `kernel_slope(kid, r, inv_h, sigma_d)` (dW/dr) are
 the scalar forms used
@@ -24,10 +28,10 @@ import math
 import numpy as np
 from numba import njit
 
-CUBIC, WENDLAND, GAUSSIAN, POLY6_SPIKY = 0, 1, 2, 3
+CUBIC, WENDLAND, GAUSSIAN, POLY6_SPIKY, QUINTIC = 0, 1, 2, 3, 4
 KERNEL_IDS = {"cubic": CUBIC, "wendland": WENDLAND, "gaussian": GAUSSIAN,
-              "poly6_spiky": POLY6_SPIKY}
-SUPPORT_FACTOR = {CUBIC: 2.0, WENDLAND: 2.0, GAUSSIAN: 3.0, POLY6_SPIKY: 2.0}
+              "poly6_spiky": POLY6_SPIKY, "quintic": QUINTIC}
+SUPPORT_FACTOR = {CUBIC: 2.0, WENDLAND: 2.0, GAUSSIAN: 3.0, POLY6_SPIKY: 2.0, QUINTIC: 3.0}
 _EXP9 = math.exp(-9.0)
 
 
@@ -44,6 +48,12 @@ def kernel_value(kid, r, inv_h, sigma):
         a = max(0.0, 2.0 - q)
         b = max(0.0, 1.0 - q)
         return sigma * 0.25 * (a * a * a - 4.0 * b * b * b)
+    elif kid == QUINTIC:
+        a = max(0.0, 3.0 - q)
+        b = max(0.0, 2.0 - q)
+        c = max(0.0, 1.0 - q)
+        a2, b2, c2 = a * a, b * b, c * c
+        return sigma * (a2 * a2 * a - 6.0 * b2 * b2 * b + 15.0 * c2 * c2 * c)
     elif kid == GAUSSIAN:
         inside = 1.0 if q < 3.0 else 0.0
         return inside * sigma * (np.exp(-q * q) - _EXP9)
@@ -66,6 +76,12 @@ def kernel_slope(kid, r, inv_h, sigma_d):
         a = max(0.0, 2.0 - q)
         b = max(0.0, 1.0 - q)
         return sigma_d * (-0.75 * a * a + 3.0 * b * b)
+    elif kid == QUINTIC:
+        a = max(0.0, 3.0 - q)
+        b = max(0.0, 2.0 - q)
+        c = max(0.0, 1.0 - q)
+        a2, b2, c2 = a * a, b * b, c * c
+        return -5.0 * sigma_d * (a2 * a2 - 6.0 * b2 * b2 + 15.0 * c2 * c2)
     else:  # spiky with R = 2h: sigma_d already holds -30 / (pi R^5)
         t = max(0.0, 2.0 / inv_h - r)
         return sigma_d * t * t
@@ -75,7 +91,8 @@ def kernel_slope(kid, r, inv_h, sigma_d):
 def kernel_slope_over_r(kid, r, inv_h, sigma_d):
     """(dW/dr) / r, the factor of grad W = (dW/dr / r) (x_i - x_j). Wendland and Gaussian
     need no division: Wendland -5 sigma_d (1 - q/2)^3 / h, Gaussian -2 sigma_d exp(-q^2) / h.
-    At r = 0 the cubic and spiky forms divide by 1 instead (the pair vector is 0 there)."""
+    At r = 0 the cubic, quintic and spiky forms divide by 1 instead (the pair vector is 0
+    there)."""
     q = r * inv_h
     if kid == WENDLAND:
         t = max(0.0, 1.0 - 0.5 * q)
@@ -84,7 +101,7 @@ def kernel_slope_over_r(kid, r, inv_h, sigma_d):
         inside = 1.0 if q < 3.0 else 0.0
         return -2.0 * inside * sigma_d * inv_h * np.exp(-q * q)
     safe_r = r if r > 0.0 else 1.0
-    return kernel_slope(kid, r, inv_h, sigma_d) / safe_r  # cubic, spiky
+    return kernel_slope(kid, r, inv_h, sigma_d) / safe_r  # cubic, quintic, spiky
 
 
 @njit(cache=True)
@@ -98,6 +115,9 @@ def normalisation(kid, h):
         return s, s / h
     if kid == GAUSSIAN:
         s = 1.0 / (np.pi * h * h * (1.0 - 10.0 * _EXP9))
+        return s, s / h
+    if kid == QUINTIC:
+        s = 7.0 / (478.0 * np.pi * h * h)
         return s, s / h
     big_r = 2.0 * h
     return 4.0 / (np.pi * big_r**8), -30.0 / (np.pi * big_r**5)

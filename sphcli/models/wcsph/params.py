@@ -16,8 +16,11 @@ _Strict = Strict
 # dx 0.02, drift from 2 to 10 s). Wendland: 2 dx holds it (drift 0.144 dx, per-row pressure
 # error 0.35 %); at 1.5 and 1.7 dx the lattice reorganised (0.56 / 1.41 dx). No h measured
 # held it for the others, so they keep 1.3: cubic 1.3 drifted 1.48 dx (2 dx: 2.44),
-# poly6/spiky 2.4 drifted 0.90 dx, Gaussian 1.3 drifted 0.87 dx (at dx 0.04).
-H_FACTOR = {"wendland": 2.0, "cubic": 1.3, "gaussian": 1.3, "poly6_spiky": 1.3}
+# poly6/spiky 2.4 drifted 0.90 dx, Gaussian 1.3 drifted 0.87 dx (at dx 0.04). The quintic
+# spline (support 3 h) takes Adami, Hu & Adams 2013's h = dx (the Taylor-Green vortex,
+# docs/validation.md).
+H_FACTOR = {"wendland": 2.0, "cubic": 1.3, "gaussian": 1.3, "poly6_spiky": 1.3,
+            "quintic": 1.0}
 
 
 class WallVelocity(_Strict):
@@ -64,8 +67,8 @@ class SPH(_Strict):
             object.__setattr__(self, "delta", 0.0)
         return self
 
-    kernel: Literal["wendland", "cubic", "gaussian", "poly6_spiky"] = F("wendland", "Smoothing kernel: Wendland C2, cubic spline (Monaghan 1992), Gaussian truncated at 3h and renormalised, or poly6 density with spiky gradient (Mueller 2003). Support 2h (Gaussian 3h).")
-    h_factor: Finite = F(2.0, "Smoothing length h = h_factor * simulation.spacing. Not given: the kernel's, wendland 2.0 (holds a tank at rest), cubic, gaussian and poly6_spiky 1.3 (no h measured held it; docs/validation.md).", "-", gt=0.5, le=4)
+    kernel: Literal["wendland", "cubic", "gaussian", "poly6_spiky", "quintic"] = F("wendland", "Smoothing kernel: Wendland C2, cubic spline (Monaghan 1992), Gaussian truncated at 3h and renormalised, poly6 density with spiky gradient (Mueller 2003), or the quintic spline (Morris 1996). Support 2h (Gaussian and quintic 3h).")
+    h_factor: Finite = F(2.0, "Smoothing length h = h_factor * simulation.spacing. Not given: the kernel's, wendland 2.0 (holds a tank at rest), quintic 1.0 (Adami 2013's Taylor-Green set-up), cubic, gaussian and poly6_spiky 1.3 (no h measured held it; docs/validation.md).", "-", gt=0.5, le=4)
     rest_density: Finite = F(1000.0, "Rest density rho0 (masses per metre of depth: m = rho0 / sum_j W on the initial lattice).", "kg/m^3", gt=0)
     gamma: Finite = F(7.0, "Tait exponent: p = rho0 c0^2 / gamma ((rho/rho0)^gamma - 1).", "-", ge=1)
     max_velocity: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Expected maximum flow speed; none = sqrt(2 |g| H), H = the highest fluid top above the floor.", "m/s")
