@@ -212,6 +212,23 @@ def sph_kernel(name: str, h: float):
             return np.where(q < 3, -2.0 * s * q * np.exp(-q ** 2) / h, 0.0)
 
         return w, dw, 3 * h
+    if name == "quintic":  # Morris 1996, the three pieces written out
+        s = 7.0 / (478.0 * pi * h * h)
+
+        def w(r):
+            q = r / h
+            return np.where(q < 1, s * ((3 - q) ** 5 - 6 * (2 - q) ** 5 + 15 * (1 - q) ** 5),
+                            np.where(q < 2, s * ((3 - q) ** 5 - 6 * (2 - q) ** 5),
+                                     np.where(q < 3, s * (3 - q) ** 5, 0.0)))
+
+        def dw(r):
+            q = r / h
+            c = -5.0 * s / h
+            return np.where(q < 1, c * ((3 - q) ** 4 - 6 * (2 - q) ** 4 + 15 * (1 - q) ** 4),
+                            np.where(q < 2, c * ((3 - q) ** 4 - 6 * (2 - q) ** 4),
+                                     np.where(q < 3, c * (3 - q) ** 4, 0.0)))
+
+        return w, dw, 3 * h
     if name == "poly6_spiky":
         big_r = 2.0 * h
 

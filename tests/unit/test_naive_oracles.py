@@ -190,7 +190,7 @@ sound_speed = 15.0
 gravity_ramp = 0.1
 density = "summation"  # the oracle sums the density (the default, continuity, integrates it)
 """
-KERNELS = ["wendland", "cubic", "gaussian", "poly6_spiky"]
+KERNELS = ["wendland", "cubic", "gaussian", "poly6_spiky", "quintic"]
 
 
 def disordered_tank(kernel, alpha, clamp=True, t=0.04, disorder=0.15, seed=7):

@@ -112,3 +112,20 @@ def test_laminar_mode_factor():
     assert 0.974 < tgv < 0.976
     fine = SK.laminar_mode_factor(w, h / 16, dx / 16, eta2 / 256, k, k)
     assert fine == pytest.approx(SK.laminar_lattice_factor(w, h, dx, eta2), abs=1e-4)
+
+
+def test_quintic_laminar_factors_at_adami_h():
+    """The quintic spline at Adami 2013's h = dx: its lattice laminar factor and the
+    Taylor-Green mode's (docs/validation.md, the quintic spline) are within 1 % of exact,
+    closer than Wendland's at h = 2 dx (0.9837, 0.9751), and the mass normalisation's
+    lattice sum is 1 / dx^2 within 1e-4."""
+    q = SK.QUINTIC
+    dx = 0.02
+    eta2 = 0.01 * dx * dx
+    k = 2.0 * math.pi
+    assert SK.lattice_sum(q, dx, dx) * dx * dx == pytest.approx(1.0, abs=1e-4)
+    lam = SK.laminar_lattice_factor(q, dx, dx, eta2)
+    mode = SK.laminar_mode_factor(q, dx, dx, eta2, k, k)
+    assert 0.993 < lam < 0.995
+    assert 0.989 < mode < 0.991
+    assert mode > SK.laminar_mode_factor(SK.WENDLAND, 2 * dx, dx, 4 * eta2, k, k)
