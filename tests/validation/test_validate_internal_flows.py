@@ -50,8 +50,9 @@ def test_taylor_green_vortex(tmp_path):
 @pytest.mark.validate
 @pytest.mark.xfail(strict=True, reason="the issue's target, max speed within 2 % of "
                    "U exp(-8 pi^2 t / Re) to t = 1, is not met: 4.1 % measured 2026-12-18 "
-                   "(about +2 % of it is the viscous term's resolution at h = 2 dx, "
-                   "docs/validation.md)")
+                   "(about +2 % of it is the viscous term's resolution at h = 2 dx); "
+                   "JAX-SPH 0.0.3's own run of the case gives 8.8 %, the quintic spline "
+                   "at h = dx in sphcli 5.4 % (docs/validation.md)")
 def test_taylor_green_max_speed_target(tmp_path):
     """The issue's measure and target: max |tgv_error| (the largest particle speed against
     U exp(-8 pi^2 t / Re)) <= 2 % over the frames to t = 1, the relaxed noisy start."""
@@ -61,6 +62,25 @@ def test_taylor_green_max_speed_target(tmp_path):
     print(summary("transport velocity (target)", t, err, amp, l2, 1.0))
     assert t[-1] == pytest.approx(1.0)
     assert np.abs(err).max() <= 0.02, np.abs(err).max()
+
+
+@pytest.mark.validate
+def test_taylor_green_with_the_quintic_spline_at_adami_set_up(tmp_path):
+    """The quintic spline at h = dx and dt = 0.25 dx / (c0 + |v|max) (Adami 2013, JAX-SPH),
+    the relaxed start, to t = 1: within the figures of JAX-SPH 0.0.3's own run of the case
+    (max speed 8.84 %, amplitude 4.12 %, rms 5.86 %, measured 2026-12-18). sphcli measured
+    5.41 %, 4.06 %, 6.06 %; the amplitude is low (the mode decays too fast), as JAX-SPH's
+    (-4.06 % against -4.17 % at t = 1; docs/validation.md)."""
+    tr, _ = run_case("taylor_green", tmp_path, ["sph.kernel=quintic", "sph.h_factor=1.0",
+                                                 "sph.cfl=0.25"])
+    with tr:
+        t, err, amp, l2 = tgv_measures(tr)
+    print(summary("quintic, h = dx", t, err, amp, l2, 1.0))
+    assert t[-1] == pytest.approx(1.0)
+    assert np.abs(err).max() <= 0.09
+    assert np.abs(amp).max() <= 0.05
+    assert -0.05 <= amp[-1] < 0.0
+    assert l2.max() <= 0.07
 
 
 @pytest.mark.validate
