@@ -23,6 +23,9 @@ KERNELS = [
         "measured 2026-12-18 at its default h = 1.3 dx: KE 3.75x, drift 3.35 dx, row 5.2 % "
         "(its lattice gradient moment -0.947 makes the profile about 5 % too steep); at "
         "2.4 dx: 1.30x, 0.90 dx, 0.80 %"))),
+    pytest.param("quintic", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured 2026-12-18 at its default h = dx: KE 1.18x, drift 1.50 dx, row 0.28 % "
+        "(dx 0.04: 8.6x, 0.93 dx, 0.37 %): the square lattice reorganises"))),
 ]
 
 
