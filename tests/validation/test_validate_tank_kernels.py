@@ -27,6 +27,9 @@ KERNELS = [
         "(its lattice gradient moment -0.947 makes the profile about 5 % too steep); at "
         "2.4 dx: 1.30x, 0.90 dx, 0.80 %; dx 0.04 from the square / hexagonal lattice: "
         "1.03x / 2.97x, 0.172 / 0.417 dx, 4.22 / 4.29 %"))),
+    pytest.param("quintic", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured 2026-12-18 at its default h = dx: KE 1.18x, drift 1.50 dx, row 0.28 % "
+        "(dx 0.04: 8.6x, 0.93 dx, 0.37 %): the square lattice reorganises"))),
 ]
 
 
