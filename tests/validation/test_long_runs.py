@@ -52,8 +52,25 @@ def ten_times(path: Path) -> tuple[list[str], float, str]:
     return ["--steps", str(10 * sim["steps"])], float(sim["steps"]), "step"
 
 
+# Measured 2026-12-18 (branch tgv, 100 s, 1 thread): the per-region body force (+F above
+# y = 1, -F below) of the fully periodic box sums to zero only while the two halves hold
+# equal particle counts; from t = 10 s particles cross (1593 against 1607 from t = 15 s), a
+# net -0.0044 m/s^2 drives a uniform mean flow (-0.089 m/s by 30 s; rpf_error 1.03 % at 10 s,
+# 9.13 % at 30 s) that no wall damps: kinetic energy over the last tenth 1.021 against
+# 0.8665 over [10, 20] s. Not fixed yet (a zero-mean body force, or removing the mean flow).
+KNOWN_FAILURES = {"validation/reverse_poiseuille.toml": (
+    "the region body force's net part drives a mean flow in the periodic box (comment above)")}
+
+
+def _param(path: Path):
+    rel = str(path.relative_to(SCENARIOS))
+    reason = KNOWN_FAILURES.get(rel)
+    marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
+    return pytest.param(path, id=rel, marks=marks)
+
+
 @pytest.mark.validate
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(SCENARIOS)))
+@pytest.mark.parametrize("path", [_param(p) for p in SHIPPED])
 def test_ten_times_the_default_length_holds(path, tmp_path):
     args, length, unit = ten_times(path)
     out = tmp_path / "long.h5"
