@@ -49,3 +49,17 @@ def test_a_sweep_member_writes_dfsph_s_h_and_wcsph_keeps_its_own():
         doc = tomllib.loads(member.toml)
         h[doc["simulation"]["model"]] = doc["sph"]["h_factor"]
     assert h == {"wcsph": 2.0, "dfsph": 1.3}
+
+
+def test_a_kernel_dfsph_is_not_validated_with_is_bad_input(tmp_path):
+    """The quintic spline (wcsph's) blew up or divided by zero in dfsph's tank: one line,
+    exit 2, before anything runs."""
+    out = tmp_path / "q.h5"
+    r = invoke("run", DAM, "--set", "simulation.model=dfsph", "--set", "sph.kernel=quintic",
+               "-o", out)
+    assert r.exit_code == 2
+    assert r.output == (f"error: {DAM}: sph.kernel: expected one of wendland, cubic, gaussian, "
+                        "poly6_spiky for simulation.model = \"dfsph\", got \"quintic\" "
+                        "(dfsph's solve with it is not validated: docs/models/dfsph.md) "
+                        "(set by --set)\n")
+    assert not out.exists()

@@ -60,6 +60,12 @@ PASSES_PER_STEP = 1.0
 DENSITY_RANGE = 0.02
 
 
+# The kernels dfsph is validated with. The quintic spline (added for wcsph's Taylor-Green)
+# blew up in the tank at 1.3 dx (kinetic energy 4.6e11, dt down to 3e-7 s: a run that never
+# ends) and divided by zero at 1.0 dx (2026-12-18, dx 0.05): refused until that is solved.
+KERNELS = ("wendland", "cubic", "gaussian", "poly6_spiky")
+
+
 def time_step(sc: Scenario) -> float:
     """The time step expected at the flow speed v_max (dfsph.dt when fixed)."""
     d = sc.dfsph
@@ -228,6 +234,10 @@ class DFSPHSpec(ModelSpec):
             out.append(("dfsph.max_velocity", "expected dfsph.max_velocity with sph.alpha > 0: "
                         "without gravity or an initial velocity there is no speed to scale "
                         "the viscosity by"))
+        if sc.sph.kernel not in KERNELS:
+            out.append(("sph.kernel", f"expected one of {', '.join(KERNELS)} for "
+                        f"simulation.model = \"dfsph\", got \"{sc.sph.kernel}\" (dfsph's "
+                        "solve with it is not validated: docs/models/dfsph.md)"))
         out += lattice_block_errors(sc, "dfsph")
         if sc.reference is not None and len(sc.fluid) != 1:
             out.append(("reference", "expected exactly one [[fluid]] block (the reference "
