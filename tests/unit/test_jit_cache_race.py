@@ -49,10 +49,14 @@ index_file.save = save_at_the_barrier
 import racefn
 racefn.plus_one(1.5 if sys.argv[1] == "float" else 1)
 """
+# explicit signatures: a plain call of plus_one(1) would reuse a loaded float64 overload
+# (a safe conversion) without asking the cache
 CHECK = """
 import json, racefn
-racefn.plus_one(1.5)
-racefn.plus_one(1)
+from numba.core import types
+racefn.plus_one.compile((types.float64,))
+racefn.plus_one.compile((types.int64,))
+assert racefn.plus_one(1.5) == 2.5 and racefn.plus_one(1) == 2
 print(json.dumps({"hits": sum(racefn.plus_one.stats.cache_hits.values()),
                   "misses": sum(racefn.plus_one.stats.cache_misses.values())}))
 """
@@ -72,7 +76,8 @@ def _race(tmp_path: Path, mode: str) -> dict:
         assert p.returncode == 0, err
     out = subprocess.run([sys.executable, "-c", CHECK], env=env, cwd=work, text=True,
                          capture_output=True, timeout=120)
-    assert out.returncode == 0, out.stderr
+    if out.returncode != 0:  # the other signature's code ran: wrong value or a crash
+        return {"failed": out.returncode}
     return json.loads(out.stdout)
 
 
@@ -82,6 +87,8 @@ def test_two_processes_saving_at_once_both_keep_their_entry(tmp_path):
 
 @pytest.mark.skipif(sys.platform == "win32", reason="the race needs POSIX timing")
 def test_without_the_lock_one_entry_is_lost(tmp_path):
-    """The control: the same interleaving without the lock loses an entry, so the test
-    above checks the lock and not a lucky timing."""
-    assert _race(tmp_path, "unlocked") == {"hits": 1, "misses": 1}
+    """The control: the same interleaving without the lock loses an entry (or keeps one
+    that points at the other signature's code), so the test above checks the lock and not
+    a lucky timing."""
+    outcome = _race(tmp_path, "unlocked")
+    assert outcome == {"hits": 1, "misses": 1} or "failed" in outcome, outcome
