@@ -63,3 +63,27 @@ def test_a_kernel_dfsph_is_not_validated_with_is_bad_input(tmp_path):
                         "(dfsph's solve with it is not validated: docs/models/dfsph.md) "
                         "(set by --set)\n")
     assert not out.exists()
+
+
+def test_a_time_step_below_the_floor_stops_the_run_as_diverged(tmp_path):
+    """A blowing-up solve shrinks the adaptive dt without bound (the quintic tank: 3e-7 s, a
+    run that never ended). Below dfsph.dt_min the run stops with exit 3 and says why; here
+    the floor is forced up to 0.002 s with cfl = 0.1, so the speed step 0.1 dx / |v|max falls
+    below it once the column's fastest particle passes 2 m/s (at step 46, t = 0.106 s)."""
+    out = tmp_path / "floor.h5"
+    r = invoke("run", DAM, *SMALL, "--set", "dfsph.cfl=0.1", "--set", "dfsph.dt_min=0.002",
+               "-o", out)
+    assert r.exit_code == 3, r.output
+    assert ("diverged at step 46 (t = 0.106155 s): the time step fell to 0.00195 s (cfl "
+            "limit; fastest particle 49 at 2.05 m/s), below dfsph.dt_min = 0.002 s - a solve "
+            "that blows up shrinks the step") in r.output, r.output
+    assert "Traceback" not in r.output
+    with Trajectory(out) as tr:
+        assert tr.times()[-1] < 0.11
+
+
+def test_a_floor_above_the_cap_is_bad_input(tmp_path):
+    r = invoke("run", DAM, *SMALL, "--set", "dfsph.dt_min=0.003", "-o", tmp_path / "x.h5")
+    assert r.exit_code == 2
+    assert r.output.strip().endswith("dfsph.dt_min: expected a floor below dfsph.dt_max = "
+                                     "0.0025 s, got 0.003 s (set by --set)"), r.output

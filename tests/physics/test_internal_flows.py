@@ -159,3 +159,27 @@ def test_reduced_taylor_green_decays_at_the_viscous_rate():
     assert abs(amp) < 0.03, amp
     assert l2 < 0.08, l2
     assert math.isfinite(a.observables["tgv_error"])
+
+
+@pytest.mark.validate  # compiles the periodic force pass with body forces (cold: minutes)
+@pytest.mark.parametrize("mean", ["kept", "removed"])
+def test_the_body_force_mean_decides_the_mean_flow(mean):
+    """The reverse Poiseuille set-up at dx = 0.05 (20 x 40 particles) with the regions split
+    at y = 0.9 instead of 1: 22 rows feel -F, 18 feel +F, a net -0.1 m/s^2 per particle.
+    Kept, the mean x velocity after 0.5 s is that net force times t, -0.05 m/s (the pair
+    forces conserve momentum); removed, it stays at rounding level."""
+    doc = tomllib.loads(RPF.read_text())
+    doc["simulation"].update(spacing=0.05, t_end=0.5)
+    doc["sph"]["body_force"] = [{"region": [0.0, 0.9, 1.0, 2.0], "acceleration": [-1.0, 0.0]},
+                                {"region": [0.0, 0.0, 1.0, 0.9], "acceleration": [1.0, 0.0]}]
+    doc["sph"]["body_force_mean"] = mean
+    m = model(doc)
+    while not m.done():
+        m.advance(10**9)
+    u_mean = m.frame(["velocity"]).fields["velocity"].mean(0)
+    assert m.frame([]).time == pytest.approx(0.5)
+    if mean == "kept":
+        assert u_mean[0] == pytest.approx(-0.05, rel=0.05), u_mean
+    else:
+        assert abs(u_mean[0]) < 1e-12, u_mean
+    assert abs(u_mean[1]) < 1e-12, u_mean

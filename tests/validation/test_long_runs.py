@@ -52,14 +52,23 @@ def ten_times(path: Path) -> tuple[list[str], float, str]:
     return ["--steps", str(10 * sim["steps"])], float(sim["steps"]), "step"
 
 
-# Measured 2026-12-18 (branch tgv, 100 s, 1 thread): the per-region body force (+F above
-# y = 1, -F below) of the fully periodic box sums to zero only while the two halves hold
-# equal particle counts; from t = 10 s particles cross (1593 against 1607 from t = 15 s), a
-# net -0.0044 m/s^2 drives a uniform mean flow (-0.089 m/s by 30 s; rpf_error 1.03 % at 10 s,
-# 9.13 % at 30 s) that no wall damps: kinetic energy over the last tenth 1.021 against
-# 0.8665 over [10, 20] s. Not fixed yet (a zero-mean body force, or removing the mean flow).
+# reverse_poiseuille.toml. Measured 2026-12-18 (branch tgv, 100 s, 1 thread): the region body
+# force (+F above y = 1, -F below) of the fully periodic box summed to zero only while the
+# halves held equal particle counts (1593 against 1607 from t = 15 s): a net -0.0044 m/s^2
+# drove a mean flow (-0.089 m/s by 30 s) and the kinetic energy of the last tenth to 1.021
+# against 0.8665 over [10, 20] s. The scene now removes the body force's mean
+# (sph.body_force_mean = "removed"; main, 2026-12-18, 100 s): the mean flow stays below 1e-6
+# m/s, but the flow still settles 2.0-2.4 % fast from t = 20 s (rpf_error 1.03 % at 10 s;
+# kinetic energy 0.8486 at 10 s, 0.8635 at 20 s, a plateau of 0.8644-0.8655 over [50, 100]
+# s against 0.833 for the exact profile) as the particles leave their lattice: the laminar
+# term's sum for u = y^2 over its exact Laplacian, on the run's own positions, is 0.9999 at
+# t = 0 (the cubic at 1.3 dx is exact on the lattice), 1.001 at 5 s and 0.983-0.984 from 10 s
+# to 100 s (docs/validation.md, the 10x runs), so the flow runs 1 / 0.984 - 1 = 1.6 %
+# fast. The last tenth's 0.8655 exceeds [T, 2T]'s 0.8635 by 0.23 %. Not heating (it
+# plateaus), but the check does not pass: kept as a strict xfail.
 KNOWN_FAILURES = {"validation/reverse_poiseuille.toml": (
-    "the region body force's net part drives a mean flow in the periodic box (comment above)")}
+    "the flow settles 2.0-2.4 % fast after the lattice disorders (kinetic energy 0.8655 over "
+    "the last tenth against 0.8635 over [T, 2T]; comment above)")}
 
 
 def _param(path: Path):

@@ -58,11 +58,11 @@ P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_MASS, P_RHO0, P_ALPHA, P_C = 0, 1, 2, 3, 4, 
 P_ETA2, P_GX, P_GY, P_CFL, P_DX, P_DT_MAX, P_DT_FIXED, P_TOL = 8, 9, 10, 11, 12, 13, 14, 15
 P_TOL_V, P_MAX_IT, P_MIN_IT, P_WARM, P_DIV_ON, P_MAX_DISP = 16, 17, 18, 19, 20, 21
 P_WARM_V, P_SIGNED, P_OMEGA, P_SIGNED_V, P_OMEGA_V, P_SUPPORT = 22, 23, 24, 25, 26, 27
-P_MU, P_MIN_PAIRS, P_GAMMA = 28, 29, 30
-N_PARAMS = 31
+P_MU, P_MIN_PAIRS, P_GAMMA, P_DT_MIN = 28, 29, 30, 31
+N_PARAMS = 32
 
 LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_CAP, LIMIT_FIXED = 0, 1, 2, 3, 4
-OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
+OK, NON_FINITE, DISPLACEMENT, DT_COLLAPSE = 0, 1, 2, 3
 # stats: solver counters since the last frame and the last step's solver errors
 S_STEPS, S_ITER_D, S_ITER_V, S_ERR_D, S_ERR_V, S_MAX_ITER_D, S_MAX_ITER_V, S_CAPPED = range(8)
 N_STATS = 8
@@ -382,6 +382,21 @@ def predict(v, a, dt):
         v[i, 1] += dt * a[i, 1]
 
 
+@njit(cache=True)
+def flag_fastest(v, flag):
+    """flag = DT_COLLAPSE at the fastest particle (the first of equals), OK elsewhere."""
+    best = 0
+    best2 = -1.0
+    for i in range(v.shape[0]):
+        flag[i] = OK
+        s2 = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1]
+        if s2 > best2:
+            best2 = s2
+            best = i
+    if v.shape[0] > 0:
+        flag[best] = DT_COLLAPSE
+
+
 @njit(cache=True, parallel=True)
 def drift(x, v, dt, max_disp, flag):
     """x += dt v; flags (and counts) moves that are non-finite or longer than max_disp."""
@@ -455,6 +470,11 @@ def advance(kid, x, v, a, ids, beta_d, beta_v, prm, grid_i, inv_cell, cell_start
         accelerations(x, xw, v, rho, beta_d, beta_v, prm, nbr, gxs, gys, count, n_fluid, a,
                       viscous)
         dt, limiter = next_dt(v, a, prm, block_max)
+        if dt < prm[P_DT_MIN]:  # a blowing-up solve shrinks dt, the run would crawl on
+            flag_fastest(v, flag)
+            clock[1] = dt  # the step not taken, for the report (the run stops here)
+            clock[2] = limiter
+            return s, False, 1, nbr, gxs, gys
         # land on t_stop in steps of at least half the adaptive dt: a tiny landing step
         # would correct the density error left within the tolerance at a rate 1 / dt
         # (a tank at dx 0.02 diverged one step after a 1e-17 s landing step)

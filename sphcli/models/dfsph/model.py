@@ -44,6 +44,11 @@ PAIR_SLACK = 1.5
 # fewest pairs (fluid and wall) a particle needs to take a pressure of its own (kernels.P_
 # MIN_PAIRS; SPlisHSPlasH's 2D threshold for the divergence solve)
 MIN_PAIRS = 7
+# the default floor of the adaptive step, as a fraction of dfsph.dt_max: below it the solve
+# is blowing up (measured: the quintic tank's dt fell to 3e-7 s at kinetic energy 4.6e11 J/m
+# and the run never ended, docs/models/dfsph.md); a sound step in the shipped scenes is
+# 0.3-1 of dt_max
+DT_MIN_FRACTION = 1e-3
 LIMITERS = {K.LIMIT_CFL: "cfl", K.LIMIT_FORCE: "force", K.LIMIT_VISCOUS: "viscous",
             K.LIMIT_CAP: "dt_max", K.LIMIT_FIXED: "fixed"}
 BASE_OBSERVABLES = ("kinetic_energy", "density_error_mean", "density_error_max",
@@ -155,6 +160,9 @@ def parameter_vector(sc: Scenario, kid: int, h: float, mass: float) -> np.ndarra
     prm[K.P_DX] = sc.simulation.spacing
     prm[K.P_DT_MAX] = d.dt_max
     prm[K.P_DT_FIXED] = d.dt or 0.0
+    # a fixed dt is never below the floor (0); else dfsph.dt_min, by default dt_max / 1000
+    prm[K.P_DT_MIN] = 0.0 if d.dt else (d.dt_min if d.dt_min is not None
+                                        else DT_MIN_FRACTION * d.dt_max)
     prm[K.P_TOL] = d.tolerance
     prm[K.P_TOL_V] = d.divergence_tolerance
     prm[K.P_MAX_IT] = d.max_iterations
@@ -370,7 +378,17 @@ class DFSPHModel(Model):
         code = int(self.flag[slots].min())
         slots = slots[self.flag[slots] == code]
         ids = np.sort(self.ids[slots]).tolist()
-        if code == K.DISPLACEMENT:
+        if code == K.DT_COLLAPSE:
+            speed = np.hypot(self.v[slots, 0], self.v[slots, 1])
+            value = float(speed.max())
+            floor = float(self.prm[K.P_DT_MIN])
+            limiter = LIMITERS.get(int(self.clock[2]), "?")
+            what = (f"the time step fell to {self.clock[1]:.3g} s ({limiter} limit; fastest "
+                    f"particle {ids[0]} at {value:.3g} m/s), below dfsph.dt_min = {floor:.3g} s")
+            criterion = "time step collapse"
+            advice = ("a solve that blows up shrinks the step: lower dfsph.dt_max or raise "
+                      "dfsph.max_iterations, or lower dfsph.dt_min for a flow this fast")
+        elif code == K.DISPLACEMENT:
             speed = np.hypot(self.v[slots, 0], self.v[slots, 1])
             what = f"particle {ids[0]} moved more than h = {self.h:.3g} m in one step"
             value = float(speed.max())
@@ -378,8 +396,9 @@ class DFSPHModel(Model):
         else:
             what, value, criterion = f"non-finite position of particle {ids[0]}", math.nan, \
                 "non-finite position"
-        msg = (f"diverged at step {step} (t = {self.time:.6g} s): {what} - lower dfsph.cfl "
-               f"or dfsph.dt_max, or raise dfsph.max_iterations")
+        if code != K.DT_COLLAPSE:
+            advice = "lower dfsph.cfl or dfsph.dt_max, or raise dfsph.max_iterations"
+        msg = f"diverged at step {step} (t = {self.time:.6g} s): {what} - {advice}"
         return Divergence(step, criterion, value, self.h, ids[:1000], msg)
 
     # --- checkpoints ---------------------------------------------------------------------------

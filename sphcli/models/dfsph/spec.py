@@ -124,6 +124,10 @@ def derived_problems(sc: Scenario) -> list[tuple[str, str]]:
     out += speed_problems(sc, speeds, n, float(mass))
     if out:
         return out
+    d = sc.dfsph
+    if d.dt_min is not None and d.dt_min >= d.dt_max:
+        return [("dfsph.dt_min", f"expected a floor below dfsph.dt_max = {fmt(d.dt_max)} s, "
+                 f"got {fmt(d.dt_min)} s")]
     dt = time_step(sc)
     if not (math.isfinite(dt) and dt > 0):
         return [("dfsph.dt_max", f"expected a time step that is finite and above 0, got "

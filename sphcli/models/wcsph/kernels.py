@@ -77,7 +77,8 @@ from sphcli.numerics.sph_kernels import (
 P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_SUPPORT2, P_MASS, P_RHO0, P_B = 0, 1, 2, 3, 4, 5, 6, 7
 P_GAMMA, P_C0, P_ALPHA, P_ETA2, P_GX, P_GY, P_RAMP, P_CFL = 8, 9, 10, 11, 12, 13, 14, 15
 P_DT_FIXED, P_CLAMP, P_MAX_DISP, P_DELTA, P_NU, P_PB = 16, 17, 18, 19, 20, 21
-N_PARAMS = 22
+P_BODY_ZERO_MEAN = 22
+N_PARAMS = 23
 
 # time-step limiters (observable dt_limit)
 LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_FIXED, LIMIT_LAMINAR = 0, 1, 2, 3, 4
@@ -433,6 +434,28 @@ def body_at(body, xi, yi):
             bx += body[r, 4]
             by += body[r, 5]
     return bx, by
+
+
+@njit(cache=True)
+def remove_body_mean(body, px, py, a):
+    """a_i -= (1/n) sum_j b(x_j): the body force then adds no net momentum (equal masses).
+    In a fully periodic box the +F and -F regions of the reverse Poiseuille flow balance only
+    while they hold equal particle counts; their imbalance would drive a mean flow that
+    nothing damps. A sequential sum: the same result for any thread count."""
+    n = a.shape[0]
+    if n == 0:
+        return
+    sx = 0.0
+    sy = 0.0
+    for i in range(n):
+        bx, by = body_at(body, px[i], py[i])
+        sx += bx
+        sy += by
+    mx = sx / n
+    my = sy / n
+    for i in range(n):
+        a[i, 0] -= mx
+        a[i, 1] -= my
 
 
 @njit(cache=True, parallel=True)
@@ -887,6 +910,8 @@ def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_st
         transport_lanes(lanes, x.shape[0], wlanes, xw.shape[0], order, transport, x_tmp, dt)
     forces(kid, lanes, wlanes, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start, wall_start,
            viscous, laminar, wallv, noslip, periodic, body, transport, a)
+    if body is not None and prm[P_BODY_ZERO_MEAN] != 0.0:
+        remove_body_mean(body, lanes[L_X], lanes[L_Y], a)
 
 
 @njit(cache=True)

@@ -268,6 +268,7 @@ def parameter_vector(sc: Scenario, kid: int, h: float, support: float, mass: flo
     prm[K.P_MAX_DISP] = h
     prm[K.P_DELTA] = p.delta
     prm[K.P_NU] = p.viscosity
+    prm[K.P_BODY_ZERO_MEAN] = 1.0 if p.body_force_mean == "removed" else 0.0
     if p.transport_velocity:
         prm[K.P_PB] = (p.background_pressure if p.background_pressure is not None
                        else prm[K.P_B])

@@ -273,6 +273,9 @@ def field_errors(sc: Scenario) -> list[tuple[str, str]]:
         if not (x1 > x0 and y1 > y0):
             out.append((f"sph.body_force.{i}.region", f"expected x1 > x0 and y1 > y0, got "
                         f"{b.region}"))
+    if p.body_force_mean == "removed" and not p.body_force:
+        out.append(("sph.body_force_mean", "expected [[sph.body_force]] regions with "
+                    "sph.body_force_mean = \"removed\" (it removes their net part)"))
     if p.background_pressure is not None and not p.transport_velocity:
         out.append(("sph.background_pressure", "expected sph.transport_velocity = true with "
                     "a background pressure (it acts only through the transport velocity)"))
@@ -743,6 +746,8 @@ class WCSPHSpec(ModelSpec):
             terms.append(f"laminar viscosity nu = {p.viscosity:g} m^2/s")
         if p.transport_velocity:
             terms.append("transport velocity")
+        if p.body_force and p.body_force_mean == "removed":
+            terms.append("body force minus its mean over the particles (no net momentum)")
         return ExportFacts(
             "wcsph", float(sc.simulation.spacing), tuple(p.gravity), 0.0, p.viscosity,
             f"sphcli wcsph: weakly compressible SPH ({p.kernel} kernel, {', '.join(terms)}), "
