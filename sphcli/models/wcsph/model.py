@@ -38,6 +38,7 @@ from sphcli.numerics.sph_kernels import (
     KERNEL_IDS,
     SUPPORT_FACTOR,
     W,
+    laminar_lattice_factor,
     lattice_sum,
     normalisation,
 )
@@ -268,6 +269,8 @@ def parameter_vector(sc: Scenario, kid: int, h: float, support: float, mass: flo
     prm[K.P_MAX_DISP] = h
     prm[K.P_DELTA] = p.delta
     prm[K.P_NU] = p.viscosity
+    if p.laminar_correction == "lattice" and p.viscosity > 0:
+        prm[K.P_NU] /= laminar_lattice_factor(kid, h, sc.simulation.spacing, prm[K.P_ETA2])
     if p.transport_velocity:
         prm[K.P_PB] = (p.background_pressure if p.background_pressure is not None
                        else prm[K.P_B])
@@ -281,6 +284,24 @@ def taylor_green(sc: Scenario, x: np.ndarray) -> np.ndarray:
     w, h = sc.domain.size
     kx, ky = 2.0 * np.pi * x[:, 0] / w, 2.0 * np.pi * x[:, 1] / h
     return np.stack([-u0 * np.cos(kx) * np.sin(ky), u0 * np.sin(kx) * np.cos(ky)], 1)
+
+
+def taylor_green_pressure(sc: Scenario, x: np.ndarray) -> np.ndarray:
+    """The vortex's pressure p = -rho0 U^2/4 (cos(4 pi x / W) + cos(4 pi y / H)) (Taylor &
+    Green 1937; zero mean)."""
+    w, h = sc.domain.size
+    return (-0.25 * sc.sph.rest_density * sc.sph.taylor_green**2
+            * (np.cos(4.0 * np.pi * x[:, 0] / w) + np.cos(4.0 * np.pi * x[:, 1] / h)))
+
+
+def taylor_green_displacement(sc: Scenario, x: np.ndarray, c0: float) -> np.ndarray:
+    """xi = U^2 / (8 c0^2) (W sin(4 pi x / W), H sin(4 pi y / H)) / (2 pi): a summation
+    density rho0 (1 - div xi) = rho0 (1 + p / (rho0 c0^2)) carries the vortex's pressure p
+    (taylor_green_pressure) to first order in the displacement (|xi| ~ 2e-4 L at c0 = 10 U)."""
+    w, h = sc.domain.size
+    s = sc.sph.taylor_green**2 / (8.0 * c0**2) / (2.0 * np.pi)
+    return np.stack([s * w * np.sin(4.0 * np.pi * x[:, 0] / w),
+                     s * h * np.sin(4.0 * np.pi * x[:, 1] / h)], 1)
 
 
 def body_regions(sc: Scenario, offset: np.ndarray):
@@ -442,6 +463,8 @@ class WCSPHModel(Model):
         if p.relax_steps > 0:
             self._relax(p.relax_steps)
         if p.taylor_green > 0:
+            if p.taylor_green_pressure:
+                self._lay_on_taylor_green_pressure()
             self.v += taylor_green(sc, self.x - self.offset)
         self._start()
 
@@ -482,6 +505,21 @@ class WCSPHModel(Model):
         self.step = 0
         if self.transport is not None:
             self.transport[...] = 0.0
+
+    def _lay_on_taylor_green_pressure(self) -> None:
+        """sph.taylor_green_pressure: the vortex's pressure at t = 0 (taylor_green_pressure):
+        summation density through a displacement of the positions whose compression
+        -div xi = p / (rho0 c0^2), continuity density through rho itself."""
+        sc, p = self.scenario, self.scenario.sph
+        x = self.x - self.offset
+        if p.density == "continuity":
+            press = taylor_green_pressure(sc, x)
+            self.rho[:] = p.rest_density * np.power(1.0 + press / self.prm[K.P_B],
+                                                    1.0 / p.gamma)
+            return
+        self.x += taylor_green_displacement(sc, x, self.c0)
+        if self.periodic is not None:
+            wrap_positions(self.x, self.periodic)
 
     def _start(self) -> None:
         self._accelerations(0.0)

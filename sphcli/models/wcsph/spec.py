@@ -276,6 +276,12 @@ def field_errors(sc: Scenario) -> list[tuple[str, str]]:
     if p.background_pressure is not None and not p.transport_velocity:
         out.append(("sph.background_pressure", "expected sph.transport_velocity = true with "
                     "a background pressure (it acts only through the transport velocity)"))
+    if p.taylor_green_pressure and p.taylor_green <= 0:
+        out.append(("sph.taylor_green_pressure", "expected sph.taylor_green > 0 (it lays on "
+                    "that vortex's pressure)"))
+    if p.laminar_correction != "none" and p.viscosity <= 0:
+        out.append(("sph.laminar_correction", "expected sph.viscosity > 0 (it normalises "
+                    "the laminar term)"))
     case = sc.reference.case if sc.reference is not None else None
     if case in ("taylor_green", "reverse_poiseuille"):
         if not all(sc.domain.periodic):
