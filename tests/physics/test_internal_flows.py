@@ -49,7 +49,10 @@ def in_id_order(m: WCSPHModel, arr: np.ndarray) -> np.ndarray:
 def test_transport_velocity_pushes_a_displaced_particle_back():
     """On the lattice a_b = 0 (symmetry); a particle moved 0.3 dx towards its right
     neighbour gets a_b and a pointing back (-x), none along y."""
-    doc = tgv_doc(taylor_green=1.0, position_noise=0.0, relax_steps=0)
+    # summation density (the displaced particle's density pushes it back too) and no
+    # laid-on pressure (its density field would make a_b nonzero on the lattice)
+    doc = tgv_doc(taylor_green=1.0, position_noise=0.0, relax_steps=0, density="summation",
+                  taylor_green_pressure=False)
     m = model(doc)
     on_lattice = np.abs(m.transport).max()
     pos = m.frame([]).position.copy()
