@@ -86,6 +86,8 @@ def test_laminar_correction_divides_nu_by_the_lattice_factor():
      "expected sph.taylor_green > 0"),
     ([("sph.viscosity", 0.0), ("reference", None)], "sph.laminar_correction",
      "expected sph.viscosity > 0"),
+    ([("domain.size", [1.0, 2.0]), ("reference", None)], "sph.taylor_green_pressure",
+     "expected a square box"),
 ])
 def test_keys_without_their_term_name_the_key(sets, key, words):
     doc = tomllib.loads(TGV.read_text())
@@ -94,7 +96,8 @@ def test_keys_without_their_term_name_the_key(sets, key, words):
         if v is None:
             doc.pop(k)
         else:
-            doc["sph"][k.split(".")[1]] = v
+            table, name = k.split(".")
+            doc[table][name] = v
     with pytest.raises(ScenarioError) as err:
         validate_document(doc, "bad.toml")
     msg = str(err.value)

@@ -279,6 +279,9 @@ def field_errors(sc: Scenario) -> list[tuple[str, str]]:
     if p.taylor_green_pressure and p.taylor_green <= 0:
         out.append(("sph.taylor_green_pressure", "expected sph.taylor_green > 0 (it lays on "
                     "that vortex's pressure)"))
+    elif p.taylor_green_pressure and sc.domain.size[0] != sc.domain.size[1]:
+        out.append(("sph.taylor_green_pressure", f"expected a square box (the vortex's "
+                    f"pressure is for W = H), got domain.size = {sc.domain.size}"))
     if p.laminar_correction != "none" and p.viscosity <= 0:
         out.append(("sph.laminar_correction", "expected sph.viscosity > 0 (it normalises "
                     "the laminar term)"))
