@@ -97,7 +97,12 @@ OK, NON_FINITE, DISPLACEMENT = 0, 1, 2
 L_X, L_Y, L_VX, L_VY, L_RHO, L_POR2, L_GX, L_GY = ROW_X, ROW_Y, ROW_VX, ROW_VY, 4, 5, 6, 7
 # transport velocity only: 1 / rho^2 and d = v~ - v (= dt/2 a_b of the drift)
 L_IR2, L_DX, L_DY = 8, 9, 10
-N_LANE_ROWS = 11
+# sph.laminar_correction = "particle" only: g_i, the laminar sum's factor (laminar_factors)
+L_LAP = 11
+N_LANE_ROWS = 12
+# a particle whose laminar factor is below this (a splash, a free surface) is corrected as
+# if it were this: at most 2x the uncorrected term
+MIN_LAMINAR_FACTOR = 0.5
 W_X, W_Y, W_RHO, W_POR2, W_VX, W_VY, W_UX, W_UY, W_IR2 = 0, 1, 2, 3, 4, 5, 6, 7, 8
 N_WALL_ROWS = 9
 # a moving tank's kinematics (motion[0], the array [A_x, A_y, omega]): d(t) = A sin(omega t)
@@ -382,7 +387,7 @@ def _pair_force(kid, pj, ptv, j, pi, coef, viscous, laminar, transport, moving, 
     -(1/rho_i^2 + 1/rho_j^2) (A_i + A_j)/2 . F x_ij, A = rho v (x) (v~ - v) (eq. 8; walls
     A_j = 0). ptv = (1/rho^2, d_x, d_y) rows, d = v~ - v."""
     px, py, pvx, pvy, pux, puy, prho, ppor2 = pj
-    xi, yi, vxi, vyi, rho_i, por2_i, ir2_i, dxi, dyi = pi
+    xi, yi, vxi, vyi, rho_i, por2_i, ir2_i, dxi, dyi, g_i = pi
     inv_h, sigma_d, eta2, visc_coef, nu = coef
     dx = xi - px[j]
     dy = yi - py[j]
@@ -401,6 +406,8 @@ def _pair_force(kid, pj, ptv, j, pi, coef, viscous, laminar, transport, moving, 
     if laminar is not None and (moving or noslip is not None):
         rho_j = prho[j]
         lv = nu * (rho_i + rho_j) / (rho_i * rho_j) * f * r2 / (r2 + eta2)
+        if laminar.shape[0] > 1:  # per-particle factors: 2 / (g_i + g_j), walls 1 / g_i
+            lv *= 2.0 / (g_i + laminar[j]) if moving else 1.0 / g_i
         fx -= lv * (vxi - pux[j])
         fy -= lv * (vyi - puy[j])
     bx = 0.0
@@ -493,7 +500,10 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
         acc_by = np.zeros(LANES)
         for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
             ir2_i, dx_i, dy_i = ptv[0][i], ptv[1][i], ptv[2][i]
-            pi = (px[i], py[i], pvx[i], pvy[i], prho[i], ppor2[i], ir2_i, dx_i, dy_i)
+            g_i = 1.0
+            if laminar is not None and laminar.shape[0] > 1:
+                g_i = laminar[i]
+            pi = (px[i], py[i], pvx[i], pvy[i], prho[i], ppor2[i], ir2_i, dx_i, dy_i, g_i)
             cx, cy = cell_of(px[i], py[i], inv_cell, ncx, ncy)
             for k in range(LANES):
                 acc_x[k] = 0.0
@@ -516,16 +526,16 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
                         continue
                     j0, j1, k0, k1, sx = wrapped_spans(cell_start, gy, cx, reach, ncx, periodic)
                     pa = (px[i], py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i], ir2_i, dx_i,
-                          dy_i)
+                          dy_i, g_i)
                     pb_ = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i], ir2_i,
-                           dx_i, dy_i)
+                           dx_i, dy_i, g_i)
                     _force_span(kid, fluid, ptv, j0, j1, pa, coef, viscous, laminar, transport,
                                 True, None, None, acc_x, acc_y, acc_bx, acc_by)
                     _force_span(kid, fluid, ptv, k0, k1, pb_, coef, viscous, laminar, transport,
                                 True, None, None, acc_x, acc_y, acc_bx, acc_by)
                     j0, j1, k0, k1, sx = wrapped_spans(wall_start, gy, cx, reach, ncx, periodic)
                     pb_ = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i], ir2_i,
-                           dx_i, dy_i)
+                           dx_i, dy_i, g_i)
                     _force_span(kid, walls, wtv, j0, j1, pa, coef, viscous, laminar, transport,
                                 False, wallv, noslip, acc_x, acc_y, acc_bx, acc_by)
                     _force_span(kid, walls, wtv, k0, k1, pb_, coef, viscous, laminar, transport,
@@ -754,6 +764,84 @@ def renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start
             lanes[L_GY, i] = gy_
 
 
+@njit(cache=True, inline="always")
+def _laminar_factor_sum(kid, px, py, prho, j_first, j_last, xi, yi, rho_i, inv_h, sigma_d,
+                        eta2, acc):
+    """acc[k] += (rho_i + rho_j) / (rho_i rho_j) (-F) r^4 / (r^2 + eta2) for the lane-k
+    candidates of one span (laminar_factors; 0 for the particle itself, r = 0)."""
+    for j0 in range(j_first, j_last, LANES):
+        m = j_last - j0
+        ju = np.uint64(j0)
+        for k in range(LANES):
+            jk = ju + np.uint64(k)
+            dx = xi - px[jk]
+            dy = yi - py[jk]
+            r2 = dx * dx + dy * dy
+            f = kernel_slope_over_r(kid, np.sqrt(r2), inv_h, sigma_d)
+            rho_j = prho[jk]
+            w = -(rho_i + rho_j) / (rho_i * rho_j) * f * r2 * r2 / (r2 + eta2)
+            acc[k] += w if k < m else 0.0
+
+
+@njit(cache=True, parallel=True)
+def laminar_factors(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
+                    wall_start, noslip, periodic, g):
+    """g_i = m sum_j (rho_i + rho_j) / (rho_i rho_j) (-F_ij) r^4 / (r^2 + eta2) / 4: the
+    laminar term's sum for v = |x - x_i|^2 over its exact Laplacian 2 d = 4, over the fluid
+    and (with `noslip`) the wall neighbours the term sums over; 1 where the sum is exact,
+    floored at MIN_LAMINAR_FACTOR. The term then weighs a fluid pair by 2 / (g_i + g_j)
+    (symmetric: momentum is kept) and a wall pair by 1 / g_i, so it is exact for quadratic
+    fields whatever the particle distribution (isotropically; the idea of the consistent
+    Laplacians, e.g. Fatehi & Manzari 2011, here as one scalar per particle)."""
+    literally(kid)  # one kernel per specialisation (module docstring)
+    inv_h = prm[P_INV_H]
+    sigma_d = prm[P_SIGMA_D]
+    eta2 = prm[P_ETA2]
+    quarter_m = 0.25 * prm[P_MASS]
+    n = lanes.shape[1] - LANES
+    px = lanes[L_X]
+    py = lanes[L_Y]
+    prho = lanes[L_RHO]
+    wx = wlanes[W_X]
+    wy = wlanes[W_Y]
+    wrho = wlanes[W_RHO]
+    for blk in prange((n + BLOCK - 1) // BLOCK):
+        acc = np.empty(LANES)
+        for i in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
+            xi = px[i]
+            yi = py[i]
+            rho_i = prho[i]
+            cx, cy = cell_of(xi, yi, inv_cell, ncx, ncy)
+            acc[:] = 0.0
+            if periodic is None:
+                for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
+                    j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
+                    _laminar_factor_sum(kid, px, py, prho, j0, j1, xi, yi, rho_i, inv_h,
+                                        sigma_d, eta2, acc)
+                    if noslip is not None:
+                        j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
+                        _laminar_factor_sum(kid, wx, wy, wrho, j0, j1, xi, yi, rho_i, inv_h,
+                                            sigma_d, eta2, acc)
+            else:
+                for oy in range(-reach, reach + 1):
+                    gy, sy, ok = wrapped_row(cy + oy, ncy, periodic)
+                    if not ok:
+                        continue
+                    j0, j1, k0, k1, sx = wrapped_spans(cell_start, gy, cx, reach, ncx, periodic)
+                    _laminar_factor_sum(kid, px, py, prho, j0, j1, xi, yi + sy, rho_i, inv_h,
+                                        sigma_d, eta2, acc)
+                    _laminar_factor_sum(kid, px, py, prho, k0, k1, xi + sx, yi + sy, rho_i,
+                                        inv_h, sigma_d, eta2, acc)
+                    if noslip is not None:
+                        j0, j1, k0, k1, sx = wrapped_spans(wall_start, gy, cx, reach, ncx,
+                                                           periodic)
+                        _laminar_factor_sum(kid, wx, wy, wrho, j0, j1, xi, yi + sy, rho_i,
+                                            inv_h, sigma_d, eta2, acc)
+                        _laminar_factor_sum(kid, wx, wy, wrho, k0, k1, xi + sx, yi + sy,
+                                            rho_i, inv_h, sigma_d, eta2, acc)
+            g[i] = max(quarter_m * lane_total(acc), MIN_LAMINAR_FACTOR)
+
+
 @njit(cache=True, parallel=True)
 def density_lanes(order, rho, tmp, lanes):
     """rho into the cell order of sort_state (slot k <- old index order[k]) and into
@@ -908,6 +996,9 @@ def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_st
                   reach, cell_start, wall_rho, wall_p_over_rho2, wlanes, noslip, periodic)
     if transport is not None:
         transport_lanes(lanes, x.shape[0], wlanes, xw.shape[0], order, transport, x_tmp, dt)
+    if laminar is not None and laminar.shape[0] > 1:
+        laminar_factors(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
+                        wall_start, noslip, periodic, laminar)
     forces(kid, lanes, wlanes, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start, wall_start,
            viscous, laminar, wallv, noslip, periodic, body, transport, a)
     if body is not None and prm[P_BODY_ZERO_MEAN] != 0.0:

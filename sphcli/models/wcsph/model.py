@@ -436,7 +436,12 @@ class WCSPHModel(Model):
         self.diffusion = np.zeros(1) if continuity and p.delta > 0 else None
         self.renorm = (np.zeros(1) if self.diffusion is not None and p.delta_form == "antuono"
                        else None)
-        self.laminar = np.zeros(1) if p.viscosity > 0 else None
+        # the laminar term: None (off), a marker (Morris' sum as it is), or with
+        # laminar_correction = "particle" the lanes row the per-particle factors are written to
+        self.laminar = None
+        if p.viscosity > 0:
+            self.laminar = (self.lanes[K.L_LAP] if p.laminar_correction == "particle"
+                            else np.zeros(1))
         self.wallv = (np.zeros(1) if self.motion is not None or np.any(wv0 != 0.0) else None)
         self.noslip = (np.zeros(1) if self.laminar is not None and p.wall_slip == "no_slip"
                        else None)
