@@ -76,7 +76,8 @@ def pass_times(model: WCSPHModel, repeats: int) -> dict:
         t3 = time.perf_counter()
         K.forces_call(m.kid, m.lanes, m.wlanes, m.prm, gx, gy, m.inv_cell, ncx, ncy, reach,
                  m.cell_start, m.wall_start, m.viscous,
-                 m.laminar, m.wallv, m.noslip, m.periodic, m.body, m.transport, m.a)
+                 m.laminar, m.wallv, m.noslip, m.periodic, m.body, m.transport, m.a,
+                 m.tensile)
         t4 = time.perf_counter()
         K.kick(m.v, m.a, 0.0)
         K.next_dt(m.v, m.a, m.prm, m.chunk_out)

@@ -336,7 +336,7 @@ def wall_pressure(kid, xw, x, v, rho, press, prm, gx, gy_acc, inv_cell, ncx, ncy
 
 @njit(cache=True, inline="always")
 def _force_span(kid, pj, ptv, j_first, j_last, pi, coef, viscous, laminar, transport,
-                moving, wallv, noslip, acc_x, acc_y, acc_bx, acc_by):
+                moving, wallv, noslip, acc_x, acc_y, acc_bx, acc_by, tensile):
     """acc[k] += f_ij (_pair_force) for the lane-k candidates of one span (lanes.py),
     branch-free: the kernel factor is 0 beyond the support and the pair vector is 0 for the
     particle itself. `moving` is False for walls (v_j = 0 unless `wallv`). The Gaussian
@@ -344,7 +344,7 @@ def _force_span(kid, pj, ptv, j_first, j_last, pi, coef, viscous, laminar, trans
     if kid == GAUSSIAN:
         for j in range(j_first, j_last):
             fx, fy, bx, by = _pair_force(kid, pj, ptv, j, pi, coef, viscous, laminar,
-                                         transport, moving, wallv, noslip)
+                                         transport, moving, wallv, noslip, tensile)
             acc_x[0] += fx
             acc_y[0] += fy
             if transport is not None:
@@ -356,7 +356,7 @@ def _force_span(kid, pj, ptv, j_first, j_last, pi, coef, viscous, laminar, trans
         ju = np.uint64(j0)
         for k in range(LANES):
             fx, fy, bx, by = _pair_force(kid, pj, ptv, ju + np.uint64(k), pi, coef, viscous,
-                                         laminar, transport, moving, wallv, noslip)
+                                         laminar, transport, moving, wallv, noslip, tensile)
             acc_x[k] += fx if k < m else 0.0
             acc_y[k] += fy if k < m else 0.0
             if transport is not None:
@@ -366,7 +366,7 @@ def _force_span(kid, pj, ptv, j_first, j_last, pi, coef, viscous, laminar, trans
 
 @njit(cache=True, inline="always")
 def _pair_force(kid, pj, ptv, j, pi, coef, viscous, laminar, transport, moving, wallv,
-                noslip):
+                noslip, tensile):
     """f_ij of one pair (a_i = g - m sum_j f_ij), F = (dW/dr) / r, x_ij = x_i - x_j,
     v_ij = v_i - v_j:
         f_ij = (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) F x_ij
@@ -379,7 +379,10 @@ def _pair_force(kid, pj, ptv, j, pi, coef, viscous, laminar, transport, moving, 
     also b_ij = (1/rho_i^2 + 1/rho_j^2) F x_ij (a_b,i = -p_b m sum_j b_ij, Adami et al. 2013
     eq. 13), else (bx, by) = 0, and in f_ij the stress of the transport velocity,
     -(1/rho_i^2 + 1/rho_j^2) (A_i + A_j)/2 . F x_ij, A = rho v (x) (v~ - v) (eq. 8; walls
-    A_j = 0). ptv = (1/rho^2, d_x, d_y) rows, d = v~ - v."""
+    A_j = 0). ptv = (1/rho^2, d_x, d_y) rows, d = v~ - v. With `tensile` = [eps, 1 / W(dx),
+    sigma] Monaghan 2000's artificial pressure R_ij (W_ij / W(dx))^4 is added to the pressure
+    term, R_ij = eps (|p_i|/rho_i^2 + |p_j|/rho_j^2) (Monaghan 2000 eq. 4.7 and sec. 5;
+    Gray, Monaghan & Swift 2001 take eps 0.01 for positive pressures)."""
     px, py, pvx, pvy, pux, puy, prho, ppor2 = pj
     xi, yi, vxi, vyi, rho_i, por2_i, ir2_i, dxi, dyi = pi
     inv_h, sigma_d, eta2, visc_coef, nu = coef
@@ -388,6 +391,10 @@ def _pair_force(kid, pj, ptv, j, pi, coef, viscous, laminar, transport, moving, 
     r2 = dx * dx + dy * dy
     f = kernel_slope_over_r(kid, np.sqrt(r2), inv_h, sigma_d)
     term = por2_i + ppor2[j]
+    if tensile is not None:
+        fw = kernel_value(kid, np.sqrt(r2), inv_h, tensile[2]) * tensile[1]
+        fw *= fw
+        term += tensile[0] * (abs(por2_i) + abs(ppor2[j])) * fw * fw
     if viscous is not None:
         if moving or wallv is not None:
             vdotr = (vxi - pvx[j]) * dx + (vyi - pvy[j]) * dy
@@ -437,12 +444,14 @@ def body_at(body, xi, yi):
 
 @njit(cache=True, parallel=True)
 def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_start,
-           wall_start, viscous, laminar, wallv, noslip, periodic, body, transport, a):
+           wall_start, viscous, laminar, wallv, noslip, periodic, body, transport, a,
+           tensile):
     """a_i = g + b(x_i) - m sum_j f_ij (_pair_force) over fluid and wall neighbours (walls
     with the prescribed velocity with `wallv`, in the laminar term with `noslip`; minimum
     image across the periodic sides unless `periodic` is None; b the body-force regions,
     None: none); with `transport` (an (n, 2) array, else None) also the background-pressure
-    acceleration transport_i = -p_b m sum_j b_ij."""
+    acceleration transport_i = -p_b m sum_j b_ij; `tensile` (None: off) Monaghan 2000's
+    artificial pressure (_pair_force)."""
     literally(kid)  # one kernel per specialisation (module docstring)
     coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_ETA2], 2.0 * prm[P_ALPHA] * prm[P_C0] * prm[P_H],
             prm[P_NU])
@@ -482,10 +491,10 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
                 for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
                     j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
                     _force_span(kid, fluid, ptv, j0, j1, pi, coef, viscous, laminar, transport,
-                                True, None, None, acc_x, acc_y, acc_bx, acc_by)
+                                True, None, None, acc_x, acc_y, acc_bx, acc_by, tensile)
                     j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
                     _force_span(kid, walls, wtv, j0, j1, pi, coef, viscous, laminar, transport,
-                                False, wallv, noslip, acc_x, acc_y, acc_bx, acc_by)
+                                False, wallv, noslip, acc_x, acc_y, acc_bx, acc_by, tensile)
             else:
                 for oy in range(-reach, reach + 1):
                     gy, sy, ok = wrapped_row(cy + oy, ncy, periodic)
@@ -497,16 +506,16 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
                     pb_ = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i], ir2_i,
                            dx_i, dy_i)
                     _force_span(kid, fluid, ptv, j0, j1, pa, coef, viscous, laminar, transport,
-                                True, None, None, acc_x, acc_y, acc_bx, acc_by)
+                                True, None, None, acc_x, acc_y, acc_bx, acc_by, tensile)
                     _force_span(kid, fluid, ptv, k0, k1, pb_, coef, viscous, laminar, transport,
-                                True, None, None, acc_x, acc_y, acc_bx, acc_by)
+                                True, None, None, acc_x, acc_y, acc_bx, acc_by, tensile)
                     j0, j1, k0, k1, sx = wrapped_spans(wall_start, gy, cx, reach, ncx, periodic)
                     pb_ = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], ppor2[i], ir2_i,
                            dx_i, dy_i)
                     _force_span(kid, walls, wtv, j0, j1, pa, coef, viscous, laminar, transport,
-                                False, wallv, noslip, acc_x, acc_y, acc_bx, acc_by)
+                                False, wallv, noslip, acc_x, acc_y, acc_bx, acc_by, tensile)
                     _force_span(kid, walls, wtv, k0, k1, pb_, coef, viscous, laminar, transport,
-                                False, wallv, noslip, acc_x, acc_y, acc_bx, acc_by)
+                                False, wallv, noslip, acc_x, acc_y, acc_bx, acc_by, tensile)
             ax = gx - mass * lane_total(acc_x)
             ay = gy_acc - mass * lane_total(acc_y)
             if body is not None:
@@ -545,14 +554,16 @@ def transport_lanes(lanes, n, wlanes, n_walls, order, transport, tmp, dt):
 
 @njit(cache=True, inline="always")
 def _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, diffusion,
-               renorm, moving, wallv, acc):
+               renorm, hydro, moving, wallv, acc):
     """acc[k] += F / rho_j (rho_i v_ij.x_ij - dcoef (2 (rho_j - rho_i)
     + (<grad rho>_i + <grad rho>_j).x_ij)) for the lane-k candidates of one span; the
     diffusion for fluid pairs only, the gradients only with `renorm` (without: Molteni &
-    Colagrossi's form); walls (moving False) have v_j = 0, or the prescribed wall velocity
+    Colagrossi's form); with `hydro` rho_j - rho_i less its hydrostatic part
+    rho0 ((1 + (rho0 / B) g.x_ji)^(1/gamma) - 1) (Fourtakas et al. 2019 eq. 13; hg = (rho0 /
+    B) g in coef); walls (moving False) have v_j = 0, or the prescribed wall velocity
     with `wallv`. The Gaussian sums one by one into lane 0."""
     xi, yi, vxi, vyi, rho_i, gxi, gyi = pi
-    inv_h, sigma_d, dcoef = coef
+    inv_h, sigma_d, dcoef, hgx, hgy, rho0, inv_gamma = coef
     width = LANES
     if kid == GAUSSIAN:  # pruned at compile time (kid is a literal): width stays a constant
         width = 1
@@ -570,6 +581,8 @@ def _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, 
                 s = rho_i * (vxi * dx + vyi * dy)
             if diffusion is not None and moving:
                 dif = 2.0 * (prho[jk] - rho_i)
+                if hydro is not None:  # x_ji = -(dx, dy)
+                    dif -= 2.0 * rho0 * ((1.0 - hgx * dx - hgy * dy) ** inv_gamma - 1.0)
                 if renorm is not None:
                     dif += (gxi + pgx[jk]) * dx + (gyi + pgy[jk]) * dy
                 s -= dcoef * dif
@@ -579,15 +592,18 @@ def _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j_first, j_last, pi, coef, 
 
 @njit(cache=True, parallel=True)
 def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
-                       wall_start, diffusion, renorm, wallv, periodic, dt, rho, drho, press,
-                       p_over_rho2):
+                       wall_start, diffusion, renorm, hydro, gx, gy, wallv, periodic, dt, rho,
+                       drho, press, p_over_rho2):
     """drho_i/dt = m sum_j F / rho_j (rho_i v_ij.x_ij - delta h c0 psi-term) over fluid and
     wall j (_drho_sum; Monaghan 1992 eq. 2.9 with the delta-SPH diffusion), from the
     step's drifted positions and half-step velocities and the densities in lanes (rho_n);
     then rho_n+1 = rho_n + dt drho (the density drifts like the position: a leapfrog for
-    the (v, rho) pair), its Tait pressure and p / rho^2, also into `lanes`."""
+    the (v, rho) pair), its Tait pressure and p / rho^2, also into `lanes`. (gx, gy): the
+    gravity the hydrostatic part of the diffusion (`hydro`) is taken under."""
     literally(kid)  # one kernel per specialisation (module docstring)
-    coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_DELTA] * prm[P_H] * prm[P_C0])
+    kh = prm[P_RHO0] / prm[P_B]
+    coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_DELTA] * prm[P_H] * prm[P_C0], kh * gx,
+            kh * gy, prm[P_RHO0], 1.0 / prm[P_GAMMA])
     mass = prm[P_MASS]
     rho0 = prm[P_RHO0]
     b = prm[P_B]
@@ -617,10 +633,10 @@ def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_
                 for gy in range(max(cy - reach, 0), min(cy + reach + 1, ncy)):
                     j0, j1 = row_span(cell_start, gy, cx, reach, ncx)
                     _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j0, j1, pi, coef,
-                              diffusion, renorm, True, None, acc)
+                              diffusion, renorm, hydro, True, None, acc)
                     j0, j1 = row_span(wall_start, gy, cx, reach, ncx)
                     _drho_sum(kid, wx, wy, wvx, wvy, wrho, wx, wy, j0, j1, pi, coef,
-                              diffusion, renorm, False, wallv, acc)
+                              diffusion, renorm, hydro, False, wallv, acc)
             else:
                 for oy in range(-reach, reach + 1):
                     gy, sy, ok = wrapped_row(cy + oy, ncy, periodic)
@@ -630,15 +646,15 @@ def continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_
                     pa = (px[i], py[i] + sy, pvx[i], pvy[i], prho[i], pgx[i], pgy[i])
                     pb = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], pgx[i], pgy[i])
                     _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, j0, j1, pa, coef,
-                              diffusion, renorm, True, None, acc)
+                              diffusion, renorm, hydro, True, None, acc)
                     _drho_sum(kid, px, py, pvx, pvy, prho, pgx, pgy, k0, k1, pb, coef,
-                              diffusion, renorm, True, None, acc)
+                              diffusion, renorm, hydro, True, None, acc)
                     j0, j1, k0, k1, sx = wrapped_spans(wall_start, gy, cx, reach, ncx, periodic)
                     pb = (px[i] + sx, py[i] + sy, pvx[i], pvy[i], prho[i], pgx[i], pgy[i])
                     _drho_sum(kid, wx, wy, wvx, wvy, wrho, wx, wy, j0, j1, pa, coef,
-                              diffusion, renorm, False, wallv, acc)
+                              diffusion, renorm, hydro, False, wallv, acc)
                     _drho_sum(kid, wx, wy, wvx, wvy, wrho, wx, wy, k0, k1, pb, coef,
-                              diffusion, renorm, False, wallv, acc)
+                              diffusion, renorm, hydro, False, wallv, acc)
             d = mass * lane_total(acc)
             drho[i] = d
             rho[i] = prho[i] + dt * d
@@ -852,8 +868,8 @@ def place_walls(motion, t, xw, wlanes, inv_cell, ncx, ncy, wall_start):
 def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start,
                   x_tmp, v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp,
                   press, p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity,
-                  diffusion, renorm, laminar, wallv, noslip, motion, periodic, body, transport,
-                  t, dt, a):
+                  diffusion, renorm, hydro, tensile, laminar, wallv, noslip, motion, periodic,
+                  body, transport, t, dt, a):
     """Sort the fluid into the grid (and, a moving tank (`motion`), place the walls at
     time t), then the density (summation; or with `continuity` rho += dt drho/dt,
     delta-SPH diffusion and the renormalised gradient as given), the wall pressure and the
@@ -868,6 +884,7 @@ def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_st
         awx, awy = place_walls(motion, t, xw, wlanes, inv_cell, ncx, ncy, wall_start)
     sort_state(x, v, ids, inv_cell, ncx, ncy, keys, order, cell_start, x_tmp, v_tmp, ids_tmp)
     fill_lanes(x, v, lanes)
+    gx, gy = gravity_at(prm, t)
     if continuity is None:
         density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start, wall_start,
                 rho, press, p_over_rho2, periodic)
@@ -877,24 +894,23 @@ def accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_st
             renormalised_gradient(kid, lanes, prm, inv_cell, ncx, ncy, reach, cell_start,
                                   periodic)
         continuity_density(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_start,
-                           wall_start, diffusion, renorm, wallv, periodic, dt, rho, drho,
-                           press, p_over_rho2)
-    gx, gy = gravity_at(prm, t)
+                           wall_start, diffusion, renorm, hydro, gx - awx, gy - awy, wallv,
+                           periodic, dt, rho, drho, press, p_over_rho2)
     # Adami 2012 eq. 27: the walls' pressure sees g - a_w
     wall_pressure(kid, xw, x, v, rho, press, prm, gx - awx, gy - awy, inv_cell, ncx, ncy,
                   reach, cell_start, wall_rho, wall_p_over_rho2, wlanes, noslip, periodic)
     if transport is not None:
         transport_lanes(lanes, x.shape[0], wlanes, xw.shape[0], order, transport, x_tmp, dt)
     forces(kid, lanes, wlanes, prm, gx, gy, inv_cell, ncx, ncy, reach, cell_start, wall_start,
-           viscous, laminar, wallv, noslip, periodic, body, transport, a)
+           viscous, laminar, wallv, noslip, periodic, body, transport, a, tensile)
 
 
 @njit(cache=True)
 def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
             v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp, press,
             p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity, diffusion, renorm,
-            laminar, wallv, noslip, motion, periodic, body, transport, clock, max_steps, t_stop,
-            flag, chunk_out):
+            hydro, tensile, laminar, wallv, noslip, motion, periodic, body, transport, clock,
+            max_steps, t_stop, flag, chunk_out):
     """Up to `max_steps` leapfrog steps, the last one shortened to land on t_stop exactly.
 
     clock = [t, dt_next, limiter, dt_last] (float64) is read and updated. Returns
@@ -920,8 +936,8 @@ def advance(kid, x, v, a, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start
         accelerations(kid, x, v, ids, xw, prm, grid_i, inv_cell, cell_start, wall_start, x_tmp,
                       v_tmp, ids_tmp, keys, order, lanes, wlanes, rho, drho, rho_tmp, press,
                       p_over_rho2, wall_rho, wall_p_over_rho2, viscous, continuity, diffusion,
-                      renorm, laminar, wallv, noslip, motion, periodic, body, transport, t, dt,
-                      a)
+                      renorm, hydro, tensile, laminar, wallv, noslip, motion, periodic, body,
+                      transport, t, dt, a)
         kick(v, a, dt)
         clock[0] = t
         clock[3] = dt

@@ -300,15 +300,28 @@ def position_noise(sc: Scenario, x: np.ndarray) -> np.ndarray:
     return x + rng.normal(0.0, sigma, x.shape)
 
 
+def hydrostatic_lift(y: np.ndarray, y0: float, top: float, rho0: float, g: float, b: float,
+                     gamma: float) -> np.ndarray:
+    """Heights y of a column [y0, top] at rest at rho0 moved to its hydrostatic
+    compression, y' = y0 + int_y0^y rho0 / rho(s) ds with rho = rho0 (rho0 g (top - s) / B +
+    1)^(1/gamma) (mass per column kept); above the top shifted by the column's whole
+    shortening, below y0 unchanged."""
+    s = np.linspace(y0, top, 4097)
+    inv = (rho0 * g * (top - s) / b + 1.0) ** (-1.0 / gamma)
+    lift = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(s))])
+    out = np.where(y <= top, y0 + np.interp(y, s, lift), y - (top - y0 - lift[-1]))
+    return np.where(y < y0, y, out)
+
+
 def hydrostatic_start(sc: Scenario, x: np.ndarray, c0: float, block: np.ndarray,
                       g0: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     """The continuity density's start, a column at rest in equilibrium: (x, rho) with
     p = rho0 max(-g_y(0), 0) (top - y) the weight above a lattice site at height y of its
     block [x0, y0, x1, top], rho = rho0 (p / B + 1)^(1/gamma), and the lattice compressed
-    vertically to match, y' = y0 + int_y0^y rho0 / rho(s) ds (mass per column kept: the
-    volume m / rho of every particle is its share of the column; a density raised without
-    moving the particles steepened the profile by 1.2 % at dx = 0.04, measured). With
-    g(0) = 0 (a gravity ramp) it is the lattice at rho0."""
+    vertically to match (hydrostatic_lift: the volume m / rho of every particle is its
+    share of the column; a density raised without moving the particles steepened the
+    profile by 1.2 % at dx = 0.04, measured). With g(0) = 0 (a gravity ramp) it is the
+    lattice at rho0."""
     p = sc.sph
     rho0 = p.rest_density
     b = rho0 * c0**2 / p.gamma
@@ -320,13 +333,52 @@ def hydrostatic_start(sc: Scenario, x: np.ndarray, c0: float, block: np.ndarray,
     for k, bl in enumerate(sc.fluid):
         y0, top = bl.region[1], bl.region[3]
         mine = block == k
-        s = np.linspace(y0, top, 4097)
-        inv = (rho0 * g * (top - s) / b + 1.0) ** (-1.0 / p.gamma)
-        lift = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(s))])
         y = x[mine, 1]
-        x[mine, 1] = y0 + np.interp(y, s, lift)
+        x[mine, 1] = hydrostatic_lift(y, y0, top, rho0, g, b, p.gamma)
         rho[mine] = rho0 * (rho0 * g * np.maximum(top - y, 0.0) / b + 1.0) ** (1.0 / p.gamma)
     return x, rho
+
+
+def hydrostatic_side_walls(sc: Scenario, xw: np.ndarray, side: np.ndarray, c0: float
+                           ) -> np.ndarray:
+    """sph.wall_rows = "hydrostatic": the rows of the left and right walls put level with
+    the rows of the fluid block that touches that side, at rest under the full gravity: row k
+    of the side (walls.py spaces them H / round(H / dx), not dx, when the box height H is no
+    multiple of dx) at the block's lattice height y0 + (k + 1/2) dx (shifted by whole dx to
+    start above the floor), then hydrostatic_lift. A fluid particle offset by delta from the
+    wall rows feels the tangential force -(p_i/rho_i^2 + p_w/rho_w^2) m sum_w dW/dy of the
+    wall lattice (Adami 2012's walls), 0 only at delta = 0 (m / rho0 dx sum_w dW/dy = 1.5e-3
+    at delta = 0.05 dx for the cubic at 1.3 dx, 1.2e-5 for Wendland at 2 dx;
+    docs/validation.md)."""
+    p = sc.sph
+    rho0 = p.rest_density
+    b = rho0 * c0**2 / p.gamma
+    g = max(-p.gravity[1], 0.0)
+    dx = sc.simulation.spacing
+    width, height = sc.domain.size
+    ds = height / max(1, int(round(height / dx)))  # walls._along's row spacing
+    xw = xw.copy()
+    for name, edge, k in (("left", 0.0, 0), ("right", width, 2)):
+        mine = side == SIDES.index(name)
+        for bl in sc.fluid:
+            if abs(bl.region[k] - edge) < 1e-9 * max(1.0, width):
+                y0, top = bl.region[1], bl.region[3]
+                row = np.rint(xw[mine, 1] / ds - 0.5)
+                phase = y0 - np.floor(y0 / dx + 1e-9) * dx
+                y = phase + (row + 0.5) * dx
+                if g > 0.0:
+                    y = hydrostatic_lift(y, y0, top, rho0, g, b, p.gamma)
+                xw[mine, 1] = y
+                break
+    return xw
+    for name, edge, k in (("left", 0.0, 0), ("right", width, 2)):
+        mine = side == SIDES.index(name)
+        for bl in sc.fluid:
+            if abs(bl.region[k] - edge) < 1e-9 * max(1.0, width):
+                xw[mine, 1] = hydrostatic_lift(xw[mine, 1], bl.region[1], bl.region[3], rho0,
+                                               g, b, p.gamma)
+                break
+    return xw
 
 
 class WCSPHModel(Model):
@@ -366,6 +418,8 @@ class WCSPHModel(Model):
         if p.density == "continuity":
             g0 = (p.gravity[0], p.gravity[1] * (0.0 if p.gravity_ramp > 0 else 1.0))
             x, rho_start = hydrostatic_start(sc, x, self.c0, block, g0)
+        if p.wall_rows == "hydrostatic":
+            xw = hydrostatic_side_walls(sc, xw, side, self.c0)
         if p.position_noise > 0:
             x = position_noise(sc, x)
         self.x = np.ascontiguousarray(x + self.offset)
@@ -414,6 +468,14 @@ class WCSPHModel(Model):
         self.diffusion = np.zeros(1) if continuity and p.delta > 0 else None
         self.renorm = (np.zeros(1) if self.diffusion is not None and p.delta_form == "antuono"
                        else None)
+        self.hydro = (np.zeros(1) if self.diffusion is not None and p.delta_form == "fourtakas"
+                      else None)
+        # Monaghan 2000's artificial pressure: [eps, 1 / W(dx), sigma] (None: off)
+        self.tensile = None
+        if p.artificial_pressure > 0:
+            sig = normalisation(self.kid, self.h)[0]
+            w_dx = float(W(self.kid, np.array([dx]), self.h)[0])
+            self.tensile = np.array([p.artificial_pressure, 1.0 / w_dx, sig])
         self.laminar = np.zeros(1) if p.viscosity > 0 else None
         self.wallv = (np.zeros(1) if self.motion is not None or np.any(wv0 != 0.0) else None)
         self.noslip = (np.zeros(1) if self.laminar is not None and p.wall_slip == "no_slip"
@@ -495,8 +557,9 @@ class WCSPHModel(Model):
                         self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes,
                         self.rho, self.drho, self.rho_tmp, self.press, self.p_over_rho2,
                         self.wall_rho, self.wall_p_over_rho2, self.viscous, self.continuity,
-                        self.diffusion, self.renorm, self.laminar, self.wallv, self.noslip,
-                        self.motion, self.periodic, self.body, self.transport, t, 0.0, self.a)
+                        self.diffusion, self.renorm, self.hydro, self.tensile, self.laminar,
+                        self.wallv, self.noslip, self.motion, self.periodic, self.body, self.transport, t,
+                        0.0, self.a)
 
     # --- the driver's interface ------------------------------------------------------------
     @property
@@ -574,7 +637,7 @@ class WCSPHModel(Model):
             self.ids_tmp, self.keys, self.order, self.lanes, self.wlanes, self.rho,
             self.drho, self.rho_tmp, self.press, self.p_over_rho2, self.wall_rho,
             self.wall_p_over_rho2, self.viscous, self.continuity, self.diffusion, self.renorm,
-            self.laminar, self.wallv, self.noslip, self.motion, self.periodic, self.body,
+            self.hydro, self.tensile, self.laminar, self.wallv, self.noslip, self.motion, self.periodic, self.body,
             self.transport, self.clock, n_steps, self._next_output_time(), self.flag,
             self.chunk_out)
         self.step += int(done)

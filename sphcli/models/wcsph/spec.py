@@ -69,8 +69,11 @@ KERNEL_FACTOR = {"gaussian": 3.3}
 # with Molteni delta 1.47e6, with Antuono delta 0.98e6; laminar viscosity 1.42e6)
 # shifting (2026-12-18, 1 thread, loaded machine): the cubic tank at dx 0.04 1.31e5 vs
 # 2.21e5 particle-steps/s, the dam break at dx 0.04 1.24e5 vs 2.47e5
-TERM_FACTOR = {"continuity": 1.16, "molteni": 1.32, "antuono": 2.0, "laminar": 1.36,
-               "transport": 1.15, "shifting": 1.8}
+# fourtakas and artificial_pressure (2026-12-18) are not measured: taken as Molteni's pass
+# (plus a pow per pair) and one kernel value per pair in the force pass
+TERM_FACTOR = {"continuity": 1.16, "molteni": 1.32, "fourtakas": 1.32, "antuono": 2.0,
+               "laminar": 1.36, "transport": 1.15, "shifting": 1.8,
+               "artificial_pressure": 1.1}
 
 
 def term_factor(p: SPH) -> float:
@@ -84,6 +87,8 @@ def term_factor(p: SPH) -> float:
         f *= TERM_FACTOR["transport"]
     if p.shifting != "none":
         f *= TERM_FACTOR["shifting"]
+    if p.artificial_pressure > 0:
+        f *= TERM_FACTOR["artificial_pressure"]
     return f
 DENSITY_RANGE = 0.05  # live colour range of density: rho0 (1 -+ this)
 
