@@ -22,10 +22,14 @@ RPF = ROOT / "scenarios" / "validation" / "reverse_poiseuille.toml"
 
 
 def rpf_model(**sph) -> WCSPHModel:
+    """The reverse Poiseuille scene at dx = 0.05 (20 x 40 particles), its scenario as m.sc."""
     doc = tomllib.loads(RPF.read_text())
     doc["simulation"].update(spacing=0.05)
     doc["sph"].update(sph)
-    return WCSPHModel(validate_document(doc, "rpf").scenario)
+    sc = validate_document(doc, "rpf").scenario
+    m = WCSPHModel(sc)
+    m.sc = sc
+    return m
 
 
 def naive_factors(m: WCSPHModel) -> np.ndarray:

@@ -65,7 +65,10 @@ def ten_times(path: Path) -> tuple[list[str], float, str]:
 # t = 0 (the cubic at 1.3 dx is exact on the lattice), 1.001 at 5 s and 0.983-0.984 from 10 s
 # to 100 s (docs/validation.md, the 10x runs), so the flow runs 1 / 0.984 - 1 = 1.6 %
 # fast. The last tenth's 0.8655 exceeds [T, 2T]'s 0.8635 by 0.23 %. Not heating (it
-# plateaus), but the check does not pass: kept as a strict xfail.
+# plateaus), but the check does not pass: kept as a strict xfail. The per-particle laminar
+# normalisation (sph.laminar_correction = "particle") brings the profile's amplitude to 1.003
+# from t = 25 s but it too rises after [T, 2T] (0.990 there), with more noise (worst row
+# 1.8-3.3 %): not taken (docs/validation.md).
 KNOWN_FAILURES = {"validation/reverse_poiseuille.toml": (
     "the flow settles 2.0-2.4 % fast after the lattice disorders (kinetic energy 0.8655 over "
     "the last tenth against 0.8635 over [T, 2T]; comment above)")}
