@@ -1,7 +1,7 @@
 """sph.laminar_correction = "particle": the per-particle factor g_i of the laminar term
-against a naive all-pairs sum, 1 on the lattice up to the lattice factor, and the corrected
-term exact for a quadratic velocity field on a disordered distribution (the periodic solver:
-`make validate`)."""
+against a naive all-pairs sum and equal to the lattice factor on the lattice, and the
+corrected term closer to the Laplacian of a quadratic velocity field on a disordered
+distribution (the periodic solver: `make validate`)."""
 
 from __future__ import annotations
 

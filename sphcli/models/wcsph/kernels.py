@@ -806,9 +806,9 @@ def laminar_factors(kid, lanes, wlanes, prm, inv_cell, ncx, ncy, reach, cell_sta
     laminar term's sum for v = |x - x_i|^2 over its exact Laplacian 2 d = 4, over the fluid
     and (with `noslip`) the wall neighbours the term sums over; 1 where the sum is exact,
     floored at MIN_LAMINAR_FACTOR. The term then weighs a fluid pair by 2 / (g_i + g_j)
-    (symmetric: momentum is kept) and a wall pair by 1 / g_i, so it is exact for quadratic
-    fields whatever the particle distribution (isotropically; the idea of the consistent
-    Laplacians, e.g. Fatehi & Manzari 2011, here as one scalar per particle)."""
+    (symmetric: momentum is kept) and a wall pair by 1 / g_i, which removes the isotropic
+    part of the operator's error on any particle distribution (the idea of the consistent
+    Laplacians, e.g. Fatehi & Manzari 2011, reduced to one scalar per particle)."""
     literally(kid)  # one kernel per specialisation (module docstring)
     inv_h = prm[P_INV_H]
     sigma_d = prm[P_SIGMA_D]
