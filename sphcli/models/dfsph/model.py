@@ -378,6 +378,7 @@ class DFSPHModel(Model):
         code = int(self.flag[slots].min())
         slots = slots[self.flag[slots] == code]
         ids = np.sort(self.ids[slots]).tolist()
+        advice = "lower dfsph.cfl or dfsph.dt_max, or raise dfsph.max_iterations"
         if code == K.DT_COLLAPSE:
             speed = np.hypot(self.v[slots, 0], self.v[slots, 1])
             value = float(speed.max())
@@ -396,8 +397,6 @@ class DFSPHModel(Model):
         else:
             what, value, criterion = f"non-finite position of particle {ids[0]}", math.nan, \
                 "non-finite position"
-        if code != K.DT_COLLAPSE:
-            advice = "lower dfsph.cfl or dfsph.dt_max, or raise dfsph.max_iterations"
         msg = f"diverged at step {step} (t = {self.time:.6g} s): {what} - {advice}"
         return Divergence(step, criterion, value, self.h, ids[:1000], msg)
 
