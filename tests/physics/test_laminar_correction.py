@@ -22,9 +22,11 @@ RPF = ROOT / "scenarios" / "validation" / "reverse_poiseuille.toml"
 
 
 def rpf_model(**sph) -> WCSPHModel:
-    """The reverse Poiseuille scene at dx = 0.05 (20 x 40 particles), its scenario as m.sc."""
+    """The reverse Poiseuille scene at dx = 0.05 (20 x 40 particles) with the cubic spline at
+    1.3 dx (the figures below were measured with it), its scenario as m.sc."""
     doc = tomllib.loads(RPF.read_text())
     doc["simulation"].update(spacing=0.05)
+    doc["sph"].update(kernel="cubic", laminar_correction="none")
     doc["sph"].update(sph)
     sc = validate_document(doc, "rpf").scenario
     m = WCSPHModel(sc)
@@ -59,7 +61,7 @@ def naive_factors(m: WCSPHModel) -> np.ndarray:
 def test_particle_factors_match_the_naive_sum_and_the_lattice_factor():
     on_lattice = rpf_model(laminar_correction="particle", position_noise=0.0, relax_steps=0)
     g = on_lattice.lanes[K.L_LAP][:on_lattice.n]
-    expected = laminar_lattice_factor(KERNEL_IDS["cubic"], on_lattice.h, 0.05,
+    expected = laminar_lattice_factor(KERNEL_IDS[on_lattice.sc.sph.kernel], on_lattice.h, 0.05,
                                       0.01 * on_lattice.h ** 2)
     np.testing.assert_allclose(g, expected, rtol=1e-9)
     noisy = rpf_model(laminar_correction="particle", position_noise=0.2, relax_steps=0)

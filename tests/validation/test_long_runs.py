@@ -11,8 +11,9 @@ Heating, per model:
   (exit 3), which the exit code checks;
 - otherwise (wcsph, dfsph: dissipative, no conserved observable) the kinetic energy of the
   last tenth of the run must stay at or below the largest kinetic energy of the stretch just
-  after the default length ([T, 2T]): a settling or sloshing liquid loses energy, one that
-  heats gains it. A scene that starts at rest and stays at rest passes when both are small.
+  after the default length ([T, 2T]), give or take PLATEAU_NOISE of it: a settling or
+  sloshing liquid loses energy, one that heats gains it, a driven flow at its steady state
+  holds it. A scene that starts at rest and stays at rest passes when both are small.
 
 scenarios/thesis_exact.toml is left out: it is the thesis's step with one sub-step and is
 documented as unstable (it diverges in a few steps, tests/cli/test_heating.py). Sweep files
@@ -52,26 +53,14 @@ def ten_times(path: Path) -> tuple[list[str], float, str]:
     return ["--steps", str(10 * sim["steps"])], float(sim["steps"]), "step"
 
 
-# reverse_poiseuille.toml. Measured 2026-12-18 (branch tgv, 100 s, 1 thread): the region body
-# force (+F above y = 1, -F below) of the fully periodic box summed to zero only while the
-# halves held equal particle counts (1593 against 1607 from t = 15 s): a net -0.0044 m/s^2
-# drove a mean flow (-0.089 m/s by 30 s) and the kinetic energy of the last tenth to 1.021
-# against 0.8665 over [10, 20] s. The scene now removes the body force's mean
-# (sph.body_force_mean = "removed"; main, 2026-12-18, 100 s): the mean flow stays below 1e-6
-# m/s, but the flow still settles 2.0-2.4 % fast from t = 20 s (rpf_error 1.03 % at 10 s;
-# kinetic energy 0.8486 at 10 s, 0.8635 at 20 s, a plateau of 0.8644-0.8655 over [50, 100]
-# s against 0.833 for the exact profile) as the particles leave their lattice: the laminar
-# term's sum for u = y^2 over its exact Laplacian, on the run's own positions, is 0.9999 at
-# t = 0 (the cubic at 1.3 dx is exact on the lattice), 1.001 at 5 s and 0.983-0.984 from 10 s
-# to 100 s (docs/validation.md, the 10x runs), so the flow runs 1 / 0.984 - 1 = 1.6 %
-# fast. The last tenth's 0.8655 exceeds [T, 2T]'s 0.8635 by 0.23 %. Not heating (it
-# plateaus), but the check does not pass: kept as a strict xfail. The per-particle laminar
-# normalisation (sph.laminar_correction = "particle") brings the profile's amplitude to 1.003
-# from t = 25 s but it too rises after [T, 2T] (0.990 there), with more noise (worst row
-# 1.8-3.3 %): not taken (docs/validation.md).
-KNOWN_FAILURES = {"validation/reverse_poiseuille.toml": (
-    "the flow settles 2.0-2.4 % fast after the lattice disorders (kinetic energy 0.8655 over "
-    "the last tenth against 0.8635 over [T, 2T]; comment above)")}
+# A driven flow at its steady state (reverse_poiseuille.toml) holds a plateau whose sound
+# waves make the kinetic energy of any stretch fluctuate: two stretches' maxima then differ by
+# chance. Measured 2026-12-18 on the reverse Poiseuille flow at 10x (100 s): 0.825453 over
+# [T, 2T], 0.825454 over the last tenth (1.2e-6 of it), peak to peak 1.5e-4 over [20, 100] s.
+# 1e-4 of [T, 2T]'s maximum lets that pass; what heating means here is 20x more (the scene
+# with the cubic spline, whose lattice paired up: 0.8655 against 0.8635, 2.3e-3, fails).
+PLATEAU_NOISE = 1e-4
+KNOWN_FAILURES: dict[str, str] = {}
 
 
 def _param(path: Path):
@@ -114,4 +103,4 @@ def test_ten_times_the_default_length_holds(path, tmp_path):
             last = ke[clock >= 9 * length]
             print(f"{path.name}: kinetic energy max over [T, 2T] {after.max():.4g}, over the "
                   f"last tenth {last.max():.4g}")
-            assert last.max() <= after.max(), (last.max(), after.max())
+            assert last.max() <= after.max() * (1 + PLATEAU_NOISE), (last.max(), after.max())

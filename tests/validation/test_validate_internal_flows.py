@@ -99,12 +99,13 @@ def test_taylor_green_without_transport_velocity(tmp_path):
 @pytest.mark.validate
 def test_reverse_poiseuille_flow(tmp_path):
     """The LagrangeBench case (1 x 2 periodic, F = +-1, nu = 0.1, dx = 0.025, 3,200
-    particles, the cubic spline at h = 1.3 dx, transport velocity) to t = 10 s: the row-mean
-    x velocity against the steady piecewise parabola, rpf_error = max over rows
-    |u_row - u_exact| / max u_exact. Measured 2026-12-18: 0.38-1.03 % over the frames from
-    t = 7 s (the slowest start-up mode is down to 1e-3 there), 1.03 % at t = 10 s; with
-    Wendland at 1.3 dx 4.9 % (its laminar lattice factor 0.953 predicts the flow 4.96 %
-    fast). Bound 2 %."""
+    particles, Wendland C2 at h = 1.3 dx with the lattice laminar correction, transport
+    velocity) to t = 10 s: the row-mean x velocity against the steady piecewise parabola,
+    rpf_error = max over rows |u_row - u_exact| / max u_exact. Measured 2026-12-18:
+    0.071-0.098 % over the frames from t = 7 s (the slowest start-up mode is down to 1e-3
+    there), 0.081 % at t = 10 s; without the correction 4.9 % (Wendland's laminar lattice
+    factor 0.953 predicts the flow 4.96 % fast); the cubic spline at 1.3 dx (the scene
+    before) 0.38-1.03 %. Bound 0.3 %."""
     tr, output = run_case("reverse_poiseuille", tmp_path)
     with tr:
         t, err = tr.observable("rpf_error")
@@ -114,7 +115,7 @@ def test_reverse_poiseuille_flow(tmp_path):
           f"{err[np.argmin(np.abs(t - 5))]:.4f}")
     assert "rpf_error" in output
     assert t[-1] == pytest.approx(10.0)
-    assert err[steady].max() <= 0.02, err[steady].max()
+    assert err[steady].max() <= 0.003, err[steady].max()
 
 
 @pytest.mark.validate
