@@ -90,7 +90,12 @@ interval = 0.07
         assert y == pytest.approx(y0 - 0.5 * 9.81 * f.time**2, rel=0, abs=1e-12)
 
 
-@pytest.mark.parametrize("kernel", sorted(KERNEL_IDS))
+# make test: the default kernel; the others (a cold compile of 30 s each) in make validate.
+# Every kernel's summation density with walls is also checked against the naive oracle in
+# make test (tests/unit/test_naive_oracles.py, the disordered tank).
+@pytest.mark.parametrize("kernel", [k if k == "wendland" else
+                                    pytest.param(k, marks=pytest.mark.validate)
+                                    for k in sorted(KERNEL_IDS)])
 def test_summation_density_matches_brute_force(kernel):
     sc = scenario(FREE_BLOB.replace('walls = []', 'walls = ["left", "bottom"]')
                   .replace("[0.3, 0.3, 0.7, 0.7]", "[0.0, 0.0, 0.2, 0.16]"),

@@ -29,10 +29,15 @@ shifting = "fickian"
 shifting_tensile = 0.2
 """
 KERNELS = ["wendland", "cubic", "gaussian", "poly6_spiky"]
+# make test checks the default kernel; every other kernel compiles a shifting variant of its
+# own (25 s each, cold), so they run in make validate (the shifting pass is kernel-agnostic
+# apart from dW, which tests/unit/test_naive_oracles.py checks per kernel in make test)
+ORACLE_KERNELS = [k if k == "wendland" else pytest.param(k, marks=pytest.mark.validate)
+                  for k in KERNELS]
 TOL = 1e-12  # x the largest value (float64 rounding)
 
 
-@pytest.mark.parametrize("kernel", KERNELS)
+@pytest.mark.parametrize("kernel", ORACLE_KERNELS)
 def test_shift_matches_the_naive_oracle(kernel):
     doc = tomllib.loads(TANK)
     doc["sph"]["kernel"] = kernel
