@@ -184,6 +184,25 @@ def laminar_lattice_factor(kid: int, h: float, dx: float, eta2: float) -> float:
     return float(np.sum(weight * -(gy ** 2)) / 2.0)
 
 
+def pressure_lattice_moment(kid: int, h: float, dx: float, tensile_eps: float = 0.0) -> float:
+    """The symmetric pressure term's gradient moment on an infinite square lattice:
+        sum_j V x_ij^2 F_ij (1 + eps (W_ij / W(dx))^4),   F = (dW/dr) / r,
+    V = 1 / lattice_sum. For a linear pressure field the momentum sum
+    -m sum_j (p_i + p_j) / rho^2 (1 + eps (W_ij / W(dx))^4) F x_ij is -grad p / rho times
+    -moment (the p_i part cancels on the lattice; with eps, Monaghan 2000's artificial
+    pressure at p > 0), so the exact gradient has moment -1 (the integral of x dW/dx is -1).
+    A moment -(1 - e) makes a hydrostatic profile e too steep (Wendland at 1.3 dx -0.964,
+    the cubic spline -1.011)."""
+    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / dx)) + 1
+    k = np.arange(-reach, reach + 1) * dx
+    gx, gy = (a.ravel() for a in np.meshgrid(k, k))
+    r = np.hypot(gx, gy)
+    inside = r > 0.0
+    gx, r = gx[inside], r[inside]
+    weight = 1.0 + tensile_eps * (W(kid, r, h) / W(kid, np.array([dx]), h)[0]) ** 4
+    return float(np.sum(gx * gx * dW(kid, r, h) / r * weight) / lattice_sum(kid, h, dx))
+
+
 def laminar_mode_factor(kid: int, h: float, dx: float, eta2: float, kx: float,
                         ky: float) -> float:
     """The same sum for the Fourier mode u = cos(kx x) cos(ky y) at a lattice particle where

@@ -189,18 +189,23 @@ region = [0.0, 0.0, 0.12, 0.1]
 sound_speed = 15.0
 gravity_ramp = 0.1
 density = "summation"  # the oracle sums the density (the default, continuity, integrates it)
+# the oracle's momentum equation: none of the cubic's and quintic's tank terms (KERNEL_TERMS)
+artificial_pressure = 0.0
+pressure_correction = "none"
+wall_rows = "lattice"
 """
 KERNELS = ["wendland", "cubic", "gaussian", "poly6_spiky", "quintic"]
 
 
-def disordered_tank(kernel, alpha, clamp=True, t=0.04, disorder=0.15, seed=7):
+def disordered_tank(kernel, alpha, clamp=True, t=0.04, disorder=0.15, seed=7, **sph):
     """A 12 x 10 fluid block in a walled 0.2 x 0.16 m tank, positions perturbed by
     N(0, disorder dx), velocities N(0, 0.5 m/s), restarted at time t (ramp 0.1 s):
     accelerations, densities and wall pressures recomputed there. Returns the model and
-    the naive state for its positions (fluid in id order, walls in the model's order)."""
+    the naive state for its positions (fluid in id order, walls in the model's order).
+    `sph`: more [sph] keys."""
     doc = tomllib.loads(TANK)
     doc["sph"].update(kernel=kernel, alpha=alpha,
-                      negative_pressure="clamp" if clamp else "allow")
+                      negative_pressure="clamp" if clamp else "allow", **sph)
     m = WCSPHModel(validate_document(doc, "oracle").scenario)
     rng = np.random.default_rng(seed)
     lattice = m.frame([]).position

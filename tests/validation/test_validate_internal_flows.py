@@ -72,8 +72,10 @@ def test_taylor_green_with_the_quintic_spline_at_adami_set_up(tmp_path):
     0.0.3's own run of the case (max speed 8.84 %, amplitude 4.12 %, rms 5.86 %, measured
     2026-12-18). sphcli measured 5.41 %, 4.06 %, 6.06 %; the amplitude is low (the mode
     decays too fast), as JAX-SPH's (-4.06 % against -4.17 % at t = 1; docs/validation.md)."""
-    tr, _ = run_case("taylor_green", tmp_path, OLD_SCENE + ["sph.kernel=quintic",
-                                                            "sph.h_factor=1.0", "sph.cfl=0.25"])
+    tr, _ = run_case("taylor_green", tmp_path, OLD_SCENE + [
+        "sph.kernel=quintic", "sph.h_factor=1.0", "sph.cfl=0.25",
+        # not the quintic's tank terms (params.KERNEL_TERMS): JAX-SPH's momentum equation
+        "sph.artificial_pressure=0.0", 'sph.pressure_correction="none"'])
     with tr:
         t, err, amp, l2 = tgv_measures(tr)
     print(summary("quintic, h = dx", t, err, amp, l2, 1.0))

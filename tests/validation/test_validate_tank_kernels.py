@@ -11,35 +11,44 @@ are kept as strict xfails beside them. Since then ("Wall rows, artificial pressu
 tank at rest"): the source of the cubic's start-up circulation is the side walls' rows
 (sph.wall_rows = "hydrostatic" removes it), its lattice is then unstable on its own, and
 Monaghan's artificial pressure (sph.artificial_pressure) holds it still at the price of the
-pressure profile; the best of those is a strict xfail too."""
+pressure profile; the best of those is a strict xfail too. Since 2026-12-18 ("The pressure
+term normalised by its lattice moment"): with the pressure term divided by its lattice
+gradient moment (sph.pressure_correction) the profile is kept, and the cubic (1.3 dx) and
+the quintic (now 1.3 dx) hold the tank at their defaults, which carry those terms
+(params.KERNEL_TERMS). The xfails of the earlier attempts name every key they used, so they
+keep measuring what their reasons say."""
+
 
 import pytest
 
 from tests.validation.test_validate_wcsph import check_tank_at_rest
 
+# the earlier attempts' terms (the table's defaults before KERNEL_TERMS)
+PLAIN = ("sph.alpha=0.1", "sph.artificial_pressure=0.0", 'sph.pressure_correction="none"',
+         'sph.wall_rows="lattice"')
+
 KERNELS = [
-    pytest.param("cubic", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured 2026-12-18 at h = 1.3 dx: KE 1.95x, drift 1.48 dx (target < 0.2), row "
-        "0.52 %: a slow circulation of mirror-symmetric cells (dx 0.04: 2.83x, 0.855 dx; "
-        "from the hexagonal lattice 4.19x, 0.698 dx; relaxed start 1.95x, 2.96 dx), set off "
-        "by the side walls' rows (wall_rows = hydrostatic: dx 0.02 2.75x, 1.33 dx, 0.34 %: "
-        "the lattice is then unstable on its own); no density, diffusion, clamp or "
-        "viscosity term is its source (dx 0.04, branch tank2)"))),
+    # 2026-12-18 at its defaults (1.3 dx, level rows, artificial pressure 0.01, the lattice
+    # pressure correction, alpha 0.2): 1.71x, drift 0.069 dx, 0.27 % per row and particle
+    # (dx 0.04: 1.16x, 0.069 dx, 0.28 %; without alpha 0.2 2.54x; plain terms 1.95x, 1.48 dx)
+    "cubic",
     pytest.param("gaussian", marks=pytest.mark.xfail(strict=True, reason=(
         "measured at dx 0.04 only (the Gaussian costs about 6x Wendland; a 10 s run at dx "
         "0.02 did not fit): h = 1.3 dx, KE 1.82x, drift 0.87 dx, row 0.42 %; with "
         "shifting 2.54x, 0.77 dx, 0.37 %; from the hexagonal lattice 1.06x, 1.24 dx, 0.28 %; "
-        "wall_rows = hydrostatic with artificial_pressure 0.005: 40.5x, 0.565 dx, 0.36 %"))),
+        "wall_rows = hydrostatic with artificial_pressure 0.005: 40.5x, 0.565 dx, 0.36 %; "
+        "with the cubic's terms (KERNEL_TERMS) 57.8x, 0.429 dx, 0.34 %"))),
     pytest.param("poly6_spiky", marks=pytest.mark.xfail(strict=True, reason=(
         "measured 2026-12-18 at its default h = 1.3 dx: KE 3.75x, drift 3.35 dx, row 5.2 % "
         "(its lattice gradient moment -0.947 makes the profile about 5 % too steep); at "
         "2.4 dx: 1.30x, 0.90 dx, 0.80 %; dx 0.04 from the square / hexagonal lattice: "
-        "1.03x / 2.97x, 0.172 / 0.417 dx, 4.22 / 4.29 %"))),
-    pytest.param("quintic", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured 2026-12-18 at its default h = dx: KE 1.18x, drift 1.50 dx, row 0.28 % "
-        "(dx 0.04: 8.6x, 0.93 dx, 0.37 %): the square lattice reorganises; dx 0.04 with "
-        "wall_rows = hydrostatic 20.9x, 1.10 dx; with delta_form = fourtakas 30.1x, 1.21 dx; "
-        "rows and artificial_pressure 0.01 1.93x, 0.72 dx, 0.48 %"))),
+        "1.03x / 2.97x, 0.172 / 0.417 dx, 4.22 / 4.29 %; dx 0.04 with the cubic's terms "
+        "(KERNEL_TERMS) 20.8x, 0.235 dx, 0.96 %, with artificial pressure 0.02 and alpha "
+        "0.3 26.1x, 0.303 dx, 1.05 %"))),
+    # 2026-12-18 at its defaults (now 1.3 dx, with the cubic's terms): 1.16x, drift 0.173 dx,
+    # 0.31 % per row (dx 0.04: 1.27x, 0.159 dx, 0.34 %); at h = dx with those terms 3.86x,
+    # 0.83 dx (dx 0.04); at h = dx, plain terms: 1.18x, 1.50 dx, 0.28 %
+    "quintic",
 ]
 
 
@@ -57,7 +66,7 @@ def test_tank_at_rest_with_each_kernel_at_its_default_h(tmp_path, kernel):
     "measured 2026-12-18: cubic at h = 1.3 dx with sph.shifting = \"fickian\": KE 1.89x, "
     "drift 1.90 dx (1.48 without shifting), row 0.45 %"))
 def test_tank_at_rest_cubic_with_shifting(tmp_path):
-    check_tank_at_rest(tmp_path, ('sph.kernel="cubic"', 'sph.shifting="fickian"'))
+    check_tank_at_rest(tmp_path, ('sph.kernel="cubic"', 'sph.shifting="fickian"') + PLAIN)
 
 
 @pytest.mark.validate
@@ -73,7 +82,7 @@ def test_tank_at_rest_from_the_hexagonal_lattice(tmp_path, kernel):
     """The same targets from the triangular start lattice (walls unchanged): it holds
     neither Wendland nor the cubic (docs/validation.md, "The start lattice and the tank at
     rest")."""
-    check_tank_at_rest(tmp_path, (f'sph.kernel="{kernel}"', 'sph.lattice="hexagonal"'))
+    check_tank_at_rest(tmp_path, (f'sph.kernel="{kernel}"', 'sph.lattice="hexagonal"') + PLAIN)
 
 
 @pytest.mark.validate
@@ -83,5 +92,6 @@ def test_tank_at_rest_from_the_hexagonal_lattice(tmp_path, kernel):
     "particles moved 0.2 dx), row 1.44 % (target 1 %: the still square lattice's gradient "
     "moment -1.011 plus the term's steepening); at AP 0.005 26.7x, 0.127 dx, 1.18 %"))
 def test_tank_at_rest_cubic_with_level_wall_rows_and_artificial_pressure(tmp_path):
-    check_tank_at_rest(tmp_path, ('sph.kernel="cubic"', 'sph.wall_rows="hydrostatic"',
-                                  "sph.artificial_pressure=0.01"))
+    check_tank_at_rest(tmp_path, ('sph.kernel="cubic"', "sph.alpha=0.1",
+                                  'sph.pressure_correction="none"',
+                                  'sph.wall_rows="hydrostatic"', "sph.artificial_pressure=0.01"))

@@ -197,10 +197,15 @@ class DFSPHSpec(ModelSpec):
     # --- scenario ----------------------------------------------------------------------
     def resolve_defaults(self, sc: Scenario) -> None:
         """sph.h_factor not given: dfsph's own (params.H_FACTOR, 1.3 for every kernel), not
-        the [sph] table's (wcsph's kernel default, Wendland 2 dx). Set in place (the table
-        is frozen) and not marked as given; the resolved scenario writes it."""
+        the [sph] table's (wcsph's kernel default, Wendland 2 dx); sph.alpha likewise. Set in
+        place (the table is frozen) and not marked as given; the resolved scenario writes
+        them."""
         if "h_factor" not in sc.sph.model_fields_set:
             object.__setattr__(sc.sph, "h_factor", H_FACTOR)
+        # alpha not given: the [sph] field's own default, not wcsph's kernel default (its
+        # KERNEL_TERMS raise it for the cubic and quintic tanks)
+        if "alpha" not in sc.sph.model_fields_set:
+            object.__setattr__(sc.sph, "alpha", type(sc.sph).model_fields["alpha"].default)
 
     def check(self, sc: Scenario) -> list[tuple[str, str]]:
         out: list[tuple[str, str]] = []

@@ -77,8 +77,8 @@ from sphcli.numerics.sph_kernels import (
 P_INV_H, P_H, P_SIGMA, P_SIGMA_D, P_SUPPORT2, P_MASS, P_RHO0, P_B = 0, 1, 2, 3, 4, 5, 6, 7
 P_GAMMA, P_C0, P_ALPHA, P_ETA2, P_GX, P_GY, P_RAMP, P_CFL = 8, 9, 10, 11, 12, 13, 14, 15
 P_DT_FIXED, P_CLAMP, P_MAX_DISP, P_DELTA, P_NU, P_PB = 16, 17, 18, 19, 20, 21
-P_BODY_ZERO_MEAN = 22
-N_PARAMS = 23
+P_BODY_ZERO_MEAN, P_PRESSURE_SCALE = 22, 23
+N_PARAMS = 24
 
 # time-step limiters (observable dt_limit)
 LIMIT_CFL, LIMIT_FORCE, LIMIT_VISCOUS, LIMIT_FIXED, LIMIT_LAMINAR = 0, 1, 2, 3, 4
@@ -391,7 +391,7 @@ def _pair_force(kid, pj, ptv, j, pi, coef, viscous, laminar, transport, moving, 
     Gray, Monaghan & Swift 2001 take eps 0.01 for positive pressures)."""
     px, py, pvx, pvy, pux, puy, prho, ppor2 = pj
     xi, yi, vxi, vyi, rho_i, por2_i, ir2_i, dxi, dyi, g_i = pi
-    inv_h, sigma_d, eta2, visc_coef, nu = coef
+    inv_h, sigma_d, eta2, visc_coef, nu, pressure_scale = coef
     dx = xi - px[j]
     dy = yi - py[j]
     r2 = dx * dx + dy * dy
@@ -401,6 +401,7 @@ def _pair_force(kid, pj, ptv, j, pi, coef, viscous, laminar, transport, moving, 
         fw = kernel_value(kid, np.sqrt(r2), inv_h, tensile[2]) * tensile[1]
         fw *= fw
         term += tensile[0] * (abs(por2_i) + abs(ppor2[j])) * fw * fw
+    term *= pressure_scale  # 1, or 1 / the lattice gradient moment (pressure_lattice_scale)
     if viscous is not None:
         if moving or wallv is not None:
             vdotr = (vxi - pvx[j]) * dx + (vyi - pvy[j]) * dy
@@ -484,7 +485,7 @@ def forces(kid, lanes, wlanes, prm, gx, gy_acc, inv_cell, ncx, ncy, reach, cell_
     artificial pressure (_pair_force)."""
     literally(kid)  # one kernel per specialisation (module docstring)
     coef = (prm[P_INV_H], prm[P_SIGMA_D], prm[P_ETA2], 2.0 * prm[P_ALPHA] * prm[P_C0] * prm[P_H],
-            prm[P_NU])
+            prm[P_NU], prm[P_PRESSURE_SCALE])
     mass = prm[P_MASS]
     pb = prm[P_PB]
     n = a.shape[0]

@@ -41,6 +41,7 @@ from sphcli.numerics.sph_kernels import (
     laminar_lattice_factor,
     lattice_sum,
     normalisation,
+    pressure_lattice_moment,
 )
 from sphcli.scenario.geometry import inside_obstacles, obstacle_depth
 from sphcli.scenario.limits import frame_value_problem
@@ -270,6 +271,10 @@ def parameter_vector(sc: Scenario, kid: int, h: float, support: float, mass: flo
     prm[K.P_DELTA] = p.delta
     prm[K.P_NU] = p.viscosity
     prm[K.P_BODY_ZERO_MEAN] = 1.0 if p.body_force_mean == "removed" else 0.0
+    prm[K.P_PRESSURE_SCALE] = 1.0  # x 1.0 leaves every default run bit for bit as it was
+    if p.pressure_correction == "lattice":
+        prm[K.P_PRESSURE_SCALE] = -1.0 / pressure_lattice_moment(
+            kid, h, sc.simulation.spacing, p.artificial_pressure)
     if p.laminar_correction == "lattice" and p.viscosity > 0:
         prm[K.P_NU] /= laminar_lattice_factor(kid, h, sc.simulation.spacing, prm[K.P_ETA2])
     if p.transport_velocity:

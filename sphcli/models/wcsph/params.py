@@ -14,13 +14,25 @@ _Strict = Strict
 # The default smoothing length h / dx of each kernel (docs/validation.md, "WCSPH terms and
 # the tank at rest"; tank at rest, continuity density, delta-SPH 0.1, gravity ramp 0.5 s,
 # dx 0.02, drift from 2 to 10 s). Wendland: 2 dx holds it (drift 0.144 dx, per-row pressure
-# error 0.35 %); at 1.5 and 1.7 dx the lattice reorganised (0.56 / 1.41 dx). No h measured
-# held it for the others, so they keep 1.3: cubic 1.3 drifted 1.48 dx (2 dx: 2.44),
-# poly6/spiky 2.4 drifted 0.90 dx, Gaussian 1.3 drifted 0.87 dx (at dx 0.04). The quintic
-# spline (support 3 h) takes Adami, Hu & Adams 2013's h = dx (the Taylor-Green vortex,
-# docs/validation.md).
+# error 0.35 %); at 1.5 and 1.7 dx the lattice reorganised (0.56 / 1.41 dx). The cubic
+# spline keeps 1.3 dx and the quintic takes 1.3 dx (support 3.9 dx) with the terms of
+# KERNEL_TERMS, which hold the tank there; no h measured held it for the Gaussian (1.3 dx
+# drifted 0.87 dx at dx 0.04) or poly6/spiky (2.4 dx drifted 0.90 dx), which keep 1.3.
 H_FACTOR = {"wendland": 2.0, "cubic": 1.3, "gaussian": 1.3, "poly6_spiky": 1.3,
-            "quintic": 1.0}
+            "quintic": 1.3}
+# The keys each kernel's tank at rest needs beyond the table's defaults, applied when not
+# given (docs/validation.md, "The pressure term normalised by its lattice moment"; dx 0.02,
+# 10 s): without them the square lattice of the cubic and the quintic reorganises (drift
+# 1.48 / 1.50 dx). Level side-wall rows remove the start-up circulation the wall lattice
+# sets off, Monaghan's artificial pressure holds the compressed lattice still, the lattice
+# pressure correction takes the profile error of both (the kernel's gradient moment and the
+# term's) out, and alpha = 0.2 damps the slosh that bounced the kinetic energy: cubic 1.71x
+# its running minimum, drift 0.069 dx, 0.27 % per row; quintic at 1.3 dx 1.16x, 0.173 dx,
+# 0.31 %.
+HOLDING_TERMS = {"alpha": 0.2, "artificial_pressure": 0.01, "wall_rows": "hydrostatic",
+                 "pressure_correction": "lattice"}
+KERNEL_TERMS = {"wendland": {}, "cubic": HOLDING_TERMS, "quintic": HOLDING_TERMS,
+                "gaussian": {}, "poly6_spiky": {}}
 
 
 class WallVelocity(_Strict):
@@ -55,12 +67,15 @@ class SPH(_Strict):
 
     @model_validator(mode="after")
     def _kernel_h_factor(self):
-        """h_factor not given: the kernel's default (H_FACTOR), so --set sph.kernel=X alone
-        gives X at its own default h; delta not given with summation density: 0. Set in
-        place (the table is frozen) and not marked as given, so the foreign-key checks see
-        them as defaults."""
+        """h_factor and the KERNEL_TERMS keys not given: the kernel's defaults, so --set
+        sph.kernel=X alone gives X at its own default h and terms; delta not given with
+        summation density: 0. Set in place (the table is frozen) and not marked as given, so
+        the foreign-key checks see them as defaults."""
         if "h_factor" not in self.model_fields_set:
             object.__setattr__(self, "h_factor", H_FACTOR[self.kernel])
+        for key, value in KERNEL_TERMS[self.kernel].items():
+            if key not in self.model_fields_set:
+                object.__setattr__(self, key, value)
         # the default delta goes with the default continuity density: 0 with summation
         # (so a resolved scenario, written out and read back, stays valid)
         if self.density == "summation" and "delta" not in self.model_fields_set:
@@ -68,12 +83,12 @@ class SPH(_Strict):
         return self
 
     kernel: Literal["wendland", "cubic", "gaussian", "poly6_spiky", "quintic"] = F("wendland", "Smoothing kernel: Wendland C2, cubic spline (Monaghan 1992), Gaussian truncated at 3h and renormalised, poly6 density with spiky gradient (Mueller 2003), or the quintic spline (Morris 1996). Support 2h (Gaussian and quintic 3h).")
-    h_factor: Finite = F(2.0, "Smoothing length h = h_factor * simulation.spacing. Not given: the model's default; wcsph: the kernel's, wendland 2.0 (holds a tank at rest), quintic 1.0 (Adami 2013's Taylor-Green set-up), cubic, gaussian and poly6_spiky 1.3 (no h measured held it; docs/validation.md); a model whose page documents another default resolves its own.", "-", gt=0.5, le=4)
+    h_factor: Finite = F(2.0, "Smoothing length h = h_factor * simulation.spacing. Not given: the model's default; wcsph: the kernel's, wendland 2.0 (holds a tank at rest), cubic and quintic 1.3 (with their KERNEL_TERMS they hold a tank at rest), gaussian and poly6_spiky 1.3 (no h measured held it; docs/validation.md); a model whose page documents another default resolves its own.", "-", gt=0.5, le=4)
     rest_density: Finite = F(1000.0, "Rest density rho0 (masses per metre of depth: m = rho0 / sum_j W on the initial lattice).", "kg/m^3", gt=0)
     gamma: Finite = F(7.0, "Tait exponent: p = rho0 c0^2 / gamma ((rho/rho0)^gamma - 1).", "-", ge=1)
     max_velocity: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Expected maximum flow speed; none = sqrt(2 |g| H), H = the highest fluid top above the floor.", "m/s")
     sound_speed: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = F(None, "Artificial speed of sound c0; none = 10 max_velocity (density varies about 1 %).", "m/s")
-    alpha: Finite = F(0.1, "Monaghan 1992 artificial viscosity alpha (0 = the term is compiled out).", "-", ge=0)
+    alpha: Finite = F(0.1, "Monaghan 1992 artificial viscosity alpha (0 = the term is compiled out). Not given: 0.1, and 0.2 for the cubic and quintic splines (their tank at rest; docs/validation.md).", "-", ge=0)
     gravity: Vec2 = F([0.0, -9.81], "Body acceleration.", "m/s^2")
     gravity_ramp: Finite = F(0.0, "Gravity rises smoothly from 0 over this time (damps the start-up transient of a tank at rest).", "s", ge=0)
     cfl: Finite = F(0.3, "Time-step factor: dt = min(cfl h / (c0 + |v|max), cfl sqrt(h / |a|max), h / (alpha c0)). 0.3 as Monaghan 1992 and PySPH: measured flat: the dam break's surge front from 0.1 to 0.4, the hydrostatic error from 0.25 to 0.4, the wall penetration from 0.25 to 0.3 (docs/benchmarks.md).", "-", gt=0)
@@ -81,11 +96,12 @@ class SPH(_Strict):
     density: Literal["summation", "continuity"] = F("continuity", "summation: rho_i = m sum_j W_ij (Monaghan 1992 eq. 2.6); continuity: drho_i/dt = rho_i sum_j m/rho_j v_ij . grad W_ij (Monaghan 1992 eq. 2.9), started from the hydrostatic density of each block under g(0).")
     delta: Finite = F(0.1, "delta-SPH density diffusion coefficient (Molteni & Colagrossi 2009; 0 = the term is compiled out; used with density = \"continuity\" only, and set explicitly it needs it). 0.1, the usual value, holds the tank at rest (docs/validation.md).", "-", ge=0, le=1)
     delta_form: Literal["antuono", "molteni", "fourtakas"] = F("antuono", "Density diffusion psi_ij: antuono (Antuono et al. 2010: 2 (rho_j - rho_i) x_ji / r^2 minus the sum of the two renormalised density gradients, zero for a hydrostatic profile), molteni (the first part only; diffuses the hydrostatic profile at a free surface) or fourtakas (molteni's with rho_j - rho_i less its hydrostatic part rho0 ((1 + rho0 g.x_ji / B)^(1/gamma) - 1) under the current gravity: Fourtakas et al. 2019, DualSPHysics' DDT2; no renormalised gradient).")
-    artificial_pressure: Finite = F(0.0, "eps of Monaghan 2000's artificial pressure in the momentum equation: R_ij (W_ij / W(dx))^4 added to p_i/rho_i^2 + p_j/rho_j^2, R_ij = eps (|p_i|/rho_i^2 + |p_j|/rho_j^2) (Gray, Monaghan & Swift 2001: 0.2 for tension, 0.01 for compression; 0 = the term is compiled out).", "-", ge=0, le=1)
+    artificial_pressure: Finite = F(0.0, "eps of Monaghan 2000's artificial pressure in the momentum equation: R_ij (W_ij / W(dx))^4 added to p_i/rho_i^2 + p_j/rho_j^2, R_ij = eps (|p_i|/rho_i^2 + |p_j|/rho_j^2) (Gray, Monaghan & Swift 2001: 0.2 for tension, 0.01 for compression; 0 = the term is compiled out). Not given: 0, and 0.01 for the cubic and quintic splines (it holds their square lattice still in a tank at rest; docs/validation.md).", "-", ge=0, le=1)
     viscosity: Finite = F(0.0, "Kinematic viscosity nu of the laminar term (Morris, Fox & Zhu 1997), fluid-fluid pairs and, with sph.wall_slip = \"no_slip\", fluid-wall pairs (0 = the term is compiled out). Water: 1e-6.", "m^2/s", ge=0)
+    pressure_correction: Literal["none", "lattice"] = F("none", "Normalisation of the momentum equation's pressure term: none; lattice: the term (with the artificial pressure, if any) divided by minus its gradient moment on the square lattice of spacing dx (pressure_lattice_moment: sum_j V x_ij^2 F_ij (1 + eps (W_ij / W(dx))^4); -1 for the exact gradient; the cubic spline at 1.3 dx -1.011, Wendland -0.964 at 1.3 dx and -0.998 at 2 dx), so a hydrostatic lattice carries the exact pressure gradient (docs/validation.md). A constant per run: it costs nothing. Not given: none, and lattice for the cubic and quintic splines.")
     laminar_correction: Literal["none", "lattice", "particle"] = F("none", "Normalisation of the laminar term (sph.viscosity): none; lattice: nu divided by the term's sum on the square lattice of spacing dx over the exact Laplacian for u = y^2 (laminar_lattice_factor; Wendland at h = 2 dx 0.984), so the discrete operator is exact for quadratic fields on the lattice (the kernel/h pair's Laplacian factor; docs/validation.md); particle: each step every particle's factor g_i (the same sum for |x - x_i|^2 on the actual neighbours, over 4) and each pair weighted by 2 / (g_i + g_j), which takes the isotropic part of the operator's error on a disordered distribution out (exact for |x|^2, not for y^2 alone: on a 0.2 dx noisy lattice the median error for y^2 falls from 8.4 % to 5.1 %; one more pair pass; meant for internal flows: g is floored at 0.5 at a free surface).")
     negative_pressure: Literal["clamp", "allow"] = F("clamp", "clamp: p = max(p, 0) (summation density is deficient at a free surface, which would pull it into clumps), and with continuity density rho = max(rho, rho0) (else a splash's density drifts down and it meets a wall with no pressure); allow: the EOS as is.")
-    wall_rows: Literal["lattice", "hydrostatic"] = F("lattice", "Rows of the left and right walls' particles: lattice (every dx from the floor) or hydrostatic (moved with the fluid block that touches the side to its compression at rest under the full gravity, so that the fluid rows and the wall rows are level in a tank at rest: a fluid row offset from the wall rows feels a tangential force from the wall lattice, which drives a circulation of the cubic's tank; docs/validation.md).")
+    wall_rows: Literal["lattice", "hydrostatic"] = F("lattice", "Rows of the left and right walls' particles: lattice (every dx from the floor) or hydrostatic (moved with the fluid block that touches the side to its compression at rest under the full gravity, so that the fluid rows and the wall rows are level in a tank at rest: a fluid row offset from the wall rows feels a tangential force from the wall lattice, which drives a circulation of the cubic's tank; docs/validation.md). Not given: lattice, and hydrostatic for the cubic and quintic splines.")
     walls: list[Literal["left", "right", "bottom", "top"]] = F(["left", "right", "bottom", "top"], "Box sides lined with wall particles (others are open).")
     wall_slip: Literal["free", "no_slip"] = F("free", "Walls in the laminar term (sph.viscosity): free (no wall term: free-slip) or no_slip (fluid-wall pairs with the wall velocity extrapolated as 2 v_wall - the Shepard-interpolated fluid velocity, Adami, Hu & Adams 2012 eq. 23; needs sph.viscosity > 0). Free by default: with the default sph.viscosity = 0 it has no effect, and the shipped free-surface scenes keep their results.")
     wall_velocity: WallVelocity = F(WallVelocity(), "Velocities of the box sides' wall particles, which stay in place ([sph.wall_velocity]).")

@@ -69,11 +69,13 @@ KERNEL_FACTOR = {"gaussian": 3.3}
 # with Molteni delta 1.47e6, with Antuono delta 0.98e6; laminar viscosity 1.42e6)
 # shifting (2026-12-18, 1 thread, loaded machine): the cubic tank at dx 0.04 1.31e5 vs
 # 2.21e5 particle-steps/s, the dam break at dx 0.04 1.24e5 vs 2.47e5
-# fourtakas and artificial_pressure (2026-12-18) are not measured: taken as Molteni's pass
-# (plus a pow per pair) and one kernel value per pair in the force pass
+# fourtakas (2026-12-18) is not measured: taken as Molteni's pass (plus a pow per pair);
+# artificial_pressure: the cubic at its defaults with and without it, 1.176 (dam break dx
+# 0.02) and 1.181 (2e4 tank), benchmarks/bench_kernel_terms.py (2026-12-18, 1 thread, best
+# of 3 interleaved, load 3)
 TERM_FACTOR = {"continuity": 1.16, "molteni": 1.32, "fourtakas": 1.32, "antuono": 2.0,
                "laminar": 1.36, "transport": 1.15, "shifting": 1.8,
-               "artificial_pressure": 1.1}
+               "artificial_pressure": 1.18}
 
 
 def term_factor(p: SPH) -> float:
