@@ -11,15 +11,7 @@ variants interleaved, best of --repeats.
 
 from __future__ import annotations
 
-import argparse
-import datetime
-import json
-import platform
-from pathlib import Path
-
-import numba
-
-from benchmarks.bench_wcsph_defaults import dam, tank, timing
+from benchmarks.bench_wcsph_defaults import SCENES, arguments, best_of_interleaved, write_report
 
 PLAIN = [("sph.alpha", 0.1), ("sph.artificial_pressure", 0.0),
          ("sph.pressure_correction", "none"), ("sph.wall_rows", "lattice")]
@@ -34,25 +26,10 @@ VARIANTS = {
 
 
 def main() -> dict:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--steps", type=int, default=200)
-    ap.add_argument("--json", default=None)
-    a = ap.parse_args()
-    numba.set_num_threads(1)
-    scenes = {"dam break dx 0.02": dam, "resting tank 2e4": tank}
-    models = {(s, v): make(sets) for s, make in scenes.items() for v, sets in VARIANTS.items()}
-    for m in models.values():  # compile, and leave the first (start-up) steps out
-        timing(m, 5)
-    best: dict = {k: (0.0, float("inf")) for k in models}
-    for _ in range(a.repeats):  # interleaved
-        for k, m in models.items():
-            r, w = timing(m, max(10, int(a.steps * 5000 / m.n)))
-            best[k] = (max(best[k][0], r), min(best[k][1], w))
+    a = arguments(__doc__.splitlines()[0])
+    best = best_of_interleaved(VARIANTS, a.repeats, a.steps)
     rows = []
-    print(f"1 thread, best of {a.repeats} interleaved timings")
-    print(f"{'scene':<20} {'variant':<36} {'particle-steps/s':>17} {'wall s / sim s':>15}")
-    for s in scenes:
+    for s in SCENES:
         for v in VARIANTS:
             r, w = best[(s, v)]
             rows.append({"scene": s, "variant": v, "particle_steps_per_s": r,
@@ -62,11 +39,7 @@ def main() -> dict:
         ap_off = best[(s, "cubic, its defaults without AP")][0]
         print(f"{s}: the artificial pressure's rate factor (cubic) {ap_off / ap_on:.3f}")
         rows.append({"scene": s, "artificial_pressure_factor": ap_off / ap_on})
-    report = {"date": datetime.date.today().isoformat(), "machine": platform.node(),
-              "repeats": a.repeats, "rows": rows}
-    if a.json:
-        Path(a.json).write_text(json.dumps(report, indent=2))
-    return report
+    return write_report(a, rows)
 
 
 if __name__ == "__main__":

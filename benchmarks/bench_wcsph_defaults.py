@@ -53,27 +53,50 @@ def timing(m: WCSPHModel, steps: int) -> tuple[float, float]:
     return m.n * steps / wall, wall / (m.time - t_sim)
 
 
-def main() -> dict:
-    ap = argparse.ArgumentParser()
+SCENES = {"dam break dx 0.02": dam, "resting tank 2e4": tank}
+
+
+def arguments(doc: str):
+    ap = argparse.ArgumentParser(description=doc)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--json", default=None)
-    a = ap.parse_args()
+    return ap.parse_args()
+
+
+def best_of_interleaved(variants: dict, repeats: int, steps: int, scenes=SCENES) -> dict:
+    """{(scene, variant): (best particle-steps/s, best wall s per simulated s)} over
+    `repeats` rounds, each round timing every model once (1 thread; about steps x 5000
+    particle-steps per timing)."""
     numba.set_num_threads(1)
-    scenes = {"dam break dx 0.02": dam, "resting tank 2e4": tank}
-    models = {(s, v): make(sets) for s, make in scenes.items() for v, sets in VARIANTS.items()}
+    models = {(s, v): make(sets) for s, make in scenes.items() for v, sets in variants.items()}
     for m in models.values():  # compile, and leave the first (start-up) steps out
         timing(m, 5)
     best: dict = {k: (0.0, float("inf")) for k in models}
-    for _ in range(a.repeats):  # interleaved
+    for _ in range(repeats):  # interleaved
         for k, m in models.items():
-            steps = max(10, int(a.steps * 5000 / m.n))
-            r, w = timing(m, steps)
+            r, w = timing(m, max(10, int(steps * 5000 / m.n)))
             best[k] = (max(best[k][0], r), min(best[k][1], w))
+    width = max(map(len, variants)) + 2
+    print(f"1 thread, best of {repeats} interleaved timings")
+    print(f"{'scene':<20} {'variant':<{width}} {'particle-steps/s':>17} {'wall s / sim s':>15}")
+    return best
+
+
+def write_report(a, rows: list) -> dict:
+    """The report (date, machine, repeats, rows), also written to --json if given."""
+    report = {"date": datetime.date.today().isoformat(), "machine": platform.node(),
+              "repeats": a.repeats, "rows": rows}
+    if a.json:
+        Path(a.json).write_text(json.dumps(report, indent=2))
+    return report
+
+
+def main() -> dict:
+    a = arguments(__doc__.splitlines()[0])
+    best = best_of_interleaved(VARIANTS, a.repeats, a.steps)
     rows = []
-    print(f"1 thread, best of {a.repeats} interleaved timings")
-    print(f"{'scene':<20} {'variant':<38} {'particle-steps/s':>17} {'wall s / sim s':>15}")
-    for s in scenes:
+    for s in SCENES:
         base = best[(s, next(iter(VARIANTS)))]
         for v in VARIANTS:
             r, w = best[(s, v)]
@@ -82,11 +105,7 @@ def main() -> dict:
                          "time_vs_old": w / base[1]})
             print(f"{s:<20} {v:<38} {r:>17.3e} {w:>15.1f}   rate {r / base[0]:.2f}x, "
                   f"time per sim s {w / base[1]:.2f}x")
-    report = {"date": datetime.date.today().isoformat(), "machine": platform.node(),
-              "repeats": a.repeats, "rows": rows}
-    if a.json:
-        Path(a.json).write_text(json.dumps(report, indent=2))
-    return report
+    return write_report(a, rows)
 
 
 if __name__ == "__main__":
