@@ -116,10 +116,14 @@ def guard_sweep(source: str, costs: list, jobs: int, out: Path, held: float = 0.
               help="Write the folder (manifest, scenarios/<run id>.toml) and run nothing, e.g. "
                    "for a Slurm job array of `sphcli run`; a later sweep picks up their files.")
 @click.option("--no-contact-sheet", is_flag=True, help="Do not render contact_sheet.png.")
+@click.option("--checkpoint-every", type=click.IntRange(min=1), default=None, metavar="K",
+              help="Each member saves its full state every K steps, so a member killed "
+                   "mid-run continues from there (exactly) when the sweep is run again; a "
+                   "stopped member always does.")
 @no_guard_option
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no summary line.")
 def sweep_command(source, output, sets, varies, zip_, seeds, jobs, threads, dask, dry_run,
-                  prepare, no_contact_sheet, no_guard, quiet):
+                  prepare, no_contact_sheet, checkpoint_every, no_guard, quiet):
     """Run a parameter sweep: one scenario, N resolved members, one folder.
 
     SOURCE is a scenario (axes from --vary) or a sweep file (a TOML file with
@@ -185,7 +189,8 @@ def sweep_command(source, output, sets, varies, zip_, seeds, jobs, threads, dask
             outcome = run_sweep(members, out, source=spec.source, description=spec.description,
                                 jobs=jobs, threads=threads, dask=dask, should_stop=stop,
                                 on_start=progress.start, on_result=progress.result, note=note,
-                                contact_sheet=not no_contact_sheet)
+                                contact_sheet=not no_contact_sheet,
+                                checkpoint_every=checkpoint_every or 0)
     except OSError as exc:  # the folder checks passed, then a write failed (a full disk)
         raise OutputError(f"{out}: cannot write ({exc.strerror or exc})") from None
     finally:

@@ -394,6 +394,33 @@ def resume_file(path: str | Path, *, threads: int | None = None,
             claim.release()
 
 
+def _resume_candidates(tr: Trajectory) -> list:
+    """The file's checkpoints a resume may start from, newest first: valid, and not older
+    than the last frame they keep."""
+    steps = tr.steps()
+    return [c for c in tr.checkpoints() if c.frames == 0 or int(steps[c.frames - 1]) <= c.step]
+
+
+def resume_point(path: str | Path, toml: str | None = None) -> int | None:
+    """The step `resume_file(path)` would continue from, or None when it would not
+    continue from a checkpoint: no such file, not a readable trajectory, already complete
+    or diverged, no valid checkpoint, or (with `toml`) a stored scenario other than `toml`.
+    Reads only; the file may be another process's."""
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        with Trajectory(path) as tr:
+            if tr.status in ("completed", "diverged"):
+                return None
+            if toml is not None and tr.scenario_toml != toml:
+                return None
+            candidates = _resume_candidates(tr)
+    except (InputError, OSError):  # OSError: HDF5's lock (a live writer holds the file)
+        return None
+    return candidates[0].step if candidates else None
+
+
 def _resume_claimed(path: Path, *, threads, should_stop, progress_factory, xdmf):
     with Trajectory(path) as tr:
         status = tr.status
@@ -402,8 +429,7 @@ def _resume_claimed(path: Path, *, threads, should_stop, progress_factory, xdmf)
         resumes = int(tr.attrs.get("resumes", 0))
         started_from = str(tr.attrs.get("started_from", "") or "")
         every = tr.checkpoint_every
-        candidates = [c for c in tr.checkpoints()
-                      if c.frames == 0 or int(steps[c.frames - 1]) <= c.step]
+        candidates = _resume_candidates(tr)
         divergence = tr.divergence
         n_file = tr.n_particles("fluid")
         fields_file = [f for f in tr.fields("fluid") if f != "position"]

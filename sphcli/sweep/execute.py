@@ -19,6 +19,7 @@ import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 from sphcli.cost.estimate import available_cores
@@ -31,6 +32,7 @@ class Task:
     toml: str
     path: str      # absolute output path
     source: str    # for messages
+    checkpoint_every: int = 0  # save the member's state every this many steps (0: on a stop)
 
 
 def default_threads(jobs: int, cores: int | None = None) -> int:
@@ -51,9 +53,11 @@ def _one_line(exc: BaseException) -> str:
 
 
 def run_member(toml: str, path: str, source: str = "<sweep member>", threads: int | None = None,
-               should_stop: Callable[[], bool] | None = None) -> dict:
-    """Run one resolved scenario to `path` (overwriting a partial file of a previous
-    attempt). Never raises for a failing member: the outcome is in the returned dict.
+               should_stop: Callable[[], bool] | None = None, checkpoint_every: int = 0) -> dict:
+    """Run one resolved scenario to `path`. A previous attempt's file of this scenario
+    that holds a valid checkpoint (a stopped member, or a killed one with
+    `checkpoint_every`) is continued from it, exactly as `sphcli resume`; any other partial
+    file is overwritten. Never raises for a failing member: the outcome is in the returned dict.
     Raises OutputInUse (exit 2, before anything is computed) when another process holds
     the member file's claim (another sweep of the folder, or `sphcli run -o` of it): the
     member is not failed, someone else is writing it."""
@@ -65,13 +69,21 @@ def run_member(toml: str, path: str, source: str = "<sweep member>", threads: in
            "host": socket.gethostname(), "threads": threads}
     try:
         from sphcli.models import validate_document
-        from sphcli.run.runner import run_to_file
+        from sphcli.run.runner import partial_name, resume_file, resume_point, run_to_file
         from sphcli.scenario.reading import parse_toml_text
 
         loaded = validate_document(parse_toml_text(toml, source), source)
         stop = should_stop or _STOP_CHECK or (lambda: False)
         os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-        result = run_to_file(loaded, path, threads=threads, force=True, should_stop=stop)
+        # the newest attempt first: a --force run over a finished file writes NAME.h5.partial
+        earlier = [p for p in (partial_name(Path(path)), Path(path))
+                   if resume_point(p, toml) is not None]
+        if earlier:
+            result = resume_file(earlier[0], threads=threads, should_stop=stop)
+            out["resumed_from_step"] = result.extra["resumed_from_step"]
+        else:
+            result = run_to_file(loaded, path, threads=threads, force=True, should_stop=stop,
+                                 checkpoint_every=checkpoint_every)
         out.update(status=result.status, wall_time_s=round(result.wall_time, 4),
                    particle_steps_per_s=round(result.particle_steps_per_s, 1),
                    steps_done=result.steps_done, frames=result.frames,
@@ -101,7 +113,8 @@ def run_serial(tasks: list[Task], threads: int | None, on_result: Callable[[Task
     for t in tasks:
         if should_stop():
             break
-        on_result(t, run_member(t.toml, t.path, t.source, threads, should_stop))
+        on_result(t, run_member(t.toml, t.path, t.source, threads, should_stop,
+                                t.checkpoint_every))
 
 
 # --- local process pool -------------------------------------------------------------------
@@ -134,7 +147,8 @@ def run_pool(tasks: list[Task], jobs: int, threads: int | None,
     stop_event = ctx.Event()
     with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_pool_worker,
                              initargs=(stop_event, os.getpid())) as pool:
-        pending = {pool.submit(run_member, t.toml, t.path, t.source, threads): t for t in tasks}
+        pending = {pool.submit(run_member, t.toml, t.path, t.source, threads, None,
+                               t.checkpoint_every): t for t in tasks}
         stopping = False
         while pending:
             if should_stop() and not stopping:
@@ -168,7 +182,7 @@ def _host(address: str) -> str:
 
 
 def _dask_member(toml: str, path: str, source: str, threads: int | None, stop_name: str,
-                 slots_by_host: dict | None = None) -> dict:
+                 slots_by_host: dict | None = None, checkpoint_every: int = 0) -> dict:
     """run_member on a Dask worker. threads None = this host's cores // the task slots of
     all workers on this host (several worker processes may share a node). Checks the sweep's
     stop Event at most once a second."""
@@ -195,7 +209,7 @@ def _dask_member(toml: str, path: str, source: str, threads: int | None, stop_na
                 pass
         return last[1]
 
-    return run_member(toml, path, source, threads, should_stop)
+    return run_member(toml, path, source, threads, should_stop, checkpoint_every)
 
 
 def run_dask(tasks: list[Task], address: str, jobs: int, threads: int | None,
@@ -241,7 +255,7 @@ def run_dask(tasks: list[Task], address: str, jobs: int, threads: int | None,
         stop_name = f"sphcli-stop-{uuid.uuid4().hex}"
         stop_event = distributed.Event(stop_name, client=client)
         futures = {client.submit(_dask_member, t.toml, t.path, t.source, threads, stop_name,
-                                 slots, key=f"sphcli-{t.run_id}-{uuid.uuid4().hex[:6]}",
+                                 slots, t.checkpoint_every, key=f"sphcli-{t.run_id}-{uuid.uuid4().hex[:6]}",
                                  pure=False): t
                    for t in tasks}
         stopping = False
@@ -304,16 +318,18 @@ def run_sweep(members, out_dir, *, source: str = "", description: str = "", jobs
               on_start: Callable[[int, int], None] | None = None,
               on_result: Callable[[dict], None] | None = None,
               note: Callable[[str], None] = lambda s: None,
-              contact_sheet: bool = True, run: bool = True) -> SweepOutcome:
+              contact_sheet: bool = True, run: bool = True,
+              checkpoint_every: int = 0) -> SweepOutcome:
     """Write the manifest, run every member not already complete, then summarise.
 
     `on_start(total, already_done)` and `on_result(row)` drive a progress display.
     `run=False` only writes the folder (manifest, member scenarios) and returns.
+    `checkpoint_every`: each member saves its state every this many steps, so a member
+    killed mid-run continues from there when the sweep is run again (a stopped member
+    always does: a stop saves one).
     The sweep process owns the folder for the whole sweep (the claim file .sweep.lock in
     it): a second sweep of the folder is refused (OutputInUse, exit 2) before it runs.
     """
-    from pathlib import Path
-
     from sphcli.io.h5md import IN_USE, OutputInUse, claim_output
     from sphcli.sweep.manifest import SWEEP_CLAIM, check_out_dir
 
@@ -332,7 +348,8 @@ def run_sweep(members, out_dir, *, source: str = "", description: str = "", jobs
         return _run_claimed(members, out_dir, source=source, description=description,
                             jobs=jobs, threads=threads, dask=dask, should_stop=should_stop,
                             on_start=on_start, on_result=on_result, note=note,
-                            contact_sheet=contact_sheet, run=run)
+                            contact_sheet=contact_sheet, run=run,
+                            checkpoint_every=checkpoint_every)
 
 
 def _refuse_if_claimed(claim_path) -> None:
@@ -352,9 +369,8 @@ def _refuse_if_claimed(claim_path) -> None:
 
 
 def _run_claimed(members, out_dir, *, source, description, jobs, threads, dask, should_stop,
-                 on_start, on_result, note, contact_sheet, run) -> SweepOutcome:
-    from pathlib import Path
-
+                 on_start, on_result, note, contact_sheet, run,
+                 checkpoint_every) -> SweepOutcome:
     from sphcli.sweep.manifest import (
         RUNS_DIR,
         SCENARIOS_DIR,
@@ -377,7 +393,8 @@ def _run_claimed(members, out_dir, *, source, description, jobs, threads, dask, 
             manifest.update(m.run_id, status="completed", reused=True)
             reused += 1
         else:
-            tasks.append(Task(m.run_id, m.toml, str(path.resolve()), m.source))
+            tasks.append(Task(m.run_id, m.toml, str(path.resolve()), m.source,
+                              checkpoint_every))
     (out_dir / RUNS_DIR).mkdir(parents=True, exist_ok=True)
     (out_dir / SCENARIOS_DIR).mkdir(parents=True, exist_ok=True)
     for m in members:

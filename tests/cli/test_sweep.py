@@ -386,6 +386,69 @@ def test_resume_after_kill_and_after_sigterm(tmp_path, tiny):
     assert (out / "summary.csv").exists()
 
 
+@pytest.mark.parametrize("how", ["stopped", "killed"])
+def test_a_member_with_a_checkpoint_continues_from_it(tmp_path, tiny, how):
+    """A stopped member (a stop saves a checkpoint) and a killed one (an exception in the
+    middle: only the periodic checkpoints of --checkpoint-every) continue from their
+    checkpoint when the sweep runs again, not from step 0, and end identical to an
+    uninterrupted sweep."""
+    from sphcli.run.runner import resume_point
+
+    members = expand(load_spec(tiny, sets=[("simulation.steps", 400)],
+                               varies=[("simulation.seed", [1, 2])]))
+    ref = run_sweep(members, tmp_path / "ref", threads=1, contact_sheet=False)
+    assert not ref.failed
+    calls = {"n": 0}
+
+    def stop_midway():  # the sweep asks once per member, the driver once per chunk
+        calls["n"] += 1
+        if calls["n"] < 12:
+            return False
+        if how == "killed":
+            raise KeyboardInterrupt
+        return True
+
+    out = tmp_path / "out"
+    if how == "killed":
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep(members, out, threads=1, contact_sheet=False, should_stop=stop_midway,
+                      checkpoint_every=50)
+    else:
+        outcome = run_sweep(members, out, threads=1, contact_sheet=False,
+                            should_stop=stop_midway)
+        assert outcome.interrupted
+    first = out / "runs" / f"{members[0].run_id}.h5"
+    with Trajectory(first) as tr:
+        assert tr.status == "interrupted"  # an exception records the outcome, saves no state
+        frames_then = tr.n_frames
+    start = resume_point(first, members[0].toml)
+    assert start is not None and 0 < start < 400
+    if how == "killed":
+        assert start % 50 == 0  # a periodic checkpoint
+    assert resume_point(first, members[1].toml) is None  # another scenario's checkpoint
+    again = run_sweep(members, out, threads=1, contact_sheet=False)
+    assert not again.failed and again.ran == 2
+    with Trajectory(first) as tr:
+        assert tr.attrs["resumes"] == 1 and tr.n_frames > frames_then
+    for m in members:
+        assert same_files(tmp_path / "ref" / "runs" / f"{m.run_id}.h5",
+                          out / "runs" / f"{m.run_id}.h5"), m.run_id
+
+
+def test_cli_checkpoint_every_reaches_the_members(tmp_path, tiny):
+    out = tmp_path / "ck"
+    r = sweep(tiny, "--vary", "ddr.rest_density=8,10", "--checkpoint-every", "25",
+              "--threads", "1", "-o", out, "--no-contact-sheet", "--quiet")
+    assert r.exit_code == 0, r.output
+    for row in manifest_rows(out):
+        with Trajectory(out / row["path"]) as tr:
+            assert tr.checkpoint_every == 25
+            steps = [c.step for c in tr.checkpoints()]
+            assert len(steps) == 2 and steps[0] == 60 and 25 <= steps[1] < 60
+    r = sweep(tiny, "--checkpoint-every", "0", "-o", tmp_path / "zero")
+    assert r.exit_code == 2 and "--checkpoint-every" in r.output
+
+
 def test_dask_identical_to_local(tmp_path, tiny):
     """--dask local (a LocalCluster of worker processes) and --dask tcp://... (an existing
     cluster) write the same files as a local run, from other processes."""
