@@ -61,7 +61,10 @@ def make_numba_cache_process_safe() -> None:
     other signature's machine code (a segfault, seen in a two-worker test run); a load
     between the index and data writes reads a stale data file. Here each save holds an
     exclusive flock on `<index>.lock` and each load a shared one. Where the file system has
-    no locks, numba's own behaviour is kept. Idempotent; call before the first compile."""
+    no locks, numba's own behaviour is kept. Also keys every sphcli entry on all the
+    package's compiled sources (key_cache_on_compiled_sources). Idempotent; call before the
+    first compile."""
+    key_cache_on_compiled_sources()
     try:
         import fcntl
     except ImportError:  # not POSIX: numba's own behaviour
@@ -93,3 +96,57 @@ def make_numba_cache_process_safe() -> None:
     index_file.save = locked(index_file.save, fcntl.LOCK_EX)
     index_file.load = locked(index_file.load, fcntl.LOCK_SH)
     index_file._sphcli_locked = True
+
+
+_FINGERPRINTS: dict[str, str] = {}
+
+
+def compiled_sources_fingerprint(package: str = PACKAGE) -> str:
+    """SHA-256 over the path and contents of every .py file below `package` that mentions
+    numba: the code a compiled kernel can inline or freeze (jitted callees, module constants).
+    Computed once per process and package (about 2 ms)."""
+    if package not in _FINGERPRINTS:
+        import hashlib
+
+        digest = hashlib.sha256()
+        for folder, dirs, files in os.walk(package):
+            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+            for name in sorted(files):
+                if not name.endswith(".py"):
+                    continue
+                path = os.path.join(folder, name)
+                with open(path, "rb") as f:
+                    text = f.read()
+                if b"numba" in text:
+                    digest.update(os.path.relpath(path, package).encode() + b"\0" + text + b"\0")
+        _FINGERPRINTS[package] = digest.hexdigest()
+    return _FINGERPRINTS[package]
+
+
+def key_cache_on_compiled_sources(package: str = PACKAGE) -> None:
+    """Make a cached kernel of a file below `package` stale when any compiled source of the
+    package changes, not only its own file. numba stamps an entry with its defining file's
+    mtime and size alone, yet the machine code holds every jitted callee inlined from other
+    files: after an edit or a `git pull` of such a callee (sph_kernels.py, say) the old
+    code keeps loading, with stale results or a segfault (an index layout that moved).
+    Idempotent; call before the first compile."""
+    from numba.core import caching
+
+    mixin = caching._SourceFileBackedLocatorMixin
+    keyed = getattr(mixin, "_sphcli_keyed", set())
+    root = os.path.realpath(package)
+    if root in keyed:
+        return
+    own_stamp = mixin.get_source_stamp
+
+    def get_source_stamp(self):
+        stamp = own_stamp(self)
+        py_file = os.path.realpath(getattr(self, "_py_file", "") or "")
+        for folder in mixin._sphcli_keyed:
+            if py_file.startswith(folder + os.sep):
+                return (stamp, compiled_sources_fingerprint(folder))
+        return stamp
+
+    if not keyed:  # the first package: install the wrapper once
+        mixin.get_source_stamp = get_source_stamp
+    mixin._sphcli_keyed = keyed | {root}
