@@ -37,14 +37,19 @@ KERNELS = [
         "0.02 did not fit): h = 1.3 dx, KE 1.82x, drift 0.87 dx, row 0.42 %; with "
         "shifting 2.54x, 0.77 dx, 0.37 %; from the hexagonal lattice 1.06x, 1.24 dx, 0.28 %; "
         "wall_rows = hydrostatic with artificial_pressure 0.005: 40.5x, 0.565 dx, 0.36 %; "
-        "with the cubic's terms (KERNEL_TERMS) 57.8x, 0.429 dx, 0.34 %"))),
+        "with the cubic's terms (KERNEL_TERMS) 57.8x, 0.429 dx, 0.34 % (a smooth mode that "
+        "grows from 2 s, the same at half the time step); with those terms at 1.5 dx, dx "
+        "0.04: 1.63x, 0.150 dx, 0.39 %, but dx 0.02: 2.48x, 0.160 dx, 0.34 %; at 1.7 dx, "
+        "dx 0.02: 1.11x, 0.209 dx; at 1.6 dx 3.18x, 1.28 dx"))),
     pytest.param("poly6_spiky", marks=pytest.mark.xfail(strict=True, reason=(
         "measured 2026-12-18 at its default h = 1.3 dx: KE 3.75x, drift 3.35 dx, row 5.2 % "
         "(its lattice gradient moment -0.947 makes the profile about 5 % too steep); at "
         "2.4 dx: 1.30x, 0.90 dx, 0.80 %; dx 0.04 from the square / hexagonal lattice: "
         "1.03x / 2.97x, 0.172 / 0.417 dx, 4.22 / 4.29 %; dx 0.04 with the cubic's terms "
         "(KERNEL_TERMS) 20.8x, 0.235 dx, 0.96 %, with artificial pressure 0.02 and alpha "
-        "0.3 26.1x, 0.303 dx, 1.05 %"))),
+        "0.3 26.1x, 0.303 dx, 1.05 %; at 1.5 dx with those terms its square lattice turns "
+        "hexagonal after 2 s (1.85x, 1.09 dx); started hexagonal 1.23x, 0.362 dx (the "
+        "particles beside the square wall lattice), 0.92 %"))),
     # 2026-12-18 at its defaults (now 1.3 dx, with the cubic's terms): 1.16x, drift 0.173 dx,
     # 0.31 % per row (dx 0.04: 1.27x, 0.159 dx, 0.34 %); at h = dx with those terms 3.86x,
     # 0.83 dx (dx 0.04); at h = dx, plain terms: 1.18x, 1.50 dx, 0.28 %

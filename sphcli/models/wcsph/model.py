@@ -398,14 +398,6 @@ def hydrostatic_side_walls(sc: Scenario, xw: np.ndarray, side: np.ndarray, c0: f
                 xw[mine, 1] = y
                 break
     return xw
-    for name, edge, k in (("left", 0.0, 0), ("right", width, 2)):
-        mine = side == SIDES.index(name)
-        for bl in sc.fluid:
-            if abs(bl.region[k] - edge) < 1e-9 * max(1.0, width):
-                xw[mine, 1] = hydrostatic_lift(xw[mine, 1], bl.region[1], bl.region[3], rho0,
-                                               g, b, p.gamma)
-                break
-    return xw
 
 
 class WCSPHModel(Model):
