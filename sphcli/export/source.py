@@ -44,6 +44,8 @@ class Member:
     # the model's dataset walls instead of the file's (ExportFacts.dataset_walls)
     kinematic: np.ndarray | None = None
     wall_kinds: np.ndarray | None = None  # per exported wall: 1 at rest, 2 moving
+    wall_offset: np.ndarray | None = None  # [n_frames of the file, 2]: walls that move with
+    #                                        their container (ExportFacts.wall_offsets)
     first_frame: int = 0                  # the member's frames are first_frame + [0, n_frames)
     facts: ModelFacts | None = None
     scenario_toml: str = ""
@@ -142,7 +144,28 @@ def _read_member(run_id: str, seed: int, path: Path) -> Member | Excluded:
             if m.n_walls:
                 m.walls_lo, m.walls_hi = walls.min(0), walls.max(0)
         m.facts = model_facts(tr.model, m.scenario_toml, tr.attrs, path)
+        if m.facts.wall_offsets is not None:
+            m.wall_offset = _wall_offset(tr, m, path)
+            if m.walls_lo is not None:  # the bounds hold the walls wherever they go
+                m.walls_lo = m.walls_lo + m.wall_offset.min(0)
+                m.walls_hi = m.walls_hi + m.wall_offset.max(0)
     return m
+
+
+def _wall_offset(tr: Trajectory, m: Member, path: Path) -> np.ndarray:
+    """[n_frames, 2] the walls' displacement at every frame (ExportFacts.wall_offsets)."""
+    columns = []
+    for name in m.facts.wall_offsets:
+        if name not in tr.observables():
+            raise InputError(f"{path}: {m.run_id}: its walls move, but the file has no "
+                             f"observable {name} (their displacement per frame)")
+        values = np.asarray(tr.observable(name)[1], np.float64)
+        if values.shape != (m.n_frames,) or not np.all(np.isfinite(values)):
+            raise InputError(f"{path}: {m.run_id}: observables/{name}: expected "
+                             f"{m.n_frames} finite values (one per frame), got "
+                             f"{values.shape[0] if values.ndim == 1 else values.shape}")
+        columns.append(values)
+    return np.stack(columns, 1)
 
 
 def add_kinematic(m: Member, dx: float, reach: float) -> None:
@@ -171,8 +194,9 @@ def add_kinematic(m: Member, dx: float, reach: float) -> None:
 
 def read_positions(m: Member, offset=(0.0, 0.0)) -> np.ndarray:
     """float32 [T, N, 2]: the fluid positions of every frame, then the wall particles
-    (the file's, or those add_kinematic gave; time-independent, repeated in every frame),
-    each plus `offset` (added in float64, then rounded once to float32)."""
+    (the file's, or those add_kinematic gave; repeated in every frame, plus the frame's
+    displacement when they move with their container), each plus `offset` (added in
+    float64, then rounded once to float32)."""
     with Trajectory(m.path) as tr:
         fluid = tr.all_positions(FLUID_GROUP, np.float64, m.first_frame,
                                  m.first_frame + m.n_frames)
@@ -187,7 +211,12 @@ def read_positions(m: Member, offset=(0.0, 0.0)) -> np.ndarray:
     pos = np.empty((m.n_frames, m.n_particles, 2), np.float32)
     pos[:, : m.n_fluid] = np.asarray(fluid, np.float64)[..., :2] + off
     if m.n_walls:
-        pos[:, m.n_fluid:] = (np.asarray(walls, np.float64)[:, :2] + off)[None]
+        walls = np.asarray(walls, np.float64)[:, :2] + off
+        if m.wall_offset is not None:  # walls that move with their container
+            shift = m.wall_offset[m.first_frame: m.first_frame + m.n_frames]
+            pos[:, m.n_fluid:] = walls[None] + shift[:, None, :]
+        else:
+            pos[:, m.n_fluid:] = walls[None]
     return pos
 
 

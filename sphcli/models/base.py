@@ -165,6 +165,10 @@ class ExportFacts:
     # that moves or carries a velocity), exported instead of the file's wall particles.
     dataset_walls: Callable[[], tuple[np.ndarray, np.ndarray]] | None = field(
         default=None, compare=False)
+    # For walls that move with the container (a moving tank): the names of the two
+    # observables (x, y) that hold their displacement from where the file's and
+    # dataset_walls' particles are, at every frame; the export adds it per frame.
+    wall_offsets: tuple[str, str] | None = None
 
 
 @dataclass(frozen=True)

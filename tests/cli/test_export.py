@@ -622,6 +622,40 @@ def test_wcsph_sweep_exports_with_its_wall_particles(tmp_path):
     np.testing.assert_allclose(np.asarray(force.force_fn(np.zeros(2))), [0.0, -9.81])
 
 
+def test_walls_of_a_moving_tank_move_in_every_frame(tmp_path):
+    """The sloshing tank (sph.wall_motion, coarsened): its walls are exported where they
+    are at each frame, d(t) = A sin(2 pi f t) from where they start, as moving walls (type
+    2), and the bounds hold them at both ends of the stroke."""
+    scenario = Path(__file__).resolve().parents[2] / "scenarios" / "validation" / "sloshing.toml"
+    spec = load_spec(scenario, sets=[("simulation.spacing", 0.05), ("simulation.t_end", 0.5)],
+                     seeds=3)
+    out = tmp_path / "sweep"
+    assert not run_sweep(expand(spec), out, source=spec.source, threads=1,
+                         contact_sheet=False).failed
+    r = invoke("export", out, "--format", "lagrangebench", "-o", tmp_path / "lb",
+               "--split", "1:1:1")
+    assert r.exit_code == 0, r.output
+    (ds,) = (tmp_path / "lb").iterdir()
+    meta = json.loads((ds / "metadata.json").read_text())
+    rows = sorted(usable(out), key=lambda m: m["seed"])
+    with Trajectory(out / rows[0]["path"]) as tr:
+        n_fluid, n_walls = tr.n_particles("fluid"), tr.n_particles("walls")
+        walls = tr.positions(0, "walls")[:, :2]
+        times = tr.times()
+    _, length, trajs, _ = read_lagrangebench_split(ds / "train.h5")
+    pos, ptype = trajs[0]
+    assert length == len(times) == 11 and pos.shape == (11, n_fluid + n_walls, 2)
+    assert ptype.tolist() == [0] * n_fluid + [2] * n_walls
+    stroke = 0.02 * np.sin(2 * np.pi * 0.6 * times)  # the scene's A and f
+    assert np.ptp(stroke) > 0.019  # the frames span a quarter period: 0 to A
+    offset = np.asarray(meta["position_offset"])
+    for t in range(length):
+        np.testing.assert_allclose(pos[t, n_fluid:], walls + offset + [stroke[t], 0.0],
+                                   atol=1e-6)
+    bounds = np.asarray(meta["bounds"])
+    assert np.all(pos[..., 0] >= bounds[0, 0]) and np.all(pos[..., 0] <= bounds[0, 1])
+
+
 def test_lagrangebench_refuses_members_of_different_particle_counts(tmp_path):
     """A numeric spacing with a drawn block size gives every seed its own count: its
     Trainer cannot stack such trajectories, so the export says so (GNS takes them)."""

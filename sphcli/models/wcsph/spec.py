@@ -27,6 +27,7 @@ from sphcli.models.walls import (
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.model import (
     MAX_CHUNKS,
+    TANK_OBSERVABLES,
     UNITS,
     WCSPHModel,
     box_grid,
@@ -35,6 +36,7 @@ from sphcli.models.wcsph.model import (
     parameter_vector,
     periodic_grid_problem,
     sound_speed,
+    tank_motion,
     tank_pad,
     wall_speed,
 )
@@ -475,6 +477,8 @@ def dataset_walls(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     w, h = sc.domain.size
     moving = np.array([getattr(sc.sph.wall_velocity, k) != [0.0, 0.0] for k in SIDES]
                       + [False])[side]
+    if tank_motion(sc) is not None:  # a moving tank: every wall moves (ExportFacts.wall_offsets)
+        moving = np.ones(len(x), bool)
     kinds = np.where(moving, 2, 1)
     if sc.sph.dataset_walls == "all":
         return x, kinds
@@ -775,7 +779,8 @@ class WCSPHSpec(ModelSpec):
             periodic=(bool(sc.domain.periodic[0]), bool(sc.domain.periodic[1])),
             body_regions=tuple((tuple(b.region), tuple(b.acceleration))
                                for b in p.body_force),
-            dataset_walls=walls)
+            dataset_walls=walls,
+            wall_offsets=TANK_OBSERVABLES if tank_motion(sc) is not None else None)
 
     def stability_facts(self, sc: Scenario) -> StabilityFacts:
         return StabilityFacts(length=geometry(sc)[1], leak_fraction=_leak_fraction,
