@@ -88,6 +88,61 @@ class Model(ABC):
         raise NotImplementedError(f"model {self.name} cannot start from a stored frame")
 
 
+class ClockedModel(Model):
+    """A model whose frames come every `every` steps or, with an output `interval`, at
+    multiples of it in time (its step lands on them: `_frame_due`), ending at `max_steps`
+    or `t_end`. Its `clock` array holds [time, dt, ...]. Subclasses set max_steps, t_end,
+    interval, every, _frame_due and clock; `fallback_dt` sizes frames_remaining before the
+    first step."""
+
+    max_steps: int | None
+    t_end: float | None
+    interval: float | None
+    every: int
+    _frame_due: bool
+    clock: np.ndarray
+
+    @property
+    def time(self) -> float:
+        return float(self.clock[0])
+
+    def fallback_dt(self) -> float:
+        return 1.0
+
+    def done(self) -> bool:
+        if self.max_steps is not None and self.step >= self.max_steps:
+            return True
+        return self.t_end is not None and self.time >= self.t_end
+
+    def steps_to_next_frame(self) -> int:
+        cap = 2**62 if self.max_steps is None else self.max_steps - self.step
+        if self.interval is None:
+            cap = min(cap, (self.step // self.every + 1) * self.every - self.step)
+        return cap
+
+    def frame_due(self) -> bool:
+        if self.done():
+            return True
+        if self.interval is None:
+            return self.step % self.every == 0
+        return self._frame_due
+
+    def progress(self) -> tuple[float, float, str]:
+        if self.t_end is not None:
+            return self.time, self.t_end, "s"
+        return float(self.step), float(self.max_steps or 0), "step"
+
+    def frames_remaining(self) -> int:
+        value, total, unit = self.progress()
+        remaining = max(0.0, total - value)
+        if unit == "s":
+            if self.interval:
+                return int(remaining / self.interval) + 2
+            dt = float(self.clock[1]) or self.fallback_dt()
+            return int(remaining / dt) // self.every + 2
+        return int(remaining) // self.every + 2
+
+
 @dataclass(frozen=True)
 class Knob:
     """A key that trades speed for accuracy (`sphcli tradeoff`): which of its values is the

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from sphcli.core import Divergence, Frame
-from sphcli.models.base import Model
+from sphcli.models.base import ClockedModel
 from sphcli.models.dfsph import kernels as K
 from sphcli.models.state import check_state
 from sphcli.models.walls import wall_layers, wall_particles
@@ -216,7 +216,7 @@ def row_pressure_error(sc: Scenario, x: np.ndarray, press: np.ndarray, margin: f
     return float(np.max(np.abs(means)) / scale)
 
 
-class DFSPHModel(Model):
+class DFSPHModel(ClockedModel):
     """Owns the particle state of one DFSPH run and advances it with the compiled kernels."""
 
     name = "dfsph"
@@ -310,10 +310,6 @@ class DFSPHModel(Model):
                                       / self.prm[K.P_RHO0] / max(1, self.n))
 
     # --- the driver's interface ------------------------------------------------------------
-    @property
-    def time(self) -> float:
-        return float(self.clock[0])
-
     def _next_output_time(self) -> float:
         t = self.time
         stops = []
@@ -326,38 +322,8 @@ class DFSPHModel(Model):
             stops.append(k * self.interval)
         return min(stops) if stops else math.inf
 
-    def done(self) -> bool:
-        if self.max_steps is not None and self.step >= self.max_steps:
-            return True
-        return self.t_end is not None and self.time >= self.t_end
-
-    def steps_to_next_frame(self) -> int:
-        cap = 2**62 if self.max_steps is None else self.max_steps - self.step
-        if self.interval is None:
-            cap = min(cap, (self.step // self.every + 1) * self.every - self.step)
-        return cap
-
-    def frame_due(self) -> bool:
-        if self.done():
-            return True
-        if self.interval is None:
-            return self.step % self.every == 0
-        return self._frame_due
-
-    def progress(self) -> tuple[float, float, str]:
-        if self.t_end is not None:
-            return self.time, self.t_end, "s"
-        return float(self.step), float(self.max_steps or 0), "step"
-
-    def frames_remaining(self) -> int:
-        value, total, unit = self.progress()
-        remaining = max(0.0, total - value)
-        if unit == "s":
-            if self.interval:
-                return int(remaining / self.interval) + 2
-            dt = float(self.clock[1]) or float(self.prm[K.P_DT_MAX])
-            return int(remaining / dt) // self.every + 2
-        return int(remaining) // self.every + 2
+    def fallback_dt(self) -> float:
+        return float(self.prm[K.P_DT_MAX])
 
     def advance(self, n_steps: int) -> Divergence | None:
         done, landed, n_bad, self.nbr, self.gxs, self.gys = K.advance(

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from sphcli.core import Divergence, Frame
-from sphcli.models.base import Model
+from sphcli.models.base import ClockedModel
 from sphcli.models.state import check_state
 from sphcli.models.walls import SIDES, wall_layers, wall_particles_labelled
 from sphcli.models.wcsph import kernels as K
@@ -400,7 +400,7 @@ def hydrostatic_side_walls(sc: Scenario, xw: np.ndarray, side: np.ndarray, c0: f
     return xw
 
 
-class WCSPHModel(Model):
+class WCSPHModel(ClockedModel):
     """Owns the particle state of one WCSPH run and advances it with the compiled kernels."""
 
     name = "wcsph"
@@ -603,10 +603,6 @@ class WCSPHModel(Model):
                         0.0, self.a)
 
     # --- the driver's interface ------------------------------------------------------------
-    @property
-    def time(self) -> float:
-        return float(self.clock[0])
-
     def _next_output_time(self) -> float:
         t = self.time
         stops = []
@@ -616,39 +612,6 @@ class WCSPHModel(Model):
             k = math.floor(t / self.interval + 1e-9) + 1
             stops.append(k * self.interval)
         return min(stops) if stops else math.inf
-
-    def done(self) -> bool:
-        if self.max_steps is not None and self.step >= self.max_steps:
-            return True
-        return self.t_end is not None and self.time >= self.t_end
-
-    def steps_to_next_frame(self) -> int:
-        cap = 2**62 if self.max_steps is None else self.max_steps - self.step
-        if self.interval is None:
-            cap = min(cap, (self.step // self.every + 1) * self.every - self.step)
-        return cap
-
-    def frame_due(self) -> bool:
-        if self.done():
-            return True
-        if self.interval is None:
-            return self.step % self.every == 0
-        return self._frame_due
-
-    def progress(self) -> tuple[float, float, str]:
-        if self.t_end is not None:
-            return self.time, self.t_end, "s"
-        return float(self.step), float(self.max_steps or 0), "step"
-
-    def frames_remaining(self) -> int:
-        value, total, unit = self.progress()
-        remaining = max(0.0, total - value)
-        if unit == "s":
-            if self.interval:
-                return int(remaining / self.interval) + 2
-            dt = float(self.clock[1]) or 1.0
-            return int(remaining / dt) // self.every + 2
-        return int(remaining) // self.every + 2
 
     def advance(self, n_steps: int) -> Divergence | None:
         """Advance up to n_steps, stopping at the next output time or t_end."""
