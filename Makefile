@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # One numba cache for tests, CI and runs, inside the build tree (numba compiles per process).
 export NUMBA_CACHE_DIR := $(CURDIR)/build/numba_cache
 
-.PHONY: run test validate datasets bench fuzz regen docs lint clean
+.PHONY: run test validate datasets datasets-rpf datasets-ldc datasets-dam bench fuzz regen docs lint clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,21 @@ TGV_SEEDS ?= 200
 datasets: $(BIN)/.installed  ## LagrangeBench's 2D TGV set: out/datasets/2D_TGV_2500_10kevery100 (TGV_SEEDS=200)
 	$(BIN)/sphcli sweep scenarios/datasets/lagrangebench/tgv.toml --seeds $(TGV_SEEDS) -o out/lb_tgv --jobs 2
 	$(BIN)/sphcli export out/lb_tgv --format lagrangebench --case TGV --name 2D_TGV_2500_10kevery100 -o out/datasets --force
+
+# The other three LagrangeBench 2D sets (docs/datasets.md): hours each; re-running a target
+# continues it (completed members are kept, a killed long trajectory resumes from its newest
+# checkpoint).
+datasets-rpf: $(BIN)/.installed  ## LagrangeBench's 2D RPF set: one 2050 s trajectory (about 3 h of a core)
+	$(BIN)/sphcli sweep scenarios/datasets/lagrangebench/rpf.toml -o out/lb_rpf --checkpoint-every 20000 --no-contact-sheet
+	$(BIN)/sphcli export out/lb_rpf --format lagrangebench --case RPF --skip-frames 998 --allow-sparse-frames --name 2D_RPF_3200_20kevery100 -o out/datasets --force
+
+datasets-ldc: $(BIN)/.installed  ## LagrangeBench's 2D LDC set: one 850 s trajectory (about 1.5 h of a core)
+	$(BIN)/sphcli sweep scenarios/datasets/lagrangebench/ldc.toml -o out/lb_ldc --checkpoint-every 20000 --no-contact-sheet
+	$(BIN)/sphcli export out/lb_ldc --format lagrangebench --case LDC --skip-frames 1248 --name 2D_LDC_2708_10kevery100 -o out/datasets --force
+
+datasets-dam: $(BIN)/.installed  ## LagrangeBench's 2D DAM set: 100 seeds (about 5 h of a core)
+	$(BIN)/sphcli sweep scenarios/datasets/lagrangebench/dam.toml --seeds 100 -o out/lb_dam --jobs 2 --no-contact-sheet
+	$(BIN)/sphcli export out/lb_dam --format lagrangebench --case DAM --name 2D_DAM_5740_20kevery100 -o out/datasets --force
 
 bench: $(BIN)/.installed  ## benchmarks: figures printed and recorded in benchmarks/results/
 	mkdir -p benchmarks/results
