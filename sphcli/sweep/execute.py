@@ -412,6 +412,8 @@ def _run_claimed(members, out_dir, *, source, description, jobs, threads, dask, 
         manifest.update(task.run_id, status=res.get("status", "failed"),
                         error=res.get("error", ""), worker=worker, reused=False)
         manifest.rows[task.run_id]["pid"] = res.get("pid")
+        if "resumed_from_step" in res:
+            manifest.rows[task.run_id]["resumed_from_step"] = res["resumed_from_step"]
         manifest.write()
         if on_result is not None:
             on_result(manifest.rows[task.run_id])

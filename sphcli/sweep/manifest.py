@@ -3,7 +3,8 @@
 Layout of `<out>/`::
 
     manifest.json     sweep source, members (run id, series, parameters, seed, path, status,
-                      error, worker), rewritten atomically after every member
+                      error, worker; resumed_from_step for a member this sweep continued
+                      from a checkpoint), rewritten atomically after every member
     manifest.csv      the same members as a table (one column per varied key)
     scenarios/<id>.toml   each member's resolved scenario (`sphcli run` accepts it)
     runs/<id>.h5      each member's ordinary `sphcli run` output (+ .xdmf sidecar)
@@ -12,7 +13,8 @@ Layout of `<out>/`::
 
 The manifest is written before anything runs. A member counts as done when its file
 exists, says status "completed" and holds the member's resolved scenario; anything else
-(missing, diverged, failed, interrupted, killed mid-write) is run again.
+(missing, diverged, failed, interrupted, killed mid-write) is run again: from its file's
+newest valid checkpoint when it has one (execute.run_member), else from step 0.
 """
 
 from __future__ import annotations

@@ -428,6 +428,8 @@ def test_a_member_with_a_checkpoint_continues_from_it(tmp_path, tiny, how):
     assert resume_point(first, members[1].toml) is None  # another scenario's checkpoint
     again = run_sweep(members, out, threads=1, contact_sheet=False)
     assert not again.failed and again.ran == 2
+    rows = {r["run_id"]: r for r in manifest_rows(out)}
+    assert rows[members[0].run_id]["resumed_from_step"] == start
     with Trajectory(first) as tr:
         assert tr.attrs["resumes"] == 1 and tr.n_frames > frames_then
     for m in members:
