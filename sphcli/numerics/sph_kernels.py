@@ -153,21 +153,28 @@ def dW(kid: int, r, h: float) -> np.ndarray:
 def lattice_sum(kid: int, h: float, dx: float) -> float:
     """sum_j W(|x_i - x_j|) over an infinite square lattice of spacing dx (self included):
     the value that makes m = rho0 / lattice_sum give rho = rho0 exactly in the interior."""
+    gx, gy = _lattice_offsets(kid, h, dx)
+    return float(W(kid, np.hypot(gx, gy), h).sum())
+
+
+def _lattice_offsets(kid: int, h: float, dx: float, without_self: bool = False):
+    """(gx, gy): the offsets of an infinite square lattice of spacing dx from one of its
+    sites, every site within the kernel's support and a row beyond (flattened; the site
+    itself left out with `without_self`)."""
     reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / dx)) + 1
     k = np.arange(-reach, reach + 1) * dx
-    gx, gy = np.meshgrid(k, k)
-    return float(W(kid, np.hypot(gx, gy), h).sum())
+    gx, gy = (a.ravel() for a in np.meshgrid(k, k))
+    if without_self:
+        keep = np.hypot(gx, gy) > 0.0
+        gx, gy = gx[keep], gy[keep]
+    return gx, gy
 
 
 def _laminar_weights(kid: int, h: float, dx: float, eta2: float):
     """The lattice neighbours' offsets (gx, gy) from a particle (itself left out) and the
     laminar term's weights V 2 F r^2 / (r^2 + eta2) (laminar_lattice_factor)."""
-    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / dx)) + 1
-    k = np.arange(-reach, reach + 1) * dx
-    gx, gy = (a.ravel() for a in np.meshgrid(k, k))
+    gx, gy = _lattice_offsets(kid, h, dx, without_self=True)
     r = np.hypot(gx, gy)
-    inside = r > 0.0
-    gx, gy, r = gx[inside], gy[inside], r[inside]
     r2 = r * r
     weight = 2.0 * dW(kid, r, h) / r * r2 / (r2 + eta2) / lattice_sum(kid, h, dx)
     return gx, gy, weight
@@ -193,12 +200,8 @@ def pressure_lattice_moment(kid: int, h: float, dx: float, tensile_eps: float = 
     pressure at p > 0), so the exact gradient has moment -1 (the integral of x dW/dx is -1).
     A moment -(1 - e) makes a hydrostatic profile e too steep (Wendland at 1.3 dx -0.964,
     the cubic spline -1.011)."""
-    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / dx)) + 1
-    k = np.arange(-reach, reach + 1) * dx
-    gx, gy = (a.ravel() for a in np.meshgrid(k, k))
+    gx, gy = _lattice_offsets(kid, h, dx, without_self=True)
     r = np.hypot(gx, gy)
-    inside = r > 0.0
-    gx, r = gx[inside], r[inside]
     weight = 1.0 + tensile_eps * (W(kid, r, h) / W(kid, np.array([dx]), h)[0]) ** 4
     return float(np.sum(gx * gx * dW(kid, r, h) / r * weight) / lattice_sum(kid, h, dx))
 
