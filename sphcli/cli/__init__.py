@@ -42,8 +42,21 @@ def _record_interrupt(signum, frame):
     _Interrupts.requested = True
 
 
+def _in_foreign_callback(frame) -> bool:
+    """Whether the signal arrived in Python code that C called back: llvmlite's object-cache
+    notification while numba compiles. ctypes prints an exception raised there with its
+    traceback and drops it (seen on an early Ctrl-C of a sweep that was compiling)."""
+    while frame is not None:
+        if "llvmlite" in frame.f_code.co_filename:
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _raise_interrupt(signum, frame):
     _Interrupts.requested = True
+    if _in_foreign_callback(frame):
+        return  # recorded: the command acts on it at its next look (StopFlag, the sweep)
     raise KeyboardInterrupt
 
 

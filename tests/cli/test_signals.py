@@ -169,3 +169,29 @@ def test_a_stop_request_is_never_swallowed():
             assert stop()  # the run stops at its first look
     finally:
         _Interrupts.requested = False  # this process goes on running commands
+
+
+def test_an_interrupt_inside_a_compile_callback_is_recorded_not_raised():
+    """A signal that lands in Python code C called back (llvmlite's object-cache
+    notification during a numba compile; ctypes would print the KeyboardInterrupt's
+    traceback and drop it) is recorded for the command's next look instead; anywhere else
+    it raises KeyboardInterrupt."""
+    from sphcli.cli import _Interrupts, _raise_interrupt
+
+    callback = compile("def notify(handler, frame_of):\n    handler(2, frame_of())\n",
+                       "/site-packages/llvmlite/binding/executionengine.py", "exec")
+    space: dict = {}
+    exec(callback, space)
+    try:
+        _Interrupts.requested = False
+        try:
+            space["notify"](_raise_interrupt, sys._getframe)  # inside: no exception
+        except KeyboardInterrupt:
+            pytest.fail("raised inside the compile callback")
+        assert _Interrupts.requested
+        _Interrupts.requested = False
+        with pytest.raises(KeyboardInterrupt):
+            _raise_interrupt(signal.SIGINT, sys._getframe())
+        assert _Interrupts.requested
+    finally:
+        _Interrupts.requested = False
