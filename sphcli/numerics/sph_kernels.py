@@ -170,6 +170,28 @@ def _lattice_offsets(kid: int, h: float, dx: float, without_self: bool = False):
     return gx, gy
 
 
+def hexagonal_lattice_offsets(kid: int, h: float, a: float, b: float,
+                              without_self: bool = False):
+    """(gx, gy): the offsets of an infinite triangular lattice (rows b apart, sites a apart
+    along a row, every other row offset by a/2) from one of its sites, every site within
+    the kernel's support and two rows beyond (flattened; the site itself left out with
+    `without_self`)."""
+    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / min(a, b))) + 2
+    j, i = np.meshgrid(np.arange(-reach, reach + 1), np.arange(-reach, reach + 1),
+                       indexing="ij")
+    gx, gy = ((i + 0.5 * (j % 2)) * a).ravel(), (j * b).ravel().astype(float)
+    if without_self:
+        keep = np.hypot(gx, gy) > 0.0
+        gx, gy = gx[keep], gy[keep]
+    return gx, gy
+
+
+def hexagonal_lattice_sum(kid: int, h: float, a: float, b: float) -> float:
+    """lattice_sum for the triangular lattice of hexagonal_lattice_offsets."""
+    gx, gy = hexagonal_lattice_offsets(kid, h, a, b)
+    return float(W(kid, np.hypot(gx, gy), h).sum())
+
+
 def _laminar_weights(kid: int, h: float, dx: float, eta2: float):
     """The lattice neighbours' offsets (gx, gy) from a particle (itself left out) and the
     laminar term's weights V 2 F r^2 / (r^2 + eta2) (laminar_lattice_factor)."""
@@ -191,7 +213,8 @@ def laminar_lattice_factor(kid: int, h: float, dx: float, eta2: float) -> float:
     return float(np.sum(weight * -(gy ** 2)) / 2.0)
 
 
-def pressure_lattice_moment(kid: int, h: float, dx: float, tensile_eps: float = 0.0) -> float:
+def pressure_lattice_moment(kid: int, h: float, dx: float, tensile_eps: float = 0.0,
+                            hexagonal: tuple[float, float] | None = None) -> float:
     """The symmetric pressure term's gradient moment on an infinite square lattice:
         sum_j V x_ij^2 F_ij (1 + eps (W_ij / W(dx))^4),   F = (dW/dr) / r,
     V = 1 / lattice_sum. For a linear pressure field the momentum sum
@@ -199,11 +222,18 @@ def pressure_lattice_moment(kid: int, h: float, dx: float, tensile_eps: float = 
     -moment (the p_i part cancels on the lattice; with eps, Monaghan 2000's artificial
     pressure at p > 0), so the exact gradient has moment -1 (the integral of x dW/dx is -1).
     A moment -(1 - e) makes a hydrostatic profile e too steep (Wendland at 1.3 dx -0.964,
-    the cubic spline -1.011)."""
-    gx, gy = _lattice_offsets(kid, h, dx, without_self=True)
+    the cubic spline -1.011). With `hexagonal` = (a, b) the triangular lattice of
+    hexagonal_lattice_offsets instead, x_ij^2 replaced by (x_ij^2 + y_ij^2) / 2 (its x and
+    y moments differ by the rounding of a and b to the block)."""
+    if hexagonal is None:
+        gx, gy = _lattice_offsets(kid, h, dx, without_self=True)
+        second, norm = gx * gx, lattice_sum(kid, h, dx)
+    else:
+        gx, gy = hexagonal_lattice_offsets(kid, h, *hexagonal, without_self=True)
+        second, norm = 0.5 * (gx * gx + gy * gy), hexagonal_lattice_sum(kid, h, *hexagonal)
     r = np.hypot(gx, gy)
     weight = 1.0 + tensile_eps * (W(kid, r, h) / W(kid, np.array([dx]), h)[0]) ** 4
-    return float(np.sum(gx * gx * dW(kid, r, h) / r * weight) / lattice_sum(kid, h, dx))
+    return float(np.sum(second * dW(kid, r, h) / r * weight) / norm)
 
 
 def laminar_mode_factor(kid: int, h: float, dx: float, eta2: float, kx: float,

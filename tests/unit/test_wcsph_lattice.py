@@ -13,13 +13,19 @@ import pytest
 from scipy.spatial import cKDTree
 
 from sphcli.models import validate_document
+from sphcli.models.walls import SIDES, wall_layers, wall_particles_labelled
 from sphcli.models.wcsph.model import (
+    box_walls,
     fluid_particles,
     hexagonal_lattice,
     hexagonal_lattice_sum,
+    hexagonal_walls,
+    hydrostatic_start,
     particle_lattice_sum,
+    sound_speed,
 )
-from sphcli.numerics.sph_kernels import KERNEL_IDS, W, lattice_sum
+from sphcli.models.wcsph.spec import WCSPHSpec, dataset_walls
+from sphcli.numerics.sph_kernels import KERNEL_IDS, W, dW, lattice_sum, pressure_lattice_moment
 
 ROOT = Path(__file__).resolve().parents[2]
 TANK = ROOT / "scenarios" / "validation" / "tank_at_rest.toml"
@@ -93,3 +99,86 @@ def test_the_tank_starts_on_the_lattice_its_key_names():
     h = hx.sph.h_factor * dx
     assert particle_lattice_sum(sq, kid, h) == lattice_sum(kid, h, dx)
     assert particle_lattice_sum(hx, kid, h) == hexagonal_lattice_sum(kid, h, a, b)
+
+
+@pytest.mark.parametrize("kernel", ["wendland", "poly6_spiky"])
+def test_hexagonal_walls_continue_the_fluid_lattice_without_a_seam(kernel):
+    """sph.lattice = "hexagonal": fluid and box walls together are one triangular lattice.
+    Every fluid particle's six nearest neighbours (walls included) sit at the lattice's two
+    distances a and sqrt(a^2/4 + b^2), the seventh farther (below the free surface's row); no two particles closer than
+    that; the bands are as deep as the square layers (wall_layers dx) and behind the sides
+    only. Swapping the right band's row parity (a lattice continued across x = w without
+    the mirror) puts particles a/2 closer: the check can fail."""
+    sc = tank(lattice="hexagonal", kernel=kernel)
+    dx = sc.simulation.spacing
+    w, hgt = sc.domain.size
+    x, _ = fluid_particles(sc, np.random.default_rng(0))
+    xw, side = hexagonal_walls(sc)
+    _, a, b = hexagonal_lattice(sc.fluid[0].region, dx)
+    near = sorted([a, math.hypot(0.5 * a, b)])
+    both = np.concatenate([x, xw])
+    below_surface = x[x[:, 1] < sc.fluid[0].region[3] - b]  # the top row has no one above
+    d, _ = cKDTree(both).query(below_surface, k=8)
+    assert np.allclose(d[:, 1:7].min(1), near[0], rtol=1e-9)
+    assert np.all(d[:, 1:7].max(1) <= near[1] * (1 + 1e-9))
+    assert np.all(d[:, 7] > near[1] * 1.2)
+    assert cKDTree(both).query(both, k=2)[0][:, 1].min() >= near[0] * (1 - 1e-9)
+    depth = wall_layers(sc) * dx
+    behind = np.max(np.stack([-xw[:, 0], xw[:, 0] - w, -xw[:, 1], xw[:, 1] - hgt], 1), 1)
+    assert np.all((behind > 0) & (behind < depth))
+    assert behind.max() > depth - b
+    for k, name in enumerate(SIDES):
+        assert np.any(side == k) == (name in sc.sph.walls)
+    # per unit area of the band about as many as the square layers (1 / dx^2; the band's
+    # inner and outer edges cut the lattice's rows of sites)
+    left = (side == SIDES.index("left"))
+    assert abs(left.sum() * dx**2 / (hgt * depth) - 1.0) < 0.1
+
+
+def test_hexagonal_walls_feed_the_run_and_the_export():
+    """The model (box_walls) places the hexagonal walls (lifted: poly6/spiky's defaults
+    level the rows) and the dataset export writes those; the spec's wall count is their
+    count; without the lift they are hexagonal_walls; a square tank keeps the square
+    layers."""
+    hx, sq = tank(kernel="poly6_spiky"), tank()
+    assert (hx.sph.lattice, hx.sph.wall_rows) == ("hexagonal", "hydrostatic")
+    xw, side = box_walls(hx, sound_speed(hx)[0])
+    flat, flat_side = hexagonal_walls(hx)
+    assert np.array_equal(side, flat_side) and not np.array_equal(xw, flat)
+    assert WCSPHSpec().wall_count(hx) == len(xw)
+    exported, _ = dataset_walls(hx)
+    assert np.array_equal(np.sort(exported, 0), np.sort(xw, 0))
+    unlifted = tank(kernel="poly6_spiky", wall_rows="lattice")
+    assert np.array_equal(box_walls(unlifted, sound_speed(unlifted)[0])[0], flat)
+    assert np.array_equal(box_walls(sq, sound_speed(sq)[0])[0], wall_particles_labelled(sq)[0])
+
+
+def test_hydrostatic_rows_lift_the_hexagonal_side_walls_with_the_fluid():
+    """sph.wall_rows = "hydrostatic" with the hexagonal lattice: each side wall row is lifted
+    exactly as the fluid row beside it (hydrostatic_lift), so the rows stay level."""
+    sc = tank(lattice="hexagonal", wall_rows="hydrostatic", gravity_ramp=0.0)
+    c0 = sound_speed(sc)[0]
+    x, _, block = fluid_particles(sc, np.random.default_rng(0), with_blocks=True)
+    x, _ = hydrostatic_start(sc, x, c0, block, tuple(sc.sph.gravity))
+    xw, side = box_walls(sc, c0)
+    flat, _ = hexagonal_walls(sc)
+    left = side == SIDES.index("left")
+    lifted = xw[left, 1]
+    assert np.all(lifted <= flat[left, 1] + 1e-15) and np.any(lifted < flat[left, 1] - 1e-6)
+    fluid_rows = np.unique(np.round(x[:, 1], 12))
+    assert np.all(np.min(np.abs(lifted[lifted < 1.0][:, None] - fluid_rows[None, :]), 1) < 1e-12)
+
+
+def test_the_hexagonal_pressure_moment_is_the_lattice_sum_of_its_definition():
+    """pressure_lattice_moment(..., hexagonal=(a, b)) equals a brute-force sum over a large
+    triangular block's interior site of (x^2 + y^2)/2 F V; and tends to -1 at large h."""
+    dx, kid = 0.04, KERNEL_IDS["poly6_spiky"]
+    x, a, b = hexagonal_lattice([0.0, 0.0, 2.0, 2.0], dx)
+    h = 1.5 * dx
+    c = x[np.argmin(np.hypot(x[:, 0] - 1.0, x[:, 1] - 1.0))]
+    r = x - c
+    q = np.hypot(*r.T)
+    m = q > 0
+    brute = np.sum(0.5 * (r[m] ** 2).sum(1) * dW(kid, q[m], h) / q[m]) / hexagonal_lattice_sum(kid, h, a, b)
+    assert math.isclose(pressure_lattice_moment(kid, h, dx, 0.0, (a, b)), brute, rel_tol=1e-10)
+    assert pressure_lattice_moment(kid, 6 * dx, dx, 0.0, (a, b)) == pytest.approx(-1.0, abs=3e-3)

@@ -1,8 +1,8 @@
 """Full-size tank at rest for every kernel (`make validate`): issue 16 point 2 asks the
 WCSPH defaults to hold scenarios/validation/tank_at_rest.toml (dx 0.02, 10 s) with every
 kernel, each at its default h (params.H_FACTOR). Wendland (h = 2 dx) holds it
-(test_validate_wcsph.test_tank_at_rest_holds_still_with_the_defaults); the others do not
-yet, so they are strict xfails carrying the measured figures (docs/validation.md, "Particle
+(test_validate_wcsph.test_tank_at_rest_holds_still_with_the_defaults); the others did not at
+first, and were strict xfails carrying the measured figures (docs/validation.md, "Particle
 shifting and the tank at rest" and "The start lattice and the tank at rest"): a physics
 change that makes one pass turns its xfail into a failure, to be promoted. Neither particle
 shifting (sph.shifting = "fickian") nor another start (sph.lattice = "hexagonal", a relaxed
@@ -15,8 +15,11 @@ pressure profile; the best of those is a strict xfail too. Since 2026-12-18 ("Th
 term normalised by its lattice moment"): with the pressure term divided by its lattice
 gradient moment (sph.pressure_correction) the profile is kept, and the cubic (1.3 dx) and
 the quintic (now 1.3 dx) hold the tank at their defaults, which carry those terms
-(params.KERNEL_TERMS). The xfails of the earlier attempts name every key they used, so they
-keep measuring what their reasons say."""
+(params.KERNEL_TERMS). Since the third session of 2026-12-18 ("The Gaussian and poly6/spiky
+on the hexagonal lattice"): the Gaussian (1.3 dx) and poly6/spiky (1.5 dx) hold it with the
+fluid and the box walls on one triangular lattice (sph.lattice = "hexagonal"), the same terms
+and alpha 0.5, so every kernel's test passes at its defaults. The xfails of the earlier
+attempts name every key they used, so they keep measuring what their reasons say."""
 
 
 import pytest
@@ -32,24 +35,16 @@ KERNELS = [
     # pressure correction, alpha 0.2): 1.71x, drift 0.069 dx, 0.27 % per row and particle
     # (dx 0.04: 1.16x, 0.069 dx, 0.28 %; without alpha 0.2 2.54x; plain terms 1.95x, 1.48 dx)
     "cubic",
-    pytest.param("gaussian", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured at dx 0.04 only (the Gaussian costs about 6x Wendland; a 10 s run at dx "
-        "0.02 did not fit): h = 1.3 dx, KE 1.82x, drift 0.87 dx, row 0.42 %; with "
-        "shifting 2.54x, 0.77 dx, 0.37 %; from the hexagonal lattice 1.06x, 1.24 dx, 0.28 %; "
-        "wall_rows = hydrostatic with artificial_pressure 0.005: 40.5x, 0.565 dx, 0.36 %; "
-        "with the cubic's terms (KERNEL_TERMS) 57.8x, 0.429 dx, 0.34 % (a smooth mode that "
-        "grows from 2 s, the same at half the time step); with those terms at 1.5 dx, dx "
-        "0.04: 1.63x, 0.150 dx, 0.39 %, but dx 0.02: 2.48x, 0.160 dx, 0.34 %; at 1.7 dx, "
-        "dx 0.02: 1.11x, 0.209 dx; at 1.6 dx 3.18x, 1.28 dx"))),
-    pytest.param("poly6_spiky", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured 2026-12-18 at its default h = 1.3 dx: KE 3.75x, drift 3.35 dx, row 5.2 % "
-        "(its lattice gradient moment -0.947 makes the profile about 5 % too steep); at "
-        "2.4 dx: 1.30x, 0.90 dx, 0.80 %; dx 0.04 from the square / hexagonal lattice: "
-        "1.03x / 2.97x, 0.172 / 0.417 dx, 4.22 / 4.29 %; dx 0.04 with the cubic's terms "
-        "(KERNEL_TERMS) 20.8x, 0.235 dx, 0.96 %, with artificial pressure 0.02 and alpha "
-        "0.3 26.1x, 0.303 dx, 1.05 %; at 1.5 dx with those terms its square lattice turns "
-        "hexagonal after 2 s (1.85x, 1.09 dx); started hexagonal 1.23x, 0.362 dx (the "
-        "particles beside the square wall lattice), 0.92 %"))),
+    # 2026-12-18 (third session) at its defaults (1.3 dx, the hexagonal lattice and walls,
+    # level rows, AP 0.01, the lattice pressure correction, alpha 0.5): 1.01x, drift 0.133 dx,
+    # 0.32 % per row (dx 0.04: 1.20x, 0.112 dx, 0.36 %; from the square lattice with the
+    # cubic's terms 57.8x at dx 0.04, a smooth growing mode; alpha 0.2: 1.73x, 0.201 dx)
+    "gaussian",
+    # 2026-12-18 (third session) at its defaults (1.5 dx, the same terms): 1.47x, drift
+    # 0.029 dx, 0.32 % (dx 0.04: 1.00x, 0.030 dx, 0.36 %; alpha 0.2 / 0.3: 5.2 / 3.7x, the
+    # start-up slosh; on the square lattice it turned hexagonal, 1.09 dx; hexagonal fluid on
+    # square walls crept 0.362 dx beside them)
+    "poly6_spiky",
     # 2026-12-18 at its defaults (now 1.3 dx, with the cubic's terms): 1.16x, drift 0.173 dx,
     # 0.31 % per row (dx 0.04: 1.27x, 0.159 dx, 0.34 %); at h = dx with those terms 3.86x,
     # 0.83 dx (dx 0.04); at h = dx, plain terms: 1.18x, 1.50 dx, 0.28 %
@@ -77,16 +72,20 @@ def test_tank_at_rest_cubic_with_shifting(tmp_path):
 @pytest.mark.validate
 @pytest.mark.parametrize("kernel", [
     pytest.param("wendland", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured 2026-12-18, h = 2 dx, sph.lattice = \"hexagonal\": KE 1.38x, drift "
-        "1.58 dx (1.83x, 0.144 dx from the square lattice), row 0.39 %"))),
+        "measured 2026-12-18 (third session, the walls on the hexagonal lattice too), h = 2 "
+        "dx, sph.lattice = \"hexagonal\", the table's terms: KE 3.23x, drift 1.41 dx, row "
+        "0.36 % (1.83x, 0.144 dx from the square lattice; 1.38x, 1.58 dx with square walls)"))),
     pytest.param("cubic", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured 2026-12-18, h = 1.3 dx, sph.lattice = \"hexagonal\": KE 1.31x, drift "
-        "1.56 dx (1.95x, 1.48 dx from the square lattice), row 0.66 %"))),
+        "measured 2026-12-18 (third session, the walls on the hexagonal lattice too), h = "
+        "1.3 dx, sph.lattice = \"hexagonal\", the table's terms: KE 3.23x, drift 2.21 dx, "
+        "row 0.81 % (1.95x, 1.48 dx from the square lattice; 1.31x, 1.56 dx with square "
+        "walls)"))),
 ])
 def test_tank_at_rest_from_the_hexagonal_lattice(tmp_path, kernel):
-    """The same targets from the triangular start lattice (walls unchanged): it holds
-    neither Wendland nor the cubic (docs/validation.md, "The start lattice and the tank at
-    rest")."""
+    """The same targets from the triangular lattice (fluid and walls) with the table's terms
+    (PLAIN): it holds neither Wendland nor the cubic (docs/validation.md, "The start lattice
+    and the tank at rest"); the Gaussian's and poly6/spiky's defaults, which hold it, add the
+    holding terms and alpha 0.5."""
     check_tank_at_rest(tmp_path, (f'sph.kernel="{kernel}"', 'sph.lattice="hexagonal"') + PLAIN)
 
 

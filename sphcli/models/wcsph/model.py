@@ -16,7 +16,7 @@ import numpy as np
 from sphcli.core import Divergence, Frame
 from sphcli.models.base import ClockedModel
 from sphcli.models.state import check_state
-from sphcli.models.walls import SIDES, wall_layers, wall_particles_labelled
+from sphcli.models.walls import OBSTACLE, SIDES, wall_layers, wall_particles_labelled
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph import shifting as S
 from sphcli.models.wcsph.reference import (
@@ -38,6 +38,7 @@ from sphcli.numerics.sph_kernels import (
     KERNEL_IDS,
     SUPPORT_FACTOR,
     W,
+    hexagonal_lattice_sum,
     laminar_lattice_factor,
     lattice_sum,
     normalisation,
@@ -191,16 +192,6 @@ def hexagonal_lattice(region, dx: float) -> tuple[np.ndarray, float, float]:
     return np.stack([px.ravel(), py.ravel()], 1), a, b
 
 
-def hexagonal_lattice_sum(kid: int, h: float, a: float, b: float) -> float:
-    """sum_j W(|x_i - x_j|) over the infinite lattice of hexagonal_lattice (self included):
-    m = rho0 / this gives rho = rho0 in its interior (as lattice_sum for the square one)."""
-    reach = int(math.ceil(SUPPORT_FACTOR[kid] * h / min(a, b))) + 2
-    j, i = np.meshgrid(np.arange(-reach, reach + 1), np.arange(-reach, reach + 1),
-                       indexing="ij")
-    ox, oy = (i + 0.5 * (j % 2)) * a, j * b
-    return float(W(kid, np.hypot(ox, oy).ravel(), h).sum())
-
-
 def fluid_particles(sc: Scenario, rng: np.random.Generator, with_blocks: bool = False):
     """Square lattices of spacing dx filling each block from its lower-left corner (with
     sph.lattice = "hexagonal" the triangular lattice of hexagonal_lattice), minus the points
@@ -231,6 +222,68 @@ def fluid_particles(sc: Scenario, rng: np.random.Generator, with_blocks: bool = 
     if with_blocks:
         return x[keep], v[keep], np.concatenate(blocks)[keep]
     return x[keep], v[keep]
+
+
+def _hexagonal_band(x0: float, y0: float, a: float, b: float, dx: float, box,
+                    mirror: float | None = None) -> np.ndarray:
+    """The sites of the triangular lattice x = x0 + dx/2 - a/4 + (i + (j mod 2)/2) a,
+    y = y0 + (j + 1/2) b (hexagonal_lattice's, continued) inside box = [xa, ya, xb, yb)
+    (xa < x < xb, ya < y < yb); with `mirror` = w the lattice mirrored about x = w/2 with
+    its row parity swapped (the continuation across x = w of a block [0, w])."""
+    xa, ya, xb, yb = box
+    j = np.arange(int(math.floor((ya - y0) / b)) - 1, int(math.ceil((yb - y0) / b)) + 1)
+    y = y0 + (j + 0.5) * b
+    j, y = j[(y > ya) & (y < yb)], y[(y > ya) & (y < yb)]
+    lo, hi = (xa, xb) if mirror is None else (mirror - xb, mirror - xa)
+    i = np.arange(int(math.floor((lo - x0) / a)) - 2, int(math.ceil((hi - x0) / a)) + 2)
+    parity = (j + (0 if mirror is None else 1)) % 2
+    px = x0 + 0.5 * dx - 0.25 * a + (i[None, :] + 0.5 * parity[:, None]) * a
+    if mirror is not None:
+        px = mirror - px
+    py = np.broadcast_to(y[:, None], px.shape)
+    keep = (px > xa) & (px < xb)
+    return np.stack([px[keep], py[keep]], 1)
+
+
+def hexagonal_walls(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """sph.lattice = "hexagonal": the box sides' wall particles on the first fluid block's
+    triangular lattice continued behind them (as wall_particles_labelled: (positions, side
+    index in SIDES), the same band depth, corners in the bottom and top bands; obstacles
+    keep their layout). The bottom and top bands continue the block's rows and columns,
+    the left band its rows from x = 0 and the right band their mirror image (so a block
+    spanning the box continues into both without a seam). On the square wall lattice the
+    hexagonal fluid's side rows crept 0.35 dx in a tank at rest (docs/validation.md)."""
+    xw, side = wall_particles_labelled(sc)
+    dx = sc.simulation.spacing
+    w, hgt = sc.domain.size
+    x0, y0 = sc.fluid[0].region[:2]
+    _, a, b = hexagonal_lattice(sc.fluid[0].region, dx)
+    depth = wall_layers(sc) * dx
+    walls = set(sc.sph.walls)
+    xa = -depth if "left" in walls else 0.0
+    xb = w + depth if "right" in walls else w
+    bands = {"bottom": _hexagonal_band(x0, y0, a, b, dx, (xa, -depth, xb, 0.0)),
+             "top": _hexagonal_band(x0, y0, a, b, dx, (xa, hgt, xb, hgt + depth)),
+             "left": _hexagonal_band(0.0, y0, a, b, dx, (-depth, 0.0, 0.0, hgt)),
+             "right": _hexagonal_band(0.0, y0, a, b, dx, (w, 0.0, w + depth, hgt), mirror=w)}
+    lined = [k for k in SIDES if k in walls]
+    pts = [bands[k] for k in lined] + [xw[side == OBSTACLE]]
+    labels = [np.full(len(bands[k]), SIDES.index(k), np.int64) for k in lined]
+    labels.append(side[side == OBSTACLE])
+    return np.concatenate(pts), np.concatenate(labels)
+
+
+def box_walls(sc: Scenario, c0: float) -> tuple[np.ndarray, np.ndarray]:
+    """The wall particles (positions, side index) where the model places them: the square
+    layers of models/walls.py, or hexagonal_walls with sph.lattice = "hexagonal", and the
+    side rows lifted by hydrostatic_side_walls with sph.wall_rows = "hydrostatic"."""
+    if sc.sph.lattice == "hexagonal" and sc.fluid:
+        xw, side = hexagonal_walls(sc)
+    else:
+        xw, side = wall_particles_labelled(sc)
+    if sc.sph.wall_rows == "hydrostatic":
+        xw = hydrostatic_side_walls(sc, xw, side, c0)
+    return xw, side
 
 
 def particle_lattice_sum(sc: Scenario, kid: int, h: float) -> float:
@@ -273,8 +326,10 @@ def parameter_vector(sc: Scenario, kid: int, h: float, support: float, mass: flo
     prm[K.P_BODY_ZERO_MEAN] = 1.0 if p.body_force_mean == "removed" else 0.0
     prm[K.P_PRESSURE_SCALE] = 1.0  # x 1.0 leaves every default run bit for bit as it was
     if p.pressure_correction == "lattice":
+        hexagonal = (hexagonal_lattice(sc.fluid[0].region, sc.simulation.spacing)[1:]
+                     if p.lattice == "hexagonal" and sc.fluid else None)
         prm[K.P_PRESSURE_SCALE] = -1.0 / pressure_lattice_moment(
-            kid, h, sc.simulation.spacing, p.artificial_pressure)
+            kid, h, sc.simulation.spacing, p.artificial_pressure, hexagonal)
     if p.laminar_correction == "lattice" and p.viscosity > 0:
         prm[K.P_NU] /= laminar_lattice_factor(kid, h, sc.simulation.spacing, prm[K.P_ETA2])
     if p.transport_velocity:
@@ -390,9 +445,12 @@ def hydrostatic_side_walls(sc: Scenario, xw: np.ndarray, side: np.ndarray, c0: f
         for bl in sc.fluid:
             if abs(bl.region[k] - edge) < 1e-9 * max(1.0, width):
                 y0, top = bl.region[1], bl.region[3]
-                row = np.rint(xw[mine, 1] / ds - 0.5)
-                phase = y0 - np.floor(y0 / dx + 1e-9) * dx
-                y = phase + (row + 0.5) * dx
+                if p.lattice == "hexagonal":
+                    y = xw[mine, 1]  # hexagonal_walls' rows continue the block's already
+                else:
+                    row = np.rint(xw[mine, 1] / ds - 0.5)
+                    phase = y0 - np.floor(y0 / dx + 1e-9) * dx
+                    y = phase + (row + 0.5) * dx
                 if g > 0.0:
                     y = hydrostatic_lift(y, y0, top, rho0, g, b, p.gamma)
                 xw[mine, 1] = y
@@ -420,7 +478,7 @@ class WCSPHModel(ClockedModel):
         self.c0, self.v_max = sound_speed(sc)
         rng = np.random.default_rng(sc.simulation.seed)
         x, v, block = fluid_particles(sc, rng, with_blocks=True)
-        xw, side = wall_particles_labelled(sc)
+        xw, side = box_walls(sc, self.c0)
         self.n = x.shape[0]
         self.n_walls = xw.shape[0]
         self.mass = p.rest_density / particle_lattice_sum(sc, self.kid, self.h)
@@ -437,8 +495,6 @@ class WCSPHModel(ClockedModel):
         if p.density == "continuity":
             g0 = (p.gravity[0], p.gravity[1] * (0.0 if p.gravity_ramp > 0 else 1.0))
             x, rho_start = hydrostatic_start(sc, x, self.c0, block, g0)
-        if p.wall_rows == "hydrostatic":
-            xw = hydrostatic_side_walls(sc, xw, side, self.c0)
         if p.position_noise > 0:
             x = position_noise(sc, x)
         self.x = np.ascontiguousarray(x + self.offset)

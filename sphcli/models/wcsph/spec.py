@@ -22,7 +22,6 @@ from sphcli.models.walls import (
     SIDES,
     wall_layers,
     wall_particle_count,
-    wall_particles_labelled,
 )
 from sphcli.models.wcsph import kernels as K
 from sphcli.models.wcsph.model import (
@@ -31,6 +30,7 @@ from sphcli.models.wcsph.model import (
     UNITS,
     WCSPHModel,
     box_grid,
+    box_walls,
     cells_per_support,
     observables_for,
     parameter_vector,
@@ -472,7 +472,7 @@ def dataset_walls(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     fluid, corners included; obstacles' first band likewise), and a moving side's whole first
     row, its corner columns too (LagrangeBench's LDC generator keeps them: 2,708 = 2,500
     fluid + 208)."""
-    x, side = wall_particles_labelled(sc)
+    x, side = box_walls(sc, sound_speed(sc)[0])
     dx = sc.simulation.spacing
     w, h = sc.domain.size
     moving = np.array([getattr(sc.sph.wall_velocity, k) != [0.0, 0.0] for k in SIDES]
@@ -648,8 +648,12 @@ class WCSPHSpec(ModelSpec):
         return out
 
     def wall_count(self, sc: Scenario) -> int:
-        """Wall particles (built when few, else counted by formula)."""
-        return wall_particle_count(sc, wall_layers(sc))
+        """Wall particles (built when few, else counted by formula; the square layers'
+        formula for the hexagonal walls too, which have about as many)."""
+        count = wall_particle_count(sc, wall_layers(sc))
+        if sc.sph.lattice == "hexagonal" and sc.fluid and count < 2_000_000:
+            return int(box_walls(sc, sound_speed(sc)[0])[0].shape[0])
+        return count
 
     def reach(self, sc: Scenario) -> float:
         return geometry(sc)[1]
