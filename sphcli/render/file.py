@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import math
 import sys
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sphcli.errors import InputError
+import numpy as np
+
+from sphcli.errors import InputError, SphcliError
 from sphcli.io.reader import Trajectory
 from sphcli.render import text
 from sphcli.render.options import (
@@ -78,10 +81,38 @@ def _primary(groups: list[str]) -> str:
     return "fluid" if "fluid" in groups else groups[0]
 
 
-def _read_frame(traj: Trajectory, k: int, groups, per_fields, field_name):
+def static_offsets(traj: Trajectory) -> np.ndarray | None:
+    """[n_frames, 2] the displacement of the file's static particles at every frame when
+    they move rigidly with their container (a moving tank: the model's
+    ExportFacts.wall_offsets observables), else None. A file of an unregistered model, or
+    without the observables, keeps its static particles where they are."""
+    from sphcli.models import REGISTRY, spec_of, validate_document
+
+    if traj.model not in REGISTRY.names():
+        return None
+    try:
+        sc = validate_document(tomllib.loads(traj.scenario_toml),
+                               f"{traj.path} parameters/scenario").scenario
+    except (tomllib.TOMLDecodeError, SphcliError):
+        return None
+    names = spec_of(sc).export_facts(sc).wall_offsets
+    if names is None or not all(n in traj.observables() for n in names):
+        return None
+    columns = [np.asarray(traj.observable(n)[1], np.float64) for n in names]
+    if any(c.shape != (traj.n_frames,) or not np.all(np.isfinite(c)) for c in columns):
+        return None
+    return np.stack(columns, 1)
+
+
+def _read_frame(traj: Trajectory, k: int, groups, per_fields, field_name, offsets=None):
+    """[(group, positions, colour values or None)] of frame k; static groups displaced by
+    offsets[k] (static_offsets) when given."""
     data = []
     for g in groups:
         pos = traj.positions(k, g)
+        if offsets is not None and traj.is_static(g):
+            pos = np.array(pos, np.float64, copy=True)
+            pos[:, :2] += offsets[k]
         values = None
         need = "velocity" if field_name == "speed" else field_name
         if field_name is not None and need in per_fields[g]:
@@ -140,14 +171,16 @@ def render_file(path, out, *, fmt: str | None = None, frame: int | None = None,
             if mode == "field" and value_range is None:
                 value_range = _scan_range(traj, frames, groups, per_fields, field_name,
                                           progress)
+            offsets = static_offsets(traj)
             scene = trajectory_scene(traj, size=size, mode=mode, field_name=field_name,
-                                     value_range=value_range, radius=radius)
+                                     value_range=value_range, radius=radius,
+                                     static_offsets=offsets)
             painter = _Painter(mode, field_name, groups)
             steps = traj.steps()
             times = traj.times()
             with _progress(len(frames), progress, "render") as bar:
                 for k in frames:
-                    data = _read_frame(traj, k, groups, per_fields, field_name)
+                    data = _read_frame(traj, k, groups, per_fields, field_name, offsets)
                     sink.append(scene.frame(int(steps[k]), float(times[k]),
                                             painter.layers(scene, data)))
                     bar.update(1)

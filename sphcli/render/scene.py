@@ -333,32 +333,38 @@ class Scene:
             text.draw(img, text.text_mask(label, px), pad, y, TEXT_COLOR)
 
 
-def static_extent(traj):
+def static_extent(traj, offsets=None):
     """World (x0, y0, x1, y1) of the particles of a trajectory's static groups (wcsph wall
-    layers), None when it has none."""
+    layers), over every displacement in `offsets` ([n_frames, 2], a moving tank's) when
+    given; None when it has none."""
     boxes = []
     for g in traj.groups:
         if traj.is_static(g):
             p = traj.static_positions(g)
             if p is not None and p.size:
-                boxes.append((*p.min(axis=0), *p.max(axis=0)))
+                boxes.append((*p.min(axis=0)[:2], *p.max(axis=0)[:2]))
     if not boxes:
         return None
     b = np.asarray(boxes, dtype=np.float64)
-    return (float(b[:, 0].min()), float(b[:, 1].min()), float(b[:, 2].max()),
-            float(b[:, 3].max()))
+    lo, hi = np.zeros(2), np.zeros(2)
+    if offsets is not None and len(offsets):
+        lo, hi = np.minimum(offsets.min(axis=0), 0.0), np.maximum(offsets.max(axis=0), 0.0)
+    return (float(b[:, 0].min() + lo[0]), float(b[:, 1].min() + lo[1]),
+            float(b[:, 2].max() + hi[0]), float(b[:, 3].max() + hi[1]))
 
 
 def trajectory_scene(traj, *, size, mode: str, field_name: str | None, value_range=None,
-                     radius: float | None = None, show_label: bool = True) -> Scene:
-    """The scene of a trajectory file: its box and obstacles, its static particles kept in
-    view, its units on the colour bar and the time label."""
+                     radius: float | None = None, show_label: bool = True,
+                     static_offsets=None) -> Scene:
+    """The scene of a trajectory file: its box and obstacles (drawn where they are at rest),
+    its static particles kept in view (over their whole stroke with `static_offsets`), its
+    units on the colour bar and the time label."""
     units = parse_units(traj.attrs.get("units"))
     r = traj.particle_radius if radius is None else float(radius)
     # the box and every static particle, plus a particle radius all round: discs touching
     # a wall and the outer wall layers are drawn whole, the box outline off the image edge
     lx, ly = traj.domain_size
-    extent = static_extent(traj) or (0.0, 0.0, lx, ly)
+    extent = static_extent(traj, static_offsets) or (0.0, 0.0, lx, ly)
     return Scene(size=size, domain_size=(lx, ly), rectangles=traj.rectangles,
                  circles=traj.circles, radius=r,
                  value_range=value_range if mode == "field" else None,

@@ -13,6 +13,7 @@ from sphcli.render import raster, text
 from sphcli.render.file import (
     _colouring,
     _read_frame,
+    static_offsets,
 )
 from sphcli.render.options import (
     _finite_minmax,
@@ -37,14 +38,16 @@ def render_last_frame_array(path, size=(320, 240), *, color_by: str = "uniform",
     with Trajectory(path) as traj:
         n, groups, per_fields, mode, field_name = _colouring(traj, color_by)
         k = n - 1
-        data = _read_frame(traj, k, groups, per_fields, field_name)
+        offsets = static_offsets(traj)
+        data = _read_frame(traj, k, groups, per_fields, field_name, offsets)
         vr = None
         if mode == "field":
             allv = [d[2] for d in data if d[2] is not None]
             mm = _finite_minmax(np.concatenate(allv)) if allv else None
             vr = (0.0, 1.0) if mm is None else _widen(*mm)
         scene = trajectory_scene(traj, size=size, mode=mode, field_name=field_name,
-                                 value_range=vr, show_label=show_label)
+                                 value_range=vr, show_label=show_label,
+                                 static_offsets=offsets)
         return scene.frame(int(traj.steps()[k]), float(traj.times()[k]),
                            _Painter(mode, field_name, groups).layers(scene, data))
 

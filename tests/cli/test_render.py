@@ -805,3 +805,36 @@ if __name__ == "__main__":
         _regen()
     else:
         print(__doc__)
+
+
+def test_the_walls_of_a_moving_tank_are_drawn_where_they_are(tmp_path, monkeypatch):
+    """The sloshing tank (sph.wall_motion, coarsened to dx 0.05 and 0.5 s): a frame's wall
+    particles are drawn at the file's static positions plus that frame's tank displacement
+    d(t) = A sin(2 pi f t) (the scene's A = 2 cm, f = 0.6 Hz), the view holds them over the
+    whole stroke, and the last frame's picture differs from one drawn with the walls left
+    where they start (what render did before)."""
+    from sphcli.render import sheet
+    from sphcli.render.scene import static_extent
+
+    scenario = Path(__file__).resolve().parents[2] / "scenarios" / "validation" / "sloshing.toml"
+    h5 = tmp_path / "slosh.h5"
+    r = invoke_caught("run", scenario, "-o", h5, "--threads", "1", "-q", "--no-xdmf",
+                      "--set", "simulation.spacing=0.05", "--set", "simulation.t_end=0.5")
+    assert r.exit_code == 0, r.output
+    with Trajectory(h5) as tr:
+        offsets = render_file_module.static_offsets(tr)
+        stroke = 0.02 * np.sin(2 * np.pi * 0.6 * tr.times())
+        np.testing.assert_allclose(offsets[:, 0], stroke, atol=1e-9)
+        np.testing.assert_allclose(offsets[:, 1], 0.0, atol=1e-12)
+        k = tr.n_frames - 1
+        data = {g: p for g, p, _ in render_file_module._read_frame(
+            tr, k, tr.groups, {g: tr.fields(g) for g in tr.groups}, None, offsets)}
+        at_rest = tr.static_positions("walls")
+        np.testing.assert_allclose(data["walls"][:, :2], at_rest[:, :2] + [stroke[k], 0.0])
+        np.testing.assert_array_equal(data["fluid"], tr.positions(k, "fluid"))
+        assert static_extent(tr, offsets)[2] == pytest.approx(at_rest[:, 0].max() + stroke.max())
+        assert static_extent(tr)[2] == pytest.approx(at_rest[:, 0].max())
+    moved = sheet.render_last_frame_array(h5)
+    monkeypatch.setattr(sheet, "static_offsets", lambda traj: None)
+    still = sheet.render_last_frame_array(h5)
+    assert moved.shape == still.shape and np.any(moved != still)
