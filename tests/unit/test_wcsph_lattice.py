@@ -182,3 +182,15 @@ def test_the_hexagonal_pressure_moment_is_the_lattice_sum_of_its_definition():
     brute = np.sum(0.5 * (r[m] ** 2).sum(1) * dW(kid, q[m], h) / q[m]) / hexagonal_lattice_sum(kid, h, a, b)
     assert math.isclose(pressure_lattice_moment(kid, h, dx, 0.0, (a, b)), brute, rel_tol=1e-10)
     assert pressure_lattice_moment(kid, 6 * dx, dx, 0.0, (a, b)) == pytest.approx(-1.0, abs=3e-3)
+
+
+def test_the_estimate_counts_the_hexagonal_lattice():
+    """The spec's block lattices (what the cost estimate, the checks and the stability map
+    count) give the hexagonal block's particle count (2,538 for the tank at dx 0.02, not the
+    square lattice's 2,500): the fluid_particles the model is built from."""
+    hx = tank(kernel="poly6_spiky")
+    (block,) = WCSPHSpec().lattices(hx)
+    x, _ = fluid_particles(hx, np.random.default_rng(0))
+    assert block.count == len(x) == 2538
+    (square,) = WCSPHSpec().lattices(tank())
+    assert square.count == 2500

@@ -172,6 +172,15 @@ def sound_speed(sc: Scenario) -> tuple[float, float]:
     return c0, v_max
 
 
+def hexagonal_shape(region, dx: float) -> tuple[int, int]:
+    """(sites per row, rows) of hexagonal_lattice's block: a0 = dx sqrt(2 / sqrt 3), rows
+    sqrt(3)/2 a0 apart, each rounded to fill the block."""
+    x0, y0, x1, y1 = region
+    a0 = dx * math.sqrt(2.0 / math.sqrt(3.0))
+    return (max(int(round((x1 - x0 - dx) / a0)) + 1, 2),
+            max(int(round((y1 - y0) / (0.5 * math.sqrt(3.0) * a0))), 1))
+
+
 def hexagonal_lattice(region, dx: float) -> tuple[np.ndarray, float, float]:
     """A triangular (hexagonal close-packed) lattice filling `region` with about dx^2 per
     site: rows b apart (the first and last b/2 from the bottom and top), sites a apart
@@ -182,9 +191,7 @@ def hexagonal_lattice(region, dx: float) -> tuple[np.ndarray, float, float]:
     the tank at rest circulated up the side walls: drift 11 dx at dx 0.04, measured).
     (sites, a, b)."""
     x0, y0, x1, y1 = region
-    a0 = dx * math.sqrt(2.0 / math.sqrt(3.0))
-    nx = max(int(round((x1 - x0 - dx) / a0)) + 1, 2)
-    ny = max(int(round((y1 - y0) / (0.5 * math.sqrt(3.0) * a0))), 1)
+    nx, ny = hexagonal_shape(region, dx)
     a, b = (x1 - x0 - dx) / (nx - 1), (y1 - y0) / ny
     j, i = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
     px = x0 + 0.5 * dx - 0.25 * a + (i + 0.5 * (j % 2)) * a

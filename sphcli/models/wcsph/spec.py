@@ -32,6 +32,7 @@ from sphcli.models.wcsph.model import (
     box_grid,
     box_walls,
     cells_per_support,
+    hexagonal_shape,
     observables_for,
     parameter_vector,
     periodic_grid_problem,
@@ -641,9 +642,10 @@ class WCSPHSpec(ModelSpec):
 
     def lattices(self, sc: Scenario) -> list[Lattice]:
         dx = float(sc.simulation.spacing)
+        shape = hexagonal_shape if sc.sph.lattice == "hexagonal" else lattice_shape
         out = []
         for b in sc.fluid:
-            nx, ny = lattice_shape(b.region, dx)
+            nx, ny = shape(b.region, dx)
             out.append(Lattice(nx * ny, dx, nx, ny))
         return out
 
