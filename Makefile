@@ -25,8 +25,9 @@ TEST_WORKERS ?= 2
 test: $(BIN)/.installed  ## the whole test suite (validation runs excluded)
 	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=25
 
-validate: $(BIN)/.installed  ## long physics validation runs
-	$(BIN)/python -m pytest -q -m validate
+validate: $(BIN)/.installed  ## long physics validation runs; their figures into docs/validation.md
+	$(BIN)/python -m pytest -q -m validate; rc=$$?; \
+	$(BIN)/python -m tests.validation.report --update docs/validation.md; exit $$rc
 
 TGV_SEEDS ?= 200
 datasets: $(BIN)/.installed  ## LagrangeBench's 2D TGV set: out/datasets/2D_TGV_2500_10kevery100 (TGV_SEEDS=200)

@@ -54,19 +54,20 @@ KERNELS = [
 
 @pytest.mark.validate
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_tank_at_rest_with_each_kernel_at_its_default_h(tmp_path, kernel):
+def test_tank_at_rest_with_each_kernel_at_its_default_h(tmp_path, kernel, figures):
     """tank_at_rest.toml with --set sph.kernel=KERNEL (its default h), the targets of
     check_tank_at_rest: kinetic energy at most 2x its running minimum from 2 s, drift below
     0.2 dx from 2 s to 10 s, per-row error of the last frame at most 1 %, 0 leaks."""
-    check_tank_at_rest(tmp_path, (f'sph.kernel="{kernel}"',))
+    check_tank_at_rest(tmp_path, (f'sph.kernel="{kernel}"',), figures=figures)
 
 
 @pytest.mark.validate
 @pytest.mark.xfail(strict=True, reason=(
     "measured 2026-12-18: cubic at h = 1.3 dx with sph.shifting = \"fickian\": KE 1.89x, "
     "drift 1.90 dx (1.48 without shifting), row 0.45 %"))
-def test_tank_at_rest_cubic_with_shifting(tmp_path):
-    check_tank_at_rest(tmp_path, ('sph.kernel="cubic"', 'sph.shifting="fickian"') + PLAIN)
+def test_tank_at_rest_cubic_with_shifting(tmp_path, figures):
+    check_tank_at_rest(tmp_path, ('sph.kernel="cubic"', 'sph.shifting="fickian"') + PLAIN,
+                       figures=figures)
 
 
 @pytest.mark.validate
@@ -81,12 +82,13 @@ def test_tank_at_rest_cubic_with_shifting(tmp_path):
         "row 0.81 % (1.95x, 1.48 dx from the square lattice; 1.31x, 1.56 dx with square "
         "walls)"))),
 ])
-def test_tank_at_rest_from_the_hexagonal_lattice(tmp_path, kernel):
+def test_tank_at_rest_from_the_hexagonal_lattice(tmp_path, kernel, figures):
     """The same targets from the triangular lattice (fluid and walls) with the table's terms
     (PLAIN): it holds neither Wendland nor the cubic (docs/validation.md, "The start lattice
     and the tank at rest"); the Gaussian's and poly6/spiky's defaults, which hold it, add the
     holding terms and alpha 0.5."""
-    check_tank_at_rest(tmp_path, (f'sph.kernel="{kernel}"', 'sph.lattice="hexagonal"') + PLAIN)
+    check_tank_at_rest(tmp_path, (f'sph.kernel="{kernel}"', 'sph.lattice="hexagonal"') + PLAIN,
+                       figures=figures)
 
 
 @pytest.mark.validate
@@ -95,7 +97,8 @@ def test_tank_at_rest_from_the_hexagonal_lattice(tmp_path, kernel):
     "Monaghan's artificial pressure 0.01: KE 2.35x (target 2), drift 0.064 dx (held: 0 "
     "particles moved 0.2 dx), row 1.44 % (target 1 %: the still square lattice's gradient "
     "moment -1.011 plus the term's steepening); at AP 0.005 26.7x, 0.127 dx, 1.18 %"))
-def test_tank_at_rest_cubic_with_level_wall_rows_and_artificial_pressure(tmp_path):
+def test_tank_at_rest_cubic_with_level_wall_rows_and_artificial_pressure(tmp_path, figures):
     check_tank_at_rest(tmp_path, ('sph.kernel="cubic"', "sph.alpha=0.1",
                                   'sph.pressure_correction="none"',
-                                  'sph.wall_rows="hydrostatic"', "sph.artificial_pressure=0.01"))
+                                  'sph.wall_rows="hydrostatic"', "sph.artificial_pressure=0.01"),
+                       figures=figures)

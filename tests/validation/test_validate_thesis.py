@@ -35,7 +35,7 @@ def test_thesis_figures_full_size(tmp_path):
 
 
 @pytest.mark.validate
-def test_thesis_scenario_keeps_its_energy_over_100000_steps(tmp_path):
+def test_thesis_scenario_keeps_its_energy_over_100000_steps(tmp_path, figures):
     """scenarios/thesis.toml (32 sub-steps, no viscosity) runs 100,000 steps without a
     divergence and its energy stays within 1 % of the first frame at every frame (measured
     max |drift| 0.52 % with the energy every 10 steps; docs/models/ddr.md "Energy"). The run's own heating criterion
@@ -56,4 +56,6 @@ def test_thesis_scenario_keeps_its_energy_over_100000_steps(tmp_path):
         assert tr.status == "completed" and int(tr.steps()[-1]) == 100_000
         e = np.asarray(tr.observable("energy")[1], np.float64)
     drift = e / e[0] - 1.0
+    figures("energy drift, max over the frames", 100 * np.abs(drift).max(), "%", "< 1 %")
+    figures("energy drift, last frame", 100 * drift[-1], "%", "")
     assert np.abs(drift).max() < 0.01, (drift[-1], np.abs(drift).max())

@@ -25,7 +25,7 @@ def run_case(name: str, tmp_path, sets=()) -> tuple[Trajectory, str]:
 
 
 @pytest.mark.validate
-def test_hydrostatic_tank_full_size(tmp_path):
+def test_hydrostatic_tank_full_size(tmp_path, figures):
     """dx = 0.02 (2500 particles): the per-row and per-particle pressure errors within 1 %
     of rho g H after 2 s (measured 0.26 % both), kinetic energy decays by 10x from its
     start-up peak (measured 3700x), no leaks."""
@@ -35,6 +35,8 @@ def test_hydrostatic_tank_full_size(tmp_path):
         _, err_max = tr.observable("hydrostatic_error_max")
         _, ke = tr.observable("kinetic_energy")
         _, leaks = tr.observable("leaks")
+    figures("per-row pressure error, last frame", 100 * err[-1], "%", "< 1 %")
+    figures("per-particle pressure error, last frame", 100 * err_max[-1], "%", "< 1 %")
     assert "hydrostatic_error (pressure profile" in output
     assert err[-1] < 0.01, err[-1]
     assert err_max[-1] < 0.01, err_max[-1]
@@ -83,7 +85,7 @@ def dam_break_front(tmp_path):
                    "7.8 % at dx = 0.02 with the 2026-12-18 defaults (7.3 % with the old ones; "
                    "target 5 %), 10.9 % at dx = 0.01 (measured 2026-12-18); strict, so the "
                    "test reports when a physics change meets it")
-def test_dam_break_front_within_5_percent_of_martin_moyce(tmp_path):
+def test_dam_break_front_within_5_percent_of_martin_moyce(tmp_path, figures):
     """The issue's accuracy target at dx = 0.02: the leading edge within 5 % mean of
     Martin & Moyce 1952 (both column sizes pooled) over T in [1, 3], with no time shift."""
     t, front, height = dam_break_front(tmp_path)
@@ -91,7 +93,17 @@ def test_dam_break_front_within_5_percent_of_martin_moyce(tmp_path):
     for k in range(0, len(t), 5):
         print(f"T = {big_t[k]:.2f}: Z = {front[k]:.3f}, H / 2a = {height[k] / 2:.3f}")
     comp = honest_comparison(t, front, a=1.0, g=9.81)
+    record_front(figures, comp, "dx 0.02")
     assert comp["no shift"][BOTH_COLUMNS]["mean"] <= 0.05, comp["no shift"][BOTH_COLUMNS]
+
+
+def record_front(figures, comp, label: str) -> None:
+    """The leading edge's mean |Z_run - Z_exp| / Z_exp over T in [1, 3] against M&M (both
+    columns pooled) and K&O, with no shift and with the documented one."""
+    for shift, series in comp.items():
+        for name in (BOTH_COLUMNS, "Koshizuka & Oka 1996"):
+            figures(f"front vs {name}, {label}, {shift}", 100 * series[name]["mean"], "%",
+                    "<= 5 %")
 
 
 def tank_at_rest_measures(tr: Trajectory, dx: float, settle: float = 2.0) -> dict:
@@ -115,7 +127,7 @@ def tank_at_rest_measures(tr: Trajectory, dx: float, settle: float = 2.0) -> dic
 
 
 @pytest.mark.validate
-def test_tank_at_rest_holds_still_with_the_defaults(tmp_path):
+def test_tank_at_rest_holds_still_with_the_defaults(tmp_path, figures):
     """scenarios/validation/tank_at_rest.toml (the default physics keys since 2026-12-18:
     continuity density, delta-SPH 0.1, h = 2 dx; the scene ramps gravity in over 0.5 s),
     dx = 0.02, 10 s, the issue 16 targets: from t = 2 s on the kinetic energy never exceeds
@@ -124,15 +136,22 @@ def test_tank_at_rest_holds_still_with_the_defaults(tmp_path):
     20x from 2 s to 10 s. Measured 2026-12-18: 1.83x, 0.144 dx, 0.35 % per row and per
     particle, a 76x decay. The old defaults (summation density, h = 1.3 dx): 69x, 1.42 dx,
     2.4 % (docs/validation.md)."""
-    check_tank_at_rest(tmp_path, (), decay=0.05)
+    check_tank_at_rest(tmp_path, (), decay=0.05, figures=figures)
 
 
-def check_tank_at_rest(tmp_path, sets, ke_ratio: float = 2.0, decay: float | None = None):
+def check_tank_at_rest(tmp_path, sets, ke_ratio: float = 2.0, decay: float | None = None,
+                       figures=None):
     tr, output = run_case("tank_at_rest", tmp_path, sets)
     with tr:
         got = tank_at_rest_measures(tr, 0.02)
         t, ke = tr.observable("kinetic_energy")
         _, leaks = tr.observable("leaks")
+    if figures is not None:
+        figures("kinetic energy / its running minimum, max from 2 s", got["ke_ratio"], "x",
+                f"<= {ke_ratio:g}")
+        figures("drift from 2 s to 10 s", got["drift"], "dx", "< 0.2")
+        figures("per-row pressure error, last frame", 100 * got["row"], "%", "<= 1 %")
+        figures("per-particle pressure error, last frame", 100 * got["particle"], "%", "<= 2 %")
     if decay is not None:
         assert ke[-1] < decay * ke[int(np.argmin(np.abs(t - 2.0)))], ke
     print(f"tank at rest {sets}: {got}")
@@ -141,3 +160,30 @@ def check_tank_at_rest(tmp_path, sets, ke_ratio: float = 2.0, decay: float | Non
     assert got["row"] <= 0.01, got
     assert got["particle"] <= 0.02, got
     assert got["ke_ratio"] <= ke_ratio, got
+
+
+@pytest.mark.validate
+def test_dam_break_front_is_not_worse_at_dx_0_01(tmp_path, figures):
+    """Issue 16: the leading edge within 5 % of Martin & Moyce at dx 0.02 "and not worse at
+    0.01". The comparison that treats the experiments' gate release explicitly (the one
+    documented shift T0, studies/experiments.RELEASE_SHIFT) meets both: dx 0.02 and 0.01 to
+    t = 0.7 s (T = 3.1), the mean over T in [1, 3] of M&M's pooled columns within 5 % at
+    0.02 and no larger at 0.01 (measured 2026-12-18: 2.8 % and 2.6 %). Without the shift the
+    run is ahead and further ahead with refinement (7.8 and 10.9 %; PySPH 1.0b2 7.3 and
+    11.8 %): recorded here, and test_dam_break_front_within_5_percent_of_martin_moyce is
+    the strict xfail of that reading."""
+    means = {}
+    for dx in (0.02, 0.01):
+        folder = tmp_path / f"dx{dx}"
+        folder.mkdir()
+        tr, _ = run_case("dam_break", folder,
+                         (f"simulation.spacing={dx}", "simulation.t_end=0.7"))
+        with tr:
+            t, front = tr.observable("surge_front")
+        comp = honest_comparison(t, front, a=1.0, g=9.81)
+        record_front(figures, comp, f"dx {dx}")
+        means[dx] = {k: v[BOTH_COLUMNS]["mean"] for k, v in comp.items()}
+    shifted = next(k for k in means[0.02] if k != "no shift")
+    print(means)
+    assert means[0.02][shifted] <= 0.05, means
+    assert means[0.01][shifted] <= means[0.02][shifted], means
