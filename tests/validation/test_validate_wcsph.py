@@ -93,17 +93,19 @@ def test_dam_break_front_within_5_percent_of_martin_moyce(tmp_path, figures):
     for k in range(0, len(t), 5):
         print(f"T = {big_t[k]:.2f}: Z = {front[k]:.3f}, H / 2a = {height[k] / 2:.3f}")
     comp = honest_comparison(t, front, a=1.0, g=9.81)
-    record_front(figures, comp, "dx 0.02")
+    record_front(figures, comp, "dx 0.02", {("no shift", BOTH_COLUMNS): "<= 5 %"})
     assert comp["no shift"][BOTH_COLUMNS]["mean"] <= 0.05, comp["no shift"][BOTH_COLUMNS]
 
 
-def record_front(figures, comp, label: str) -> None:
+def record_front(figures, comp, label: str, targets=None) -> None:
     """The leading edge's mean |Z_run - Z_exp| / Z_exp over T in [1, 3] against M&M (both
-    columns pooled) and K&O, with no shift and with the documented one."""
+    columns pooled) and K&O, with no shift and with the documented one; `targets` maps
+    (shift, series) to the bound the calling test asserts (others are recorded only)."""
+    targets = targets or {}
     for shift, series in comp.items():
         for name in (BOTH_COLUMNS, "Koshizuka & Oka 1996"):
             figures(f"front vs {name}, {label}, {shift}", 100 * series[name]["mean"], "%",
-                    "<= 5 %")
+                    targets.get((shift, name), "(recorded)"))
 
 
 def tank_at_rest_measures(tr: Trajectory, dx: float, settle: float = 2.0) -> dict:
@@ -181,9 +183,10 @@ def test_dam_break_front_is_not_worse_at_dx_0_01(tmp_path, figures):
         with tr:
             t, front = tr.observable("surge_front")
         comp = honest_comparison(t, front, a=1.0, g=9.81)
-        record_front(figures, comp, f"dx {dx}")
+        shifted = next(k for k in comp if k != "no shift")
+        record_front(figures, comp, f"dx {dx}", {(shifted, BOTH_COLUMNS): "<= 5 %" if dx == 0.02
+                                                 else "<= its dx 0.02 value"})
         means[dx] = {k: v[BOTH_COLUMNS]["mean"] for k, v in comp.items()}
-    shifted = next(k for k in means[0.02] if k != "no shift")
     print(means)
     assert means[0.02][shifted] <= 0.05, means
     assert means[0.01][shifted] <= means[0.02][shifted], means
