@@ -234,9 +234,9 @@ def fluid_particles(sc: Scenario, rng: np.random.Generator, with_blocks: bool = 
 def _hexagonal_band(x0: float, y0: float, a: float, b: float, dx: float, box,
                     mirror: float | None = None) -> np.ndarray:
     """The sites of the triangular lattice x = x0 + dx/2 - a/4 + (i + (j mod 2)/2) a,
-    y = y0 + (j + 1/2) b (hexagonal_lattice's, continued) inside box = [xa, ya, xb, yb)
-    (xa < x < xb, ya < y < yb); with `mirror` = w the lattice mirrored about x = w/2 with
-    its row parity swapped (the continuation across x = w of a block [0, w])."""
+    y = y0 + (j + 1/2) b (hexagonal_lattice's, continued) strictly inside box = (xa, ya,
+    xb, yb); with `mirror` = w the lattice mirrored about x = w/2 with its row parity
+    swapped (the continuation across x = w of a block [0, w])."""
     xa, ya, xb, yb = box
     j = np.arange(int(math.floor((ya - y0) / b)) - 1, int(math.ceil((yb - y0) / b)) + 1)
     y = y0 + (j + 0.5) * b
