@@ -146,7 +146,8 @@ def run(args, report: dict) -> None:
     report["cell_grid"] = cell_grid(box, metadata["default_connectivity_radius"], np.float32)
     case = guard_reallocation(case, report)
 
-    # the graph LagrangeBench builds for one sample against a brute-force count of pairs
+    # the graph LagrangeBench builds for one sample against a brute-force count of pairs (the
+    # minimum image along periodic axes)
     # within the connectivity radius (the cell list assumes positions in [0, box))
     report["stage"] = "allocate"
     pos, ptype = data_train[0]
@@ -154,7 +155,11 @@ def run(args, report: dict) -> None:
     n = pos.shape[0]
     edges = int((np.asarray(nbrs.idx[0]) < n).sum())
     recent = np.asarray(pos[:, isl - 1], dtype=np.float64)
-    d2 = ((recent[:, None, :] - recent[None, :, :]) ** 2).sum(-1)
+    delta = recent[:, None, :] - recent[None, :, :]
+    periodic = np.asarray(metadata.get("periodic_boundary_conditions", [False] * delta.shape[-1]))
+    size = np.asarray(box, dtype=np.float64)
+    delta -= np.where(periodic, size * np.round(delta / size), 0.0)  # the minimum image
+    d2 = (delta ** 2).sum(-1)
     expected = int((d2 < metadata["default_connectivity_radius"] ** 2).sum())  # self included
     fluid = np.asarray(ptype) == NodeType.FLUID
     bound = np.asarray(features.get("bound", np.ones((n, 1))))
