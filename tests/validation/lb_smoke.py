@@ -146,9 +146,9 @@ def run(args, report: dict) -> None:
     report["cell_grid"] = cell_grid(box, metadata["default_connectivity_radius"], np.float32)
     case = guard_reallocation(case, report)
 
-    # the graph LagrangeBench builds for one sample against a brute-force count of pairs (the
-    # minimum image along periodic axes)
-    # within the connectivity radius (the cell list assumes positions in [0, box))
+    # the graph LagrangeBench builds for one sample against a brute-force count of pairs
+    # within the connectivity radius, the minimum image along periodic axes (the cell list
+    # assumes positions in [0, box))
     report["stage"] = "allocate"
     pos, ptype = data_train[0]
     key, features, target, nbrs = case.allocate(jax.random.PRNGKey(args.seed), (pos, ptype))
