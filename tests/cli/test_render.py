@@ -808,29 +808,44 @@ if __name__ == "__main__":
 
 
 def test_the_walls_of_a_moving_tank_are_drawn_where_they_are(tmp_path, monkeypatch):
-    """The sloshing tank (sph.wall_motion, coarsened to dx 0.05 and 0.5 s): a frame's wall
-    particles are drawn at the file's static positions plus that frame's tank displacement
-    d(t) = A sin(2 pi f t) (the scene's A = 2 cm, f = 0.6 Hz), the view holds them over the
-    whole stroke, and the last frame's picture differs from one drawn with the walls left
-    where they start (what render did before)."""
+    """A file of the sloshing scene (sph.wall_motion: A = 2 cm, f = 0.6 Hz; written here,
+    not run): a frame's wall particles are drawn at the file's static positions plus that
+    frame's tank displacement, the observables tank_offset_x/y the model names for it
+    (ExportFacts.wall_offsets); the view holds them over the whole stroke; the last
+    frame's picture differs from one drawn with the walls where they start (what render did
+    before)."""
     from sphcli.render import sheet
     from sphcli.render.scene import static_extent
 
     scenario = Path(__file__).resolve().parents[2] / "scenarios" / "validation" / "sloshing.toml"
+    times = np.linspace(0.0, 0.5, 11)
+    stroke = 0.02 * np.sin(2 * np.pi * 0.6 * times)
     h5 = tmp_path / "slosh.h5"
-    r = invoke_caught("run", scenario, "-o", h5, "--threads", "1", "-q", "--no-xdmf",
-                      "--set", "simulation.spacing=0.05", "--set", "simulation.t_end=0.5")
-    assert r.exit_code == 0, r.output
+    info = RunInfo(model="wcsph", scenario_toml=scenario.read_text(), seed=0, threads=1,
+                   domain_size=(1.0, 0.6), particle_radius=0.01)
+    dx = 0.02
+    xs = np.arange(-3, 53) * dx + 0.5 * dx
+    ys = np.arange(30) * dx + 0.5 * dx
+    at_rest = np.concatenate([np.stack([xs, np.full_like(xs, -0.5 * dx)], 1),
+                              np.stack([np.full_like(ys, -0.5 * dx), ys], 1),
+                              np.stack([np.full_like(ys, 1.0 + 0.5 * dx), ys], 1)])
+    gx, gy = np.meshgrid((np.arange(50) + 0.5) * dx, (np.arange(15) + 0.5) * dx)
+    fluid = np.stack([gx.ravel(), gy.ravel()], 1)
+    w = H5MDWriter(h5, info, len(fluid), ["velocity"], ["tank_offset_x", "tank_offset_y"],
+                   compression="none", force=True, units=WCSPH_UNITS,
+                   static_groups={"walls": at_rest})
+    for k, t in enumerate(times):
+        w.write(Frame(step=10 * k, time=float(t), position=fluid + [stroke[k], 0.0],
+                      fields={"velocity": np.zeros_like(fluid)},
+                      observables={"tank_offset_x": stroke[k], "tank_offset_y": 0.0}))
+    w.finish("completed")
     with Trajectory(h5) as tr:
         offsets = render_file_module.static_offsets(tr)
-        stroke = 0.02 * np.sin(2 * np.pi * 0.6 * tr.times())
-        np.testing.assert_allclose(offsets[:, 0], stroke, atol=1e-9)
-        np.testing.assert_allclose(offsets[:, 1], 0.0, atol=1e-12)
+        np.testing.assert_array_equal(offsets, np.stack([stroke, np.zeros_like(stroke)], 1))
         k = tr.n_frames - 1
         data = {g: p for g, p, _ in render_file_module._read_frame(
             tr, k, tr.groups, {g: tr.fields(g) for g in tr.groups}, None, offsets)}
-        at_rest = tr.static_positions("walls")
-        np.testing.assert_allclose(data["walls"][:, :2], at_rest[:, :2] + [stroke[k], 0.0])
+        np.testing.assert_allclose(data["walls"][:, :2], at_rest + [stroke[k], 0.0])
         np.testing.assert_array_equal(data["fluid"], tr.positions(k, "fluid"))
         assert static_extent(tr, offsets)[2] == pytest.approx(at_rest[:, 0].max() + stroke.max())
         assert static_extent(tr)[2] == pytest.approx(at_rest[:, 0].max())

@@ -108,29 +108,32 @@ def test_artificial_pressure_matches_a_brute_force_sum():
 
 
 def test_hexagonal_walls_remove_the_side_walls_vertical_force():
-    """poly6/spiky at its defaults (the hexagonal lattice, its walls on the same lattice,
-    level rows): at t = 0 of the equilibrium start the fluid next to a side wall (mid-depth)
-    has the interior's mean vertical acceleration to 1e-5 m/s^2 (measured 3.5e-7). With the
-    walls' rows left where the uncompressed lattice puts them (sph.wall_rows = "lattice")
-    it differs by 0.6 m/s^2 (measured), so the check can fail."""
+    """The hexagonal lattice with its walls on the same lattice and level rows (Wendland,
+    whose kernel the tests above compile; poly6/spiky's defaults, measured the same way:
+    3.5e-7 against 0.60 m/s^2): at t = 0 of the equilibrium start the fluid next to a side
+    wall (mid-depth) has the interior's mean vertical acceleration to 1e-5 m/s^2 (measured
+    4.9e-7). With the walls' rows left where the uncompressed lattice puts them
+    (sph.wall_rows = "lattice") it differs by 0.029 m/s^2 (measured), so the check can
+    fail."""
     diffs = {}
     for rows in ("lattice", "hydrostatic"):
-        m, x, a, _ = start(rows, sets=[("sph.kernel", "poly6_spiky")])
-        assert m.scenario.sph.lattice == "hexagonal"
+        m, x, a, _ = start(rows, sets=[("sph.lattice", "hexagonal")])
         side = (x[:, 0] < m.dx) | (x[:, 0] > 1.0 - m.dx)
         mid = (x[:, 1] > 0.3) & (x[:, 1] < 0.7)
         diffs[rows] = abs(a[side & mid, 1].mean() - a[~side & mid, 1].mean())
-    assert diffs["lattice"] > 0.1, diffs
+    assert diffs["lattice"] > 0.01, diffs
     assert diffs["hydrostatic"] < 1e-5, diffs
 
 
+@pytest.mark.validate
 def test_reduced_poly6_spiky_tank_holds_still_on_the_hexagonal_lattice():
     """tank_at_rest.toml with sph.kernel = "poly6_spiky" (its defaults: h = 1.5 dx, the
     hexagonal lattice and walls, level rows, AP 0.01, the lattice pressure correction, alpha
     0.5) at dx = 0.05 (400 particles) for 3 s holds the reduced tank's bounds (measured
     2026-12-18: 1.00x, drift 0.015 dx, 0.34 % per row); from the square lattice with the
     same terms the kinetic energy bounces to 7.7x its running minimum (measured), so the
-    bounds can fail. The full size (dx 0.02, 10 s) is in make validate."""
+    bounds can fail. In make validate beside the full size (dx 0.02, 10 s): its own kernel
+    specialisation costs make test a compile of about 50 s."""
     from tests.physics.test_wcsph import assert_tank_holds_still, run_model
     def run(sets):
         sc = load_scenario(TANK_AT_REST, [("simulation.spacing", 0.05), ("simulation.t_end", 3.0),
