@@ -29,6 +29,14 @@ def start(rows: str, dx: float = 0.04, sets=()
     return m, m.x[order] - m.offset, m.a[order], m.xw - m.offset
 
 
+def side_wall_excess(m: WCSPHModel, x: np.ndarray, a: np.ndarray) -> float:
+    """|mean vertical acceleration of the fluid within dx of a side wall - the interior's|,
+    both at mid-depth (0.3 < y < 0.7), of the tank at rest in the box's coordinates."""
+    side = (x[:, 0] < m.dx) | (x[:, 0] > 1.0 - m.dx)
+    mid = (x[:, 1] > 0.3) & (x[:, 1] < 0.7)
+    return float(abs(a[side & mid, 1].mean() - a[~side & mid, 1].mean()))
+
+
 def test_hydrostatic_wall_rows_are_level_with_the_fluid_rows():
     """Every fluid particle of the first and last column has a wall particle at its exact
     height on its side (dx 0.04: the box is 1.3 m high, 32.5 dx, so the lattice walls are
@@ -49,13 +57,7 @@ def test_hydrostatic_wall_rows_remove_the_side_walls_vertical_force():
     0.3 < y < 0.7) has the interior's mean vertical acceleration with level wall rows;
     with the lattice walls it differs by 0.065 m/s^2 (Wendland at 2 dx, measured
     2026-12-18; the cubic at 1.3 dx: 1.16 m/s^2)."""
-    diffs = {}
-    for rows in ("lattice", "hydrostatic"):
-        m, x, a, _ = start(rows)
-        dx = m.dx
-        side = (x[:, 0] < dx) | (x[:, 0] > 1.0 - dx)
-        mid = (x[:, 1] > 0.3) & (x[:, 1] < 0.7)
-        diffs[rows] = abs(a[side & mid, 1].mean() - a[~side & mid, 1].mean())
+    diffs = {rows: side_wall_excess(*start(rows)[:3]) for rows in ("lattice", "hydrostatic")}
     assert diffs["lattice"] > 0.03, diffs
     assert diffs["hydrostatic"] < 1e-3, diffs
 
@@ -115,12 +117,8 @@ def test_hexagonal_walls_remove_the_side_walls_vertical_force():
     4.9e-7). With the walls' rows left where the uncompressed lattice puts them
     (sph.wall_rows = "lattice") it differs by 0.029 m/s^2 (measured), so the check can
     fail."""
-    diffs = {}
-    for rows in ("lattice", "hydrostatic"):
-        m, x, a, _ = start(rows, sets=[("sph.lattice", "hexagonal")])
-        side = (x[:, 0] < m.dx) | (x[:, 0] > 1.0 - m.dx)
-        mid = (x[:, 1] > 0.3) & (x[:, 1] < 0.7)
-        diffs[rows] = abs(a[side & mid, 1].mean() - a[~side & mid, 1].mean())
+    diffs = {rows: side_wall_excess(*start(rows, sets=[("sph.lattice", "hexagonal")])[:3])
+             for rows in ("lattice", "hydrostatic")}
     assert diffs["lattice"] > 0.01, diffs
     assert diffs["hydrostatic"] < 1e-5, diffs
 
