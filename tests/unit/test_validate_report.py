@@ -46,3 +46,16 @@ def test_a_doc_without_markers_is_refused(tmp_path):
     with pytest.raises(SystemExit):
         report.update(doc, "table")
     assert doc.read_text() == "# no markers\n"
+
+
+def test_merges_from_parallel_processes_keep_every_row(tmp_path):
+    # The workers of `pytest -n 2` merge as their tests finish, possibly at the same moment.
+    import multiprocessing
+
+    path = tmp_path / "figures.json"
+    rows = [{f"w{w}::t{i}": {"figures": [], "outcome": "passed"}} for w in range(4)
+            for i in range(25)]
+    with multiprocessing.get_context("fork").Pool(4) as pool:
+        pool.starmap(figures.merge, [(path, row) for row in rows])
+    assert sorted(json.loads(path.read_text())) == sorted(k for row in rows for k in row)
+    assert not list(tmp_path.glob("*.tmp"))

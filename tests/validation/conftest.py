@@ -31,10 +31,5 @@ def pytest_runtest_makereport(item, call):
         entry["outcome"] = "xfailed" if report.skipped else "xpassed"
     else:
         entry["outcome"] = report.outcome
-
-
-def pytest_sessionfinish(session, exitstatus):
-    if not _RUNS:
-        return
-    stamp = _figures.stamp()
-    _figures.merge(_figures.FIGURES, {k: {**v, **stamp} for k, v in _RUNS.items()})
+    # Merged as the test finishes: an interrupted run keeps the rows it finished.
+    _figures.merge(_figures.FIGURES, {item.nodeid: {**entry, **_figures.stamp()}})
