@@ -154,18 +154,10 @@ def _read_member(run_id: str, seed: int, path: Path) -> Member | Excluded:
 
 def _wall_offset(tr: Trajectory, m: Member, path: Path) -> np.ndarray:
     """[n_frames, 2] the walls' displacement at every frame (ExportFacts.wall_offsets)."""
-    columns = []
-    for name in m.facts.wall_offsets:
-        if name not in tr.observables():
-            raise InputError(f"{path}: {m.run_id}: its walls move, but the file has no "
-                             f"observable {name} (their displacement per frame)")
-        values = np.asarray(tr.observable(name)[1], np.float64)
-        if values.shape != (m.n_frames,) or not np.all(np.isfinite(values)):
-            raise InputError(f"{path}: {m.run_id}: observables/{name}: expected "
-                             f"{m.n_frames} finite values (one per frame), got "
-                             f"{values.shape[0] if values.ndim == 1 else values.shape}")
-        columns.append(values)
-    return np.stack(columns, 1)
+    try:
+        return tr.per_frame_columns(m.facts.wall_offsets)
+    except InputError as err:
+        raise InputError(f"{err} (the walls of {m.run_id} move with their tank)") from None
 
 
 def add_kinematic(m: Member, dx: float, reach: float) -> None:

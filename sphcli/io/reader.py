@@ -684,6 +684,24 @@ class Trajectory:
                 else self._element("fluid", "position")["time"]
             return t[:n], g["value"][:n]
 
+    def per_frame_columns(self, names) -> np.ndarray:
+        """[n_frames, len(names)] the named observables side by side (a moving tank's wall
+        displacement, say). Each must hold one finite value per frame: an InputError naming
+        the observable otherwise."""
+        columns = []
+        for name in names:
+            if name not in self.observables():
+                raise InputError(f"{self.path}: no observable '{name}' (one value per frame "
+                                 "expected)")
+            values = np.asarray(self.observable(name)[1], np.float64)
+            if values.shape != (self.n_frames,) or not np.all(np.isfinite(values)):
+                got = values.shape[0] if values.ndim == 1 else values.shape
+                raise InputError(f"{self.path}: observables/{name}: expected {self.n_frames} "
+                                 f"finite values (one per frame), got {got}"
+                                 + (" with non-finite ones" if got == self.n_frames else ""))
+            columns.append(values)
+        return np.stack(columns, 1) if columns else np.zeros((self.n_frames, 0))
+
     def datasets(self) -> dict[str, h5py.Dataset]:
         """Every time-dependent value dataset by path (for compare)."""
         out: dict[str, h5py.Dataset] = {}

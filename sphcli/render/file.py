@@ -96,12 +96,12 @@ def static_offsets(traj: Trajectory) -> np.ndarray | None:
     except (tomllib.TOMLDecodeError, SphcliError):
         return None
     names = spec_of(sc).export_facts(sc).wall_offsets
-    if names is None or not all(n in traj.observables() for n in names):
+    if names is None:
         return None
-    columns = [np.asarray(traj.observable(n)[1], np.float64) for n in names]
-    if any(c.shape != (traj.n_frames,) or not np.all(np.isfinite(c)) for c in columns):
+    try:
+        return traj.per_frame_columns(names)
+    except InputError:  # a damaged or foreign file: its walls are drawn where they are
         return None
-    return np.stack(columns, 1)
 
 
 def _read_frame(traj: Trajectory, k: int, groups, per_fields, field_name, offsets=None):

@@ -54,6 +54,23 @@ def test_h5md_layout(small_run):
         assert f["particles/fluid/density/value"].compression == "gzip"
 
 
+def test_per_frame_columns_stacks_observables_and_names_a_bad_one(small_run, tmp_path):
+    with Trajectory(small_run) as tr:
+        ke = np.asarray(tr.observable("kinetic_energy")[1])
+        both = tr.per_frame_columns(("kinetic_energy", "mean_density"))
+        assert both.shape == (4, 2) and np.array_equal(both[:, 0], ke)
+        with pytest.raises(InputError, match=r"t\.h5: no observable 'tank_dx' \(one value"):
+            tr.per_frame_columns(("kinetic_energy", "tank_dx"))
+    damaged = tmp_path / "nan.h5"
+    damaged.write_bytes(small_run.read_bytes())
+    with h5py.File(damaged, "r+") as f:
+        f["observables/mean_density/value"][2] = np.nan
+    with Trajectory(damaged) as tr, pytest.raises(
+            InputError, match=r"nan\.h5: observables/mean_density: expected 4 finite values "
+                              r"\(one per frame\), got 4 with non-finite ones"):
+        tr.per_frame_columns(("mean_density",))
+
+
 def test_particles_written_in_id_order(small_run):
     """Frame 0 is the initial lattice (at the rest spacing), row by row, in id order."""
     from sphcli.models.ddr.model import rest_spacing
