@@ -62,9 +62,11 @@ def make_numba_cache_process_safe() -> None:
     between the index and data writes reads a stale data file. Here each save holds an
     exclusive flock on `<index>.lock` and each load a shared one. Where the file system has
     no locks, numba's own behaviour is kept. Also keys every sphcli entry on all the
-    package's compiled sources (key_cache_on_compiled_sources). Idempotent; call before the
-    first compile."""
+    package's compiled sources (key_cache_on_compiled_sources) and compiles the
+    callees of a fresh compile afresh (compile_callees_afresh).
+    Idempotent; call before the first compile."""
     key_cache_on_compiled_sources()
+    compile_callees_afresh()
     try:
         import fcntl
     except ImportError:  # not POSIX: numba's own behaviour
@@ -96,6 +98,48 @@ def make_numba_cache_process_safe() -> None:
     index_file.save = locked(index_file.save, fcntl.LOCK_EX)
     index_file.load = locked(index_file.load, fcntl.LOCK_SH)
     index_file._sphcli_locked = True
+
+
+def compile_callees_afresh() -> None:
+    """While numba compiles a kernel afresh, compile its jitted callees afresh too instead
+    of loading them from the disk cache.
+
+    A fresh compile links the machine code of every callee into the kernel's library, and
+    numba takes a callee from the disk cache when it can. A library saved with callee code
+    loaded that way could segfault when a later process loaded it: a dam break with
+    summation density, run after one with continuity density had filled the cache,
+    called a null pointer in its second run (CPython's PyArg_UnpackTuple, unresolved;
+    2026-12-18, `tests/validation/test_jit_cache_links.py`; the open numba issues #10128
+    and #10486 describe such mixing of two processes' code). Compiled with its callees,
+    the library is what a first run on an empty cache saves, which loads fine. The price
+    is the callees' compile time when a new specialisation is first compiled (45 s
+    instead of 5 s for that dam break, once). Idempotent; call before the first compile."""
+    import threading
+
+    from numba.core import caching, dispatcher
+
+    if getattr(caching.Cache, "_sphcli_fresh_callees", False):
+        return
+    state = threading.local()
+    compile_fresh = dispatcher._FunctionCompiler.compile
+
+    def compile_counted(self, args, return_type):
+        state.depth = getattr(state, "depth", 0) + 1
+        try:
+            return compile_fresh(self, args, return_type)
+        finally:
+            state.depth -= 1
+
+    load = caching.Cache.load_overload
+
+    def load_unless_a_callee(self, sig, target_context):
+        if getattr(state, "depth", 0):  # inside a fresh compile: compile this one too
+            return None
+        return load(self, sig, target_context)
+
+    dispatcher._FunctionCompiler.compile = compile_counted
+    caching.Cache.load_overload = load_unless_a_callee
+    caching.Cache._sphcli_fresh_callees = True
 
 
 _FINGERPRINTS: dict[str, str] = {}
