@@ -62,11 +62,11 @@ def make_numba_cache_process_safe() -> None:
     between the index and data writes reads a stale data file. Here each save holds an
     exclusive flock on `<index>.lock` and each load a shared one. Where the file system has
     no locks, numba's own behaviour is kept. Also keys every sphcli entry on all the
-    package's compiled sources (key_cache_on_compiled_sources) and does not save a
-    kernel that linked callees loaded from the cache (never_save_code_linked_from_the_cache).
+    package's compiled sources (key_cache_on_compiled_sources) and compiles the
+    callees of a fresh compile afresh (compile_callees_afresh).
     Idempotent; call before the first compile."""
     key_cache_on_compiled_sources()
-    never_save_code_linked_from_the_cache()
+    compile_callees_afresh()
     try:
         import fcntl
     except ImportError:  # not POSIX: numba's own behaviour
@@ -100,69 +100,50 @@ def make_numba_cache_process_safe() -> None:
     index_file._sphcli_locked = True
 
 
-def never_save_code_linked_from_the_cache() -> None:
-    """Do not save a kernel compiled afresh that linked callees loaded from the disk cache.
+def compile_callees_afresh() -> None:
+    """While numba compiles a kernel afresh, compile its jitted callees afresh too instead
+    of loading them from the disk cache.
 
-    A fresh compile links the machine code of every jitted callee into the kernel's
-    library, and numba loads a callee from the disk cache when it can. A library saved
-    with callee code loaded that way could segfault when a later process loaded it: a dam
-    break with summation density, run after one with continuity density had filled the
-    cache, called a null pointer in its second run (CPython's PyArg_UnpackTuple,
-    unresolved; 2026-12-18, `tests/validation/test_jit_cache_links.py`; the open numba
-    issues #10128 and #10486 describe such mixing of two processes' code). In the process
-    that compiled it the kernel runs correctly, so it is used there and only not saved:
-    the next process that needs it links it again from the cached callees (about 5 s for
-    that dam break). Compiling the callees afresh instead, so that the kernel could be
-    saved, cost 45 s per new kernel and made `make test` 2 minutes longer. Idempotent;
-    call before the first compile."""
+    A fresh compile links the machine code of every callee into the kernel's library, and
+    numba takes a callee from the disk cache when it can. A library saved with callee code
+    loaded that way could segfault when a later process loaded it: a dam break with
+    summation density, run after one with continuity density had filled the cache,
+    called a null pointer in its second run (CPython's PyArg_UnpackTuple, unresolved;
+    2026-12-18, `tests/validation/test_jit_cache_links.py`; the open numba issues #10128
+    and #10486 describe such mixing of two processes' code). Compiled with its callees,
+    the library is what a first run on an empty cache saves, which loads fine. The price
+    is the callees' compile time when a new specialisation is first compiled (45 s
+    instead of 5 s for that dam break, once; a fresh-clone `make test` 618 s instead of
+    563 s with the alternative of not saving such kernels, which left some uncached for
+    good). The cause inside numba/LLVM is not known: in a bisection over that kernel's
+    nine callees the crash needed all nine linked from the cache. Idempotent; call before
+    the first compile."""
     import threading
 
     from numba.core import caching, dispatcher
 
-    if getattr(caching.Cache, "_sphcli_unsaved_links", False):
+    if getattr(caching.Cache, "_sphcli_fresh_callees", False):
         return
     state = threading.local()
-
-    def frames() -> list:
-        if not hasattr(state, "frames"):
-            state.frames, state.last_tainted = [], False
-        return state.frames
-
     compile_fresh = dispatcher._FunctionCompiler.compile
 
-    def compile_tracked(self, args, return_type):
-        frame = {"tainted": False}
-        frames().append(frame)
+    def compile_counted(self, args, return_type):
+        state.depth = getattr(state, "depth", 0) + 1
         try:
             return compile_fresh(self, args, return_type)
         finally:
-            frames().pop()
-            state.last_tainted = frame["tainted"]
-            if frame["tainted"]:  # the kernels that called this one link its code too
-                for outer in frames():
-                    outer["tainted"] = True
+            state.depth -= 1
 
     load = caching.Cache.load_overload
 
-    def load_noting_links(self, sig, target_context):
-        cres = load(self, sig, target_context)
-        if cres is not None:  # linked into every kernel being compiled
-            for frame in frames():
-                frame["tainted"] = True
-        return cres
-
-    save = caching.Cache.save_overload
-
-    def save_unless_tainted(self, sig, data):
-        if getattr(state, "last_tainted", False):
-            state.last_tainted = False
+    def load_unless_a_callee(self, sig, target_context):
+        if getattr(state, "depth", 0):  # inside a fresh compile: compile this one too
             return None
-        return save(self, sig, data)
+        return load(self, sig, target_context)
 
-    dispatcher._FunctionCompiler.compile = compile_tracked
-    caching.Cache.load_overload = load_noting_links
-    caching.Cache.save_overload = save_unless_tainted
-    caching.Cache._sphcli_unsaved_links = True
+    dispatcher._FunctionCompiler.compile = compile_counted
+    caching.Cache.load_overload = load_unless_a_callee
+    caching.Cache._sphcli_fresh_callees = True
 
 
 _FINGERPRINTS: dict[str, str] = {}

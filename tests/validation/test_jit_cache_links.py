@@ -1,7 +1,7 @@
 """The dam-break sequence that segfaulted on a warm numba cache (sphcli/jit_cache.py
-never_save_code_linked_from_the_cache): on an empty cache, the LagrangeBench dam break
-with continuity density, then with summation density, then each again. Without the guard
-the fourth run, summation loaded from the cache, called a null pointer (exit 139)."""
+compile_callees_afresh): on an empty cache, the LagrangeBench dam break with continuity
+density, then with summation density, then each again from the cache. Without the fix the
+fourth run, summation loaded from the cache, called a null pointer (exit -11 / 139)."""
 
 import os
 import subprocess
