@@ -84,12 +84,16 @@ def test_artificial_pressure_matches_a_brute_force_sum():
     """sph.artificial_pressure = eps adds eps (|p_i|/rho_i^2 + |p_j|/rho_j^2) (W_ij /
     W(dx))^4 to the pair's pressure term (Monaghan 2000): the model's acceleration of three
     particles (next to a side wall, the interior, near the surface) against an O(N) sum over
-    every fluid and wall particle, cubic spline at 1.3 dx, with and without the term."""
+    every fluid and wall particle, cubic spline at 1.3 dx, with and without the term. The
+    cubic's default lattice normalisation of the pressure term is off here (it has its own
+    brute-force test: test_pressure_correction.py); with it on, this sum is off by the
+    moment's 1.1 % (found by the 2026-12-18 make validate run, after that default came)."""
     from sphcli.models.wcsph import kernels as K
     from sphcli.numerics.sph_kernels import W, dW
     for eps in (0.0, 0.2):
         m, x, a, xw = start("hydrostatic", sets=[("sph.kernel", "cubic"),
-                                                 ("sph.artificial_pressure", eps)])
+                                                 ("sph.artificial_pressure", eps),
+                                                 ("sph.pressure_correction", "none")])
         order = np.argsort(m.ids)
         rho, p = m.rho[order], m.press[order]
         nw = m.n_walls
