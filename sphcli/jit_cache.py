@@ -113,9 +113,9 @@ def compile_callees_afresh() -> None:
     and #10486 describe such mixing of two processes' code). Compiled with its callees,
     the library is what a first run on an empty cache saves, which loads fine. The price
     is the callees' compile time when a new specialisation is first compiled (45 s
-    instead of 5 s for that dam break, once; a fresh-clone `make test` 618 s instead of
-    563 s with the alternative of not saving such kernels, which left some uncached for
-    good). The cause inside numba/LLVM is not known: in a bisection over that kernel's
+    instead of 5 s for that dam break, once; a fresh-clone `make test` took 542-618 s
+    against 482 s before; not saving such kernels instead left some uncached for good).
+    The cause inside numba/LLVM is not known: in a bisection over that kernel's
     nine callees the crash needed all nine linked from the cache. Idempotent; call before
     the first compile."""
     import threading
