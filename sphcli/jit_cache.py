@@ -115,9 +115,9 @@ def compile_callees_afresh() -> None:
     is the callees' compile time when a new specialisation is first compiled (45 s
     instead of 5 s for that dam break, once; a fresh-clone `make test` took 542-618 s
     against 482 s before; not saving such kernels instead left some uncached for good).
-    The cause inside numba/LLVM is not known: in a bisection over that kernel's
-    nine callees the crash needed all nine linked from the cache. Idempotent; call before
-    the first compile."""
+    The cause inside numba/LLVM is not known: of that kernel's nine callees, none of
+    four subsets linked from the cache (the rest compiled afresh) crashed; all nine did.
+    Idempotent; call before the first compile."""
     import threading
 
     from numba.core import caching, dispatcher
