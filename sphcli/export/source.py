@@ -145,14 +145,14 @@ def _read_member(run_id: str, seed: int, path: Path) -> Member | Excluded:
                 m.walls_lo, m.walls_hi = walls.min(0), walls.max(0)
         m.facts = model_facts(tr.model, m.scenario_toml, tr.attrs, path)
         if m.facts.wall_offsets is not None:
-            m.wall_offset = _wall_offset(tr, m, path)
+            m.wall_offset = _wall_offset(tr, m)
             if m.walls_lo is not None:  # the bounds hold the walls wherever they go
                 m.walls_lo = m.walls_lo + m.wall_offset.min(0)
                 m.walls_hi = m.walls_hi + m.wall_offset.max(0)
     return m
 
 
-def _wall_offset(tr: Trajectory, m: Member, path: Path) -> np.ndarray:
+def _wall_offset(tr: Trajectory, m: Member) -> np.ndarray:
     """[n_frames, 2] the walls' displacement at every frame (ExportFacts.wall_offsets)."""
     try:
         return tr.per_frame_columns(m.facts.wall_offsets)
